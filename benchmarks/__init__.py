@@ -1,0 +1,1 @@
+"""Benchmarks: slow measurements that write JSON into ``benchmarks/results/`` (never run in tests)."""
