@@ -116,3 +116,13 @@ def test_bad_planning_inputs():
         w.value_iteration(bare)
     with pytest.raises(ValueError, match="entropy_weight"):
         w.temperature_for(-1.0, 0.9)
+
+
+def test_huge_rewards_converge_with_relative_tolerance():
+    """|V| ~ 1e8: an absolute 1e-10 is below round-off; both routes must still stop and agree."""
+    mdp = w.garnet(5, 3, 3, seed=1)
+    r = mdp.reward * 1e7
+    a = w.soft_value_iteration(mdp, r, 1.0, max_iterations=5000)
+    b = w.soft_value_iteration(mdp, r, 1.0, method="value_iteration", max_iterations=5000)
+    assert a.iterations < 100 and b.iterations < 5000
+    np.testing.assert_allclose(a.v, b.v, rtol=1e-8)

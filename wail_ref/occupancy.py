@@ -73,17 +73,19 @@ def policy_matrix(mdp: FiniteMDP, policy: np.ndarray) -> sp.csr_array:
     return sp.csr_array((pi.ravel(), (rows, cols)), shape=(S, S * A))
 
 
-#: Above this many states the flow equation is solved by GMRES instead of sparse LU.
-DIRECT_SOLVE_MAX_STATES = 50_000
+#: Above this many states the flow equation is solved by GMRES instead of sparse LU
+#: (measured in ``benchmarks/results/occupancy.json``: the LU of a 1000-state Garnet already
+#: costs 17x power iteration, and a 10^4-state Garnet did not finish in 10 minutes).
+DIRECT_SOLVE_MAX_STATES = 1_000
 
 
 def _solve(M: sp.sparray, b: np.ndarray, solver: str = "auto") -> np.ndarray:
     r"""Solve ``M x = b`` for ``M = I - \gamma X`` with X (sub)stochastic.
 
     ``"lu"``: sparse LU (SuperLU, COLAMD ordering) — exact to round-off, and fast while the fill-in
-    stays small (gridworlds, chains, Garnets up to ~10^4 states). ``"gmres"``: restarted GMRES to a
-    relative residual of 1e-13 — we write this fallback because the LU of a random (Garnet)
-    graph fills in catastrophically (10^5 states did not finish in minutes), while the spectrum
+    stays small (gridworlds, chains, any MDP up to ~10^3 states). ``"gmres"``: restarted GMRES to a
+    relative residual of 1e-13 — we use it because the LU of a random (Garnet) graph fills in
+    catastrophically (10^4 states did not finish in 10 minutes), while the spectrum
     of ``M`` lies in the disc of radius :math:`\gamma` around 1, where Krylov methods converge
     in few iterations. ``"auto"`` picks LU up to :data:`DIRECT_SOLVE_MAX_STATES` states.
     """
@@ -147,7 +149,7 @@ def occupancy_measure(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") 
     ----------
     mdp : FiniteMDP
     policy : (S, A) array, ``policy[s, a] = pi(a|s)``, rows summing to 1
-    solver : ``"auto"`` (LU up to 50 000 states, then GMRES), ``"lu"`` or ``"gmres"``
+    solver : ``"auto"`` (LU up to 1000 states, then GMRES), ``"lu"`` or ``"gmres"``
 
     Returns
     -------

@@ -130,8 +130,9 @@ def value_iteration(
 ) -> PlanningResult:
     r"""Optimal control by value iteration, :math:`V \leftarrow \max_a [r + \gamma P V]`.
 
-    Stops when :math:`\lVert V_{k+1}-V_k\rVert_\infty < \mathrm{tol}\,(1-\gamma)/\gamma`, which
-    bounds the error of :math:`V` by ``tol``. The policy is greedy (first maximiser, one-hot).
+    Stops when :math:`\lVert V_{k+1}-V_k\rVert_\infty < \mathrm{tol}\,(1-\gamma)/\gamma \cdot
+    \max(1, \lVert V\rVert_\infty)`, which bounds the error of :math:`V` by ``tol`` (relative
+    for large values, which round-off would otherwise keep from ever converging). The policy is greedy (first maximiser, one-hot).
     """
     mdp = _check_mdp(mdp)
     r = _reward_of(mdp, reward)
@@ -144,7 +145,7 @@ def value_iteration(
         v_new = q.max(axis=1)
         delta = np.max(np.abs(v_new - v))
         v = v_new
-        if delta < threshold:
+        if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
             break
     q = _backup(mdp, r, v)
     policy = np.zeros_like(q)
@@ -188,7 +189,7 @@ def soft_value_iteration(
         :math:`\pi_k` then :math:`\pi_{k+1} = \mathrm{softmax}(Q^{\pi_k}/\alpha)`; converges in a
         handful of steps) or ``"value_iteration"`` (fixed-point sweeps, a
         :math:`\gamma`-contraction; an independent route used by the tests)
-    tol : float, sup-norm tolerance on V
+    tol : float, sup-norm tolerance on V, relative to :math:`\max(1, \lVert V\rVert_\infty)`
 
     Returns
     -------
@@ -206,7 +207,7 @@ def soft_value_iteration(
             pi, v_new = _softmax_policy(_backup(mdp, r, v), alpha)
             delta = np.max(np.abs(v_new - v))
             v = v_new
-            if delta < threshold:
+            if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
                 break
         q = _backup(mdp, r, v)
         pi, _ = _softmax_policy(q, alpha)
@@ -222,7 +223,10 @@ def soft_value_iteration(
         pi, v_greedy = _softmax_policy(q, alpha)
         # soft policy improvement is monotone; v_greedy - v >= 0 bounds the remaining gain
         gap = np.max(np.abs(v_greedy - v))
-        if gap < tol * (1.0 - mdp.gamma) or (v_old is not None and np.allclose(v, v_old, 0, tol)):
+        scale = max(1.0, float(np.max(np.abs(v))))  # relative: |v| ~ 1e6 cannot reach 1e-10
+        if gap < tol * scale * (1.0 - mdp.gamma) or (
+            v_old is not None and np.max(np.abs(v - v_old)) <= tol * scale
+        ):
             break
         v_old = v
     v, q = soft_policy_evaluation(mdp, pi, r, alpha)
