@@ -5,6 +5,7 @@ Xiao et al. (2019) can be checked against an independent computation of the same
 The core (``mdp``, ``occupancy``, ``planning``, ``costs``, ``ot``, ``ipm``) needs no torch.
 """
 
+from wail_ref.algorithms import BC, GAIL, MCEIRL, WAIL, LearnerResult, normalized_score
 from wail_ref.apprenticeship import (
     ApprenticeshipResult,
     GAILResult,
@@ -79,6 +80,10 @@ from wail_ref.planning import (
 )
 
 __all__ = [
+    "BC",
+    "GAIL",
+    "MCEIRL",
+    "WAIL",
     "Algorithm1Result",
     "ApprenticeshipResult",
     "FiniteMDP",
@@ -86,6 +91,7 @@ __all__ = [
     "GraphOTResult",
     "IPMResult",
     "IRLResult",
+    "LearnerResult",
     "MetricReport",
     "OTResult",
     "PlanningResult",
@@ -121,6 +127,7 @@ __all__ = [
     "kl_schedule",
     "lipschitz_extension",
     "lipschitz_violation",
+    "normalized_score",
     "occupancy_measure",
     "policy_evaluation",
     "policy_from_occupancy",

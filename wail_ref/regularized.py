@@ -130,9 +130,9 @@ def _weights(w: object, n: int, name: str, like: torch.Tensor) -> torch.Tensor:
     if t.shape[0] != n:
         raise ValueError(f"{name}: expected {n} entries, got {t.shape[0]}")
     if bool((t < 0).any()):
-        raise ValueError(f"{name}: entries must be non-negative, found {float(t.min()):.3g}")
+        raise ValueError(f"{name}: entries must be non-negative, found {float(t.detach().min()):.3g}")
     atol = 1e-8 if t.dtype == torch.float64 else 1e-5
-    total = float(t.sum())
+    total = float(t.detach().sum())
     if abs(total - 1.0) > atol:
         raise ValueError(f"{name}: must sum to 1 (tolerance {atol:g}), sums to {total:.12g}")
     return t
