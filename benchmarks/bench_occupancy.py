@@ -2,8 +2,10 @@
 
 Baselines run in the same process on the same MDP and policy:
   * dense ``numpy.linalg.solve`` of (I - gamma P_pi^T) d = (1 - gamma) mu0, where it fits (S <= 4000);
-  * power iteration d <- (1 - gamma) mu0 + gamma P_pi^T d to a sup-norm change of 1e-12;
-  * sparse LU and GMRES forced, where the automatic choice picked the other one.
+  * a separate power iteration d <- (1 - gamma) mu0 + gamma P_pi^T d to a change of 1e-12;
+  * sparse LU (where it finishes) and GMRES forced through the same public function.
+Run it on an otherwise idle machine: under CPU contention multi-threaded BLAS inside GMRES
+slows by 10x (measured here while a training job ran), and the JSON records the load average.
 Target (issue 2): S = 10^6 in under 3 s on the 2-core machine.
 
 Run: ``python -m benchmarks.bench_occupancy`` -> ``benchmarks/results/occupancy.json``.
@@ -77,7 +79,7 @@ def main() -> None:
                 "n_states": mdp.n_states,
                 "n_actions": 4,
                 "nnz_P": int(mdp.transition_matrix.nnz),
-                "solver": "lu" if mdp.n_states <= w.occupancy.DIRECT_SOLVE_MAX_STATES else "gmres",
+                "solver": "lu" if mdp.n_states <= w.occupancy.DIRECT_SOLVE_MAX_STATES else "power",
                 "build_s": round(t_build, 4),
                 "occupancy_s": t_ours,
                 "flow_residual": resid,
@@ -89,11 +91,11 @@ def main() -> None:
                 row.update(lu_s=t_lu, lu_vs_ours=t_lu / t_ours)
             else:
                 row.update(lu_s=None, lu_skipped="fill-in: LU of larger random graphs does not finish")
-            if row["solver"] != "gmres":
-                t_gm, _ = _best_of(
-                    lambda mdp=mdp, pi=pi: w.occupancy_measure(mdp, pi, solver="gmres"), reps
-                )
-                row.update(gmres_s=t_gm, gmres_vs_ours=t_gm / t_ours)
+            # GMRES forced: the iterative alternative used for gamma > 0.95
+            t_gm, _ = _best_of(
+                lambda mdp=mdp, pi=pi: w.occupancy_measure(mdp, pi, solver="gmres"), reps
+            )
+            row.update(gmres_s=t_gm, gmres_vs_ours=t_gm / t_ours)
             t_pow, (rho_pow, iters) = _best_of(lambda mdp=mdp, pi=pi: power_iteration(mdp, pi), reps)
             row.update(
                 power_iteration_s=t_pow,

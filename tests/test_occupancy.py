@@ -181,7 +181,14 @@ def test_sparse_and_dense_and_solvers_agree():
     pi = random_stochastic(np.random.default_rng(0), (dense.n_states, 4))
     a = w.occupancy_measure(dense, pi, solver="lu")
     b = w.occupancy_measure(sparse, pi, solver="gmres")
+    c = w.occupancy_measure(sparse, pi, solver="power")
     np.testing.assert_allclose(a, b, atol=1e-12)
+    np.testing.assert_allclose(a, c, atol=1e-12)
+    big = w.gridworld(40, 40, slip=0.1)  # 1600 states: "auto" iterates
+    pib = random_stochastic(np.random.default_rng(1), (big.n_states, 4))
+    np.testing.assert_allclose(
+        w.occupancy_measure(big, pib), w.occupancy_measure(big, pib, solver="lu"), atol=1e-12
+    )
     np.testing.assert_allclose(a, dense_occupancy(dense, pi), atol=1e-12)
 
 

@@ -73,38 +73,59 @@ def policy_matrix(mdp: FiniteMDP, policy: np.ndarray) -> sp.csr_array:
     return sp.csr_array((pi.ravel(), (rows, cols)), shape=(S, S * A))
 
 
-#: Above this many states the flow equation is solved by GMRES instead of sparse LU
+#: Above this many states the flow equation is solved iteratively instead of by sparse LU
 #: (measured in ``benchmarks/results/occupancy.json``: the LU of a 1000-state Garnet already
 #: costs 17x power iteration, and a 10^4-state Garnet did not finish in 10 minutes).
-DIRECT_SOLVE_MAX_STATES = 1_000
+DIRECT_SOLVE_MAX_STATES = 500
 
 
-def _solve(M: sp.sparray, b: np.ndarray, solver: str = "auto") -> np.ndarray:
-    r"""Solve ``M x = b`` for ``M = I - \gamma X`` with X (sub)stochastic.
+def _solve(X: sp.sparray, b: np.ndarray, gamma: float, solver: str = "auto") -> np.ndarray:
+    r"""Solve :math:`(I - \gamma X)\,x = b` for a sparse (sub)stochastic X (or its transpose).
 
     ``"lu"``: sparse LU (SuperLU, COLAMD ordering) — exact to round-off, and fast while the fill-in
-    stays small (gridworlds, chains, any MDP up to ~10^3 states). ``"gmres"``: restarted GMRES to a
-    relative residual of 1e-13 — we use it because the LU of a random (Garnet) graph fills in
-    catastrophically (10^4 states did not finish in 10 minutes), while the spectrum
-    of ``M`` lies in the disc of radius :math:`\gamma` around 1, where Krylov methods converge
-    in few iterations. ``"auto"`` picks LU up to :data:`DIRECT_SOLVE_MAX_STATES` states.
+    stays small (any MDP up to ~10^3 states, gridworlds up to ~10^4). ``"power"``: the Neumann
+    series :math:`x_{k+1} = b + \gamma X x_k`, an exact contraction with rate :math:`\gamma`
+    (about :math:`\log(10^{-13})/\log\gamma` sparse products: 280 at :math:`\gamma = 0.9`).
+    ``"gmres"``: restarted GMRES, whose iteration count grows far more slowly as
+    :math:`\gamma\to 1`. Both iterative routes stop at an :math:`\ell_1` residual of about
+    1e-12 :math:`\lVert b\rVert_1` (power; GMRES: 1e-13 in :math:`\ell_2`) and GMRES raises
+    if it ends above 1e-11 :math:`\lVert b\rVert_1`. We write the Neumann
+    iteration ourselves (a three-line loop scipy does not ship) because the LU of a random
+    (Garnet) graph fills in catastrophically — a 10^4-state Garnet did not finish in 10 minutes —
+    and, measured in ``benchmarks/results/occupancy.json``, plain iteration beats GMRES at the
+    moderate discounts of our MDPs. ``"auto"``: LU up to :data:`DIRECT_SOLVE_MAX_STATES` states,
+    else power iteration for :math:`\gamma \le 0.95` and GMRES above.
     """
-    n = M.shape[0]
+    n = X.shape[0]
+    X = sp.csr_array(X)
+    # residuals are measured in l1 relative to ||b||_1: ||x - x*||_1 <= ||M x - b||_1 / (1 - gamma)
+    scale = max(float(np.sum(np.abs(b))), 1e-300)
     if solver == "auto":
-        solver = "lu" if n <= DIRECT_SOLVE_MAX_STATES else "gmres"
+        if n <= DIRECT_SOLVE_MAX_STATES:
+            solver = "lu"
+        else:
+            solver = "power" if gamma <= 0.95 else "gmres"
+    if solver not in ("lu", "power", "gmres"):
+        raise ValueError(f"solver: expected 'auto', 'lu', 'power' or 'gmres', got {solver!r}")
+    if solver == "power":
+        x = b.copy()
+        for _ in range(100_000):
+            x_new = b + gamma * (X @ x)
+            done = np.sum(np.abs(x_new - x)) <= 1e-12 * scale  # change == residual of x
+            x = x_new
+            if done:
+                return x
+        raise RuntimeError("power iteration did not converge in 100000 steps; use solver='gmres'")
+    M = (sp.identity(n, format="csr") - gamma * X).tocsr()
     if solver == "lu":
         return np.asarray(spla.spsolve(sp.csc_array(M), b))
-    if solver == "gmres":
-        A = sp.csr_array(M)
-        x, info = spla.gmres(A, b, rtol=1e-13, atol=0.0, restart=50, maxiter=200)
-        resid = np.max(np.abs(A @ x - b))
-        if info != 0 or resid > 1e-10 * max(1.0, np.max(np.abs(b))):
-            raise RuntimeError(
-                f"GMRES did not converge (info={info}, residual {resid:.2e}); "
-                "retry with solver='lu'"
-            )
-        return x
-    raise ValueError(f"solver: expected 'auto', 'lu' or 'gmres', got {solver!r}")
+    x, _ = spla.gmres(M, b, rtol=1e-13, atol=0.0, restart=50, maxiter=200)
+    resid = float(np.sum(np.abs(M @ x - b)))
+    if resid > 1e-11 * scale:
+        raise RuntimeError(
+            f"{solver} did not converge (residual {resid:.2e}); retry with solver='lu'"
+        )
+    return x
 
 
 def state_occupancy(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") -> np.ndarray:
@@ -118,7 +139,7 @@ def state_occupancy(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") ->
     ----------
     mdp : FiniteMDP with S states
     policy : (S, A) array, rows summing to 1
-    solver : ``"auto"``, ``"lu"`` or ``"gmres"`` (see :func:`_solve`)
+    solver : ``"auto"``, ``"lu"``, ``"power"`` or ``"gmres"`` (see :func:`_solve`)
 
     Returns
     -------
@@ -127,9 +148,7 @@ def state_occupancy(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") ->
     mdp = _check_mdp(mdp)
     Pi = policy_matrix(mdp, policy)
     P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    S = mdp.n_states
-    M = sp.identity(S, format="csr") - mdp.gamma * P_pi.T
-    d = _solve(M, (1.0 - mdp.gamma) * np.asarray(mdp.mu0), solver)
+    d = _solve(P_pi.T, (1.0 - mdp.gamma) * np.asarray(mdp.mu0), mdp.gamma, solver)
     # The exact d is >= 0; LU round-off can leave entries of order -1e-17: clip those only.
     return np.clip(d, 0.0, None)
 
@@ -142,14 +161,15 @@ def occupancy_measure(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") 
         d_\pi = (1-\gamma)\,(I - \gamma P_\pi^\top)^{-1}\mu_0,
 
     solved with a sparse LU factorisation of :math:`I - \gamma P_\pi^\top` (never by
-    simulating), or by GMRES on the same sparse system for large MDPs whose LU fills in (see
-    :func:`_solve`), so it scales to :math:`S \sim 10^6` for sparse ``P``.
+    simulating), or iteratively (Neumann series / GMRES) on the same sparse system for large
+    MDPs whose LU fills in (see :func:`_solve`), so it scales to :math:`S \sim 10^6`.
 
     Parameters
     ----------
     mdp : FiniteMDP
     policy : (S, A) array, ``policy[s, a] = pi(a|s)``, rows summing to 1
-    solver : ``"auto"`` (LU up to 1000 states, then GMRES), ``"lu"`` or ``"gmres"``
+    solver : ``"auto"`` (LU up to 500 states, then power iteration, or GMRES for
+        :math:`\gamma > 0.95`), ``"lu"``, ``"power"`` or ``"gmres"``
 
     Returns
     -------

@@ -25,7 +25,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 from scipy.special import logsumexp
 
 from wail_ref._validation import as_policy, as_reward, check_int, check_positive
@@ -93,8 +92,7 @@ def policy_evaluation(
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     Pi = policy_matrix(mdp, pi)
     P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * P_pi
-    v = _solve(M, (pi * r).sum(axis=1))
+    v = _solve(P_pi, (pi * r).sum(axis=1), mdp.gamma)
     return v, _backup(mdp, r, v)
 
 
@@ -116,8 +114,7 @@ def soft_policy_evaluation(
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     Pi = policy_matrix(mdp, pi)
     P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    M = sp.identity(mdp.n_states, format="csr") - mdp.gamma * P_pi
-    v = _solve(M, (pi * (r + alpha * _neg_log_policy(pi))).sum(axis=1))
+    v = _solve(P_pi, (pi * (r + alpha * _neg_log_policy(pi))).sum(axis=1), mdp.gamma)
     return v, _backup(mdp, r, v)
 
 
