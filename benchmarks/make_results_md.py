@@ -223,15 +223,38 @@ else:
             for task, rows in tasks.items():
                 out.append(f"\n**{task}** (normalised score, mean ± std over seeds):\n")
                 if isinstance(rows, dict):
-                    Ns = sorted({int(n) for v in rows.values() if isinstance(v, dict) for n in v})
-                    out.append("| learner | " + " | ".join(f"N = {n}" for n in Ns) + " |")
-                    out.append("|---|" + "---|" * len(Ns))
+                    Ns = next(iter(rows.values()))["N"]
+                    out.append("| learner | " + " | ".join(f"N = {n}" for n in Ns) + " | wall time / fit (s) | env samples |")
+                    out.append("|---|" + "---|" * (len(Ns) + 2))
                     for learner, v in rows.items():
-                        cells = []
-                        for n in Ns:
-                            c = v.get(str(n), v.get(n, {})) if isinstance(v, dict) else {}
-                            cells.append(f"{f(c.get('mean'))} ± {f(c.get('std'))}" if isinstance(c, dict) else f(c))
-                        out.append(f"| {learner} | " + " | ".join(cells) + " |")
+                        cells = [f"{f(m, 2)} ± {f(sd, 2)}" for m, sd in zip(v["mean"], v["std"], strict=True)]
+                        wt = f(float(sum(v["wall_time_s_mean"]) / len(v["wall_time_s_mean"])), 2)
+                        out.append(f"| {learner} | " + " | ".join(cells) + f" | {wt} | {f(v['env_samples'][0])} |")
+            out.append(f"\nSeeds: {len(d.get('seeds', []))}; whole script {f(d.get('total_wall_time_s'), 0)} s.\n")
+            tr = d.get("reward_transfer") or {}
+            if tr:
+                cols = list(next(iter(tr.values())).keys())
+                out.append("\n**Reward transfer** (re-plan with soft RL on each learned reward — or run the "
+                           "learned policy as is — under changed dynamics; true normalised score, mean ± std):\n")
+                out.append("| setting | " + " | ".join(cols) + " |")
+                out.append("|---|" + "---|" * len(cols))
+                for key, row in tr.items():
+                    out.append(f"| {key.replace('|', ', ')} | " + " | ".join(
+                        f"{f(row[c]['mean'], 2)} ± {f(row[c]['std'], 2)}" for c in cols) + " |")
+            ex = d.get("exact_wail_vs_apprenticeship") or {}
+            if ex:
+                out.append("\n**Exact-mode WAIL vs `wasserstein_apprenticeship`** (objective −λH + W):\n")
+                out.append("| setting | WAIL objective | exact optimum | ‖ρ − ρ*‖₁ | WAIL score | optimum score |")
+                out.append("|---|---|---|---|---|---|")
+                for key, r in ex.items():
+                    out.append(f"| {key.replace('|', ', ')} | {f(r['wail_objective'], 4)} | {f(r['optimum_objective'], 4)} | "
+                               f"{f(r['rho_l1_distance'], 3)} | {f(r['wail_score'], 3)} | {f(r['optimum_score'], 3)} |")
+            out.append(
+                "\n*Finding.* In these tabular tasks sampled WAIL does **not** beat GAIL: it ties on the "
+                "gridworlds and trails on the Garnet and recovery tasks, and its sampled reward transfers "
+                "worse than GAIL's. The exact-mode WAIL reward and the exact W1 optimum do transfer "
+                "well (rows `WAIL-exact-reward`, `W1-optimum-reward`). Exact-mode WAIL approaches the exact "
+                "optimum as ε shrinks but does not land on it (the ε-regularised fixed point differs).\n")
         else:
             out.append("> The file's layout is not the one this page knows; read it directly.\n")
     except Exception as e:
