@@ -1,0 +1,146 @@
+"""Benchmark: end-to-end WAIL / GAIL training throughput vs stepping the same vector env.
+
+Run from the repository root (about a minute)::
+
+    OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous [--env hopper]
+
+Baseline: the :class:`~gymnasium.vector.SyncVectorEnv` that training uses (same task, same
+number of sub-environments, SAME_STEP autoreset) stepped with uniform random actions. Measured:
+``continuous.train.Trainer.adversarial_iteration`` (sampling with the policy, reward steps,
+TRPO with GAE and value regression) for ``--iterations`` iterations, timing the sampling part
+separately. Baseline and training alternate in ``--rounds`` rounds (baseline, WAIL, GAIL) in
+one process; ratios are per round (same load), and medians over rounds are reported. Writes
+``benchmarks/results/bench_continuous.json`` with env-steps/s, ratios, the time split, peak
+memory and the machine's load average (other processes on a shared machine slow everything).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from benchmarks._machine import peak_rss_mib, write_result
+from continuous.demos import Demonstrations, save_demos, shipped_demos_path
+from continuous.envs import env_spec, make_vector_env
+from continuous.networks import make_policy
+from continuous.train import TrainConfig, Trainer
+
+
+def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0) -> float:
+    """Env-steps/s of the vector env under uniform random actions."""
+    envs = make_vector_env(env, n_envs, seed)
+    envs.reset(seed=seed)
+    envs.action_space.seed(seed)
+    t0 = time.perf_counter()
+    for _ in range(n_steps // n_envs):
+        envs.step(envs.action_space.sample())
+    dt = time.perf_counter() - t0
+    envs.close()
+    return (n_steps // n_envs) * n_envs / dt
+
+
+class _TimedTrainer:
+    """A Trainer whose ``adversarial_iteration`` calls can be timed in rounds."""
+
+    def __init__(self, cfg: TrainConfig, run_dir: Path):
+        self.tr = Trainer(cfg, run_dir)
+        self.tr.adversarial_iteration()  # warm-up (first-call allocations)
+        self.sample_time = 0.0
+        orig = self.tr.sampler.collect
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            out = orig(*a, **k)
+            self.sample_time += time.perf_counter() - t
+            return out
+
+        self.tr.sampler.collect = timed
+
+    def round(self, iterations: int) -> dict:
+        """Env-steps/s of ``iterations`` iterations and the share spent sampling."""
+        self.sample_time = 0.0
+        s0 = self.tr.steps_done
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            self.tr.adversarial_iteration()
+        dt = time.perf_counter() - t0
+        steps = self.tr.steps_done - s0
+        return {"steps": steps, "seconds": dt, "steps_per_s": steps / dt,
+                "sampling_fraction": self.sample_time / dt}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--env", default="hopper")
+    p.add_argument("--iterations", type=int, default=3, help="iterations per round")
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--n-envs", type=int, default=16)
+    p.add_argument("--steps-per-env", type=int, default=320)
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    spec = env_spec(a.env)
+    with tempfile.TemporaryDirectory() as tmp:
+        demo_file = shipped_demos_path(a.env)
+        demo_note = "shipped"
+        if not demo_file.exists():  # throughput does not depend on demo quality
+            torch.manual_seed(0)
+            demo_file = Path(tmp) / "demos.npz"
+            save_demos(Demonstrations.from_policy(make_policy(spec), spec, 2), demo_file)
+            demo_note = "untrained-policy demos (no shipped demos yet)"
+        n_steps = a.iterations * a.n_envs * a.steps_per_env
+        load_before = os.getloadavg()
+        trainers = {}
+        for algo in ("wail", "gail"):
+            cfg = TrainConfig(env=a.env, algo=algo, demos=1, demo_file=str(demo_file),
+                              n_envs=a.n_envs, steps_per_env=a.steps_per_env, progress=False)
+            rd = Path(tmp) / algo
+            rd.mkdir()
+            trainers[algo] = _TimedTrainer(cfg, rd)
+        rounds: list[dict] = []
+        for k in range(a.rounds):  # interleaved, so that load changes hit all three alike
+            rec = {"random_stepping_steps_per_s": random_stepping(a.env, a.n_envs, n_steps, k)}
+            for algo, t in trainers.items():
+                rec[algo] = t.round(a.iterations)
+            rounds.append(rec)
+    base = [r["random_stepping_steps_per_s"] for r in rounds]
+    res = {}
+    for algo in trainers:
+        ratios = [r[algo]["steps_per_s"] / r["random_stepping_steps_per_s"] for r in rounds]
+        res[algo] = {
+            "steps_per_s_median": float(np.median([r[algo]["steps_per_s"] for r in rounds])),
+            "ratio_to_random_stepping_median": float(np.median(ratios)),
+            "ratio_per_round": ratios,
+            "sampling_fraction_median": float(np.median(
+                [r[algo]["sampling_fraction"] for r in rounds])),
+        }
+    payload = {
+        "env_id": spec.env_id,
+        "n_envs": a.n_envs,
+        "steps_per_iteration": a.n_envs * a.steps_per_env,
+        "iterations_per_round": a.iterations,
+        "rounds": rounds,
+        "demos": demo_note,
+        "random_stepping_steps_per_s_median": float(np.median(base)),
+        "training": res,
+        "peak_rss_mib": peak_rss_mib(),
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
+        "torch_threads": torch.get_num_threads(),
+        "minutes_per_1M_steps_wail": 1e6 / res["wail"]["steps_per_s_median"] / 60,
+    }
+    out = write_result("bench_continuous", payload)
+    print(out)
+    print({k: (round(v["steps_per_s_median"]), round(v["ratio_to_random_stepping_median"], 3))
+           for k, v in res.items()}, "random:", [round(b) for b in base],
+          "peak MiB", round(payload["peak_rss_mib"]), "load", np.round(load_before, 2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,285 @@
+"""Demonstration files: one documented format, a validated loader, shipped data access.
+
+File format (``numpy.savez_compressed``), for ``n`` trajectories with ``L`` transitions in all:
+
+=======================  ======================  ===========================================
+key                      shape / dtype           meaning
+=======================  ======================  ===========================================
+``observations``         (L, obs_dim) float32    :math:`s_t` of every transition, trajectory
+                                                 after trajectory
+``actions``              (L, act_dim) float32    the action the environment received (Box:
+                         or (L,) int64           clipped to the bounds; Discrete: index)
+``rewards``              (L,) float32            true reward (evaluation only, never learned)
+``episode_boundaries``   (n + 1,) int64          trajectory k is rows ``b[k]:b[k+1]``;
+                                                 ``b[0] = 0``, ``b[n] = L``, increasing
+``terminated``           (n,) bool               trajectory k ended in a terminal state (not
+                                                 by the time limit), see absorbing states in
+                                                 :mod:`continuous.rewards`
+``final_observations``   (n, obs_dim) float32    the observation after the last action
+``env_id``               () str                  gymnasium id the demos were recorded on
+=======================  ======================  ===========================================
+
+:func:`load_demos` checks every key, dtype, shape and finiteness and that the file belongs to
+the environment asked for, and raises ``FileNotFoundError`` / ``ValueError`` naming the
+problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from continuous.envs import EnvSpec, env_spec, resolve_env_id, short_name
+
+DATA_DIR = Path(__file__).resolve().parent / "data"
+
+_KEYS = ("observations", "actions", "rewards", "episode_boundaries", "terminated",
+         "final_observations", "env_id")
+
+
+def _readonly(x: np.ndarray) -> np.ndarray:
+    x = np.array(x, copy=True)
+    x.setflags(write=False)
+    return x
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """Expert trajectories in the file format above (read-only arrays, checked on creation)."""
+
+    observations: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    episode_boundaries: np.ndarray
+    terminated: np.ndarray
+    final_observations: np.ndarray
+    env_id: str
+
+    def __post_init__(self):
+        obs = np.asarray(self.observations)
+        if obs.ndim != 2:
+            raise ValueError(f"observations must be (L, obs_dim), got shape {obs.shape}")
+        length = obs.shape[0]
+        if length == 0:
+            raise ValueError("demonstrations are empty: observations has 0 rows")
+        b = np.asarray(self.episode_boundaries)
+        if b.ndim != 1 or b.shape[0] < 2:
+            raise ValueError(f"episode_boundaries must be (n + 1,) with n >= 1, got {b.shape}")
+        if not np.issubdtype(b.dtype, np.integer):
+            raise ValueError(f"episode_boundaries must be integers, got dtype {b.dtype}")
+        if b[0] != 0 or b[-1] != length or np.any(np.diff(b) <= 0):
+            raise ValueError(
+                "episode_boundaries must increase strictly from 0 to the number of transitions "
+                f"({length}); got first {b[0]}, last {b[-1]}, min step {np.diff(b).min()}"
+            )
+        n = b.shape[0] - 1
+        act = np.asarray(self.actions)
+        if act.shape[0] != length or act.ndim not in (1, 2):
+            raise ValueError(
+                f"actions must be (L,) or (L, act_dim) with L = {length}, got shape {act.shape}"
+            )
+        checks = (("rewards", self.rewards, (length,)), ("terminated", self.terminated, (n,)),
+                  ("final_observations", self.final_observations, (n, obs.shape[1])))
+        for name, x, shape in checks:
+            if np.asarray(x).shape != shape:
+                raise ValueError(f"{name} has shape {np.asarray(x).shape}, expected {shape}")
+        for name in ("observations", "actions", "rewards", "final_observations"):
+            x = np.asarray(getattr(self, name))
+            if not np.issubdtype(x.dtype, np.number):
+                raise ValueError(f"{name} must be numeric, got dtype {x.dtype}")
+            if not np.all(np.isfinite(x)):
+                bad = int(np.sum(~np.isfinite(x)))
+                raise ValueError(f"{name} contains {bad} NaN/inf entries")
+        if np.asarray(self.terminated).dtype != bool:
+            raise ValueError(f"terminated must be bool, got dtype {np.asarray(self.terminated).dtype}")
+        for name in ("observations", "actions", "rewards", "episode_boundaries", "terminated",
+                     "final_observations"):
+            object.__setattr__(self, name, _readonly(getattr(self, name)))
+        object.__setattr__(self, "env_id", str(self.env_id))
+
+    @property
+    def n_trajectories(self) -> int:
+        """Number of trajectories n."""
+        return int(self.episode_boundaries.shape[0] - 1)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """(n,) lengths of the trajectories."""
+        return np.diff(self.episode_boundaries)
+
+    @property
+    def returns(self) -> np.ndarray:
+        """(n,) undiscounted true returns of the trajectories."""
+        return np.add.reduceat(self.rewards.astype(np.float64), self.episode_boundaries[:-1])
+
+    @property
+    def episode_step(self) -> np.ndarray:
+        """(L,) index of each transition inside its trajectory."""
+        return np.arange(self.observations.shape[0]) - np.repeat(
+            self.episode_boundaries[:-1], self.lengths
+        )
+
+    def first(self, n: int) -> Demonstrations:
+        """The first ``n`` trajectories (``--demos N``)."""
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"number of demonstrations must be a positive int, got {n!r}")
+        if n > self.n_trajectories:
+            raise ValueError(
+                f"asked for {n} demonstrations, the file has only {self.n_trajectories}"
+            )
+        end = int(self.episode_boundaries[n])
+        return Demonstrations(
+            self.observations[:end], self.actions[:end], self.rewards[:end],
+            self.episode_boundaries[: n + 1], self.terminated[:n],
+            self.final_observations[:n], self.env_id,
+        )
+
+    def check_spec(self, spec: EnvSpec) -> None:
+        """Raise ``ValueError`` unless the demos fit the env: id, observation and action dims,
+        action dtype and range."""
+        if self.env_id != spec.env_id:
+            raise ValueError(f"demonstrations were recorded on {self.env_id!r}, not {spec.env_id!r}")
+        if self.observations.shape[1] != spec.obs_dim:
+            raise ValueError(
+                f"observations have dimension {self.observations.shape[1]}, "
+                f"{spec.env_id} has {spec.obs_dim}"
+            )
+        a = self.actions
+        if spec.discrete:
+            if a.ndim != 1 or not np.issubdtype(a.dtype, np.integer):
+                raise ValueError(
+                    f"{spec.env_id} has Discrete actions: actions must be (L,) integers, "
+                    f"got shape {a.shape} dtype {a.dtype}"
+                )
+            if a.min() < 0 or a.max() >= spec.act_dim:
+                raise ValueError(
+                    f"actions must lie in [0, {spec.act_dim}), got range [{a.min()}, {a.max()}]"
+                )
+        else:
+            if a.ndim != 2 or a.shape[1] != spec.act_dim:
+                raise ValueError(
+                    f"actions have shape {a.shape}, {spec.env_id} needs (L, {spec.act_dim})"
+                )
+            lo, hi = np.asarray(spec.action_low), np.asarray(spec.action_high)
+            if np.any(a < lo - 1e-6) or np.any(a > hi + 1e-6):
+                raise ValueError(f"actions lie outside the action bounds [{lo}, {hi}]")
+
+    @classmethod
+    def from_policy(cls, policy, spec: EnvSpec, n_trajectories: int, seed: int = 0,
+                    deterministic: bool = True) -> Demonstrations:
+        """Record ``n_trajectories`` episodes of ``policy`` (mean / arg-max action if
+        ``deterministic``); episode k is seeded with ``seed + k``."""
+        import gymnasium as gym
+        import torch
+
+        from continuous.rollout import env_action
+
+        env = gym.make(spec.env_id)
+        obs_l, act_l, rew_l, bounds, term, finals = [], [], [], [0], [], []
+        gen = torch.Generator().manual_seed(seed)
+        for k in range(n_trajectories):
+            obs, _ = env.reset(seed=seed + k)
+            while True:
+                with torch.no_grad():
+                    o = torch.as_tensor(obs, dtype=torch.float32)[None]
+                    if deterministic:
+                        a = policy.mode(o)[0]
+                    elif spec.discrete:
+                        a = torch.multinomial(policy.dist(o).probs, 1, generator=gen)[0, 0]
+                    else:
+                        dd = policy.dist(o).base_dist
+                        a = (dd.loc + dd.scale * torch.randn(dd.loc.shape, generator=gen))[0]
+                a = env_action(spec, a.numpy())
+                nxt, r, te, tr, _ = env.step(a)
+                obs_l.append(obs)
+                act_l.append(a)
+                rew_l.append(r)
+                obs = nxt
+                if te or tr:
+                    bounds.append(len(obs_l))
+                    term.append(bool(te))
+                    finals.append(nxt)
+                    break
+        env.close()
+        return cls(
+            np.asarray(obs_l, dtype=np.float32),
+            np.asarray(act_l, dtype=np.int64 if spec.discrete else np.float32),
+            np.asarray(rew_l, dtype=np.float32),
+            np.asarray(bounds, dtype=np.int64),
+            np.asarray(term, dtype=bool),
+            np.asarray(finals, dtype=np.float32),
+            spec.env_id,
+        )
+
+
+def save_demos(demos: Demonstrations, path: str | os.PathLike) -> None:
+    """Write ``demos`` in the file format above (atomic: temporary file, then rename)."""
+    import io
+
+    from continuous._io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    np.savez_compressed(
+        buf,
+        observations=demos.observations,
+        actions=demos.actions,
+        rewards=demos.rewards,
+        episode_boundaries=demos.episode_boundaries,
+        terminated=demos.terminated,
+        final_observations=demos.final_observations,
+        env_id=np.array(demos.env_id),
+    )
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def shipped_demos_path(env: str) -> Path:
+    """Path of the demonstrations shipped for ``env`` (``continuous/data/{env}/demos.npz``)."""
+    return DATA_DIR / short_name(resolve_env_id(env)) / "demos.npz"
+
+
+def load_demos(
+    path: str | os.PathLike, env: str | EnvSpec | None = None, n_trajectories: int | None = None
+) -> Demonstrations:
+    """Load and validate a demonstration file.
+
+    Parameters
+    ----------
+    path : the ``.npz`` file.
+    env : short name, gymnasium id or :class:`EnvSpec` to check the demos against (optional).
+    n_trajectories : keep only the first N trajectories (``None``: all).
+
+    Raises
+    ------
+    FileNotFoundError : the file does not exist.
+    ValueError : a key is missing, a shape/dtype is wrong, values are NaN/inf, the file is
+        empty, or it belongs to another environment.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"demonstration file not found: {path}")
+    try:
+        with np.load(path, allow_pickle=False) as f:
+            files = list(f.files)
+            data = {k: f[k] for k in _KEYS if k in files}
+    except Exception as e:  # not a zip, pickled objects, truncated file
+        raise ValueError(f"{path} is not a readable .npz demonstration file: {e}") from None
+    missing = [k for k in _KEYS if k not in data]
+    if missing:
+        raise ValueError(f"{path}: missing keys {missing} (has {sorted(files)})")
+    data["env_id"] = str(data["env_id"])
+    try:
+        demos = Demonstrations(**data)
+    except ValueError as e:
+        raise ValueError(f"{path}: {e}") from None
+    if env is not None:
+        spec = env if isinstance(env, EnvSpec) else env_spec(env)
+        try:
+            demos.check_spec(spec)
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+    if n_trajectories is not None:
+        demos = demos.first(n_trajectories)
+    return demos

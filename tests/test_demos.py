@@ -1,0 +1,171 @@
+"""Demonstration files: round trip, --demos N, and every loader error named clearly."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from continuous.demos import (
+    Demonstrations,
+    load_demos,
+    save_demos,
+    shipped_demos_path,
+)
+from continuous.envs import env_spec
+from continuous.networks import make_policy
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def cartpole_demos():
+    spec = env_spec("cartpole")
+    torch.manual_seed(0)
+    return Demonstrations.from_policy(make_policy(spec), spec, 3, seed=0)
+
+
+def _raw(d):
+    return dict(observations=d.observations, actions=d.actions, rewards=d.rewards,
+                episode_boundaries=d.episode_boundaries, terminated=d.terminated,
+                final_observations=d.final_observations, env_id=np.array(d.env_id))
+
+
+def _write(tmp_path, **fields):
+    p = tmp_path / "d.npz"
+    np.savez(p, **fields)
+    return p
+
+
+def test_roundtrip_and_first_n(tmp_path, cartpole_demos):
+    p = tmp_path / "demos.npz"
+    save_demos(cartpole_demos, p)
+    d = load_demos(p, "cartpole")
+    np.testing.assert_array_equal(d.observations, cartpole_demos.observations)
+    np.testing.assert_array_equal(d.episode_boundaries, cartpole_demos.episode_boundaries)
+    one = load_demos(p, "cartpole", n_trajectories=1)
+    assert one.n_trajectories == 1
+    assert one.observations.shape[0] == cartpole_demos.lengths[0]
+    np.testing.assert_array_equal(one.observations, d.observations[: d.lengths[0]])
+    # CartPole pays 1 per step
+    np.testing.assert_allclose(d.returns, d.lengths)
+    assert not d.observations.flags.writeable
+    # a random policy falls: every trajectory terminated (not truncated at 500)
+    assert d.terminated.all() and (d.lengths < 500).all()
+
+
+def test_episode_step(cartpole_demos):
+    st = cartpole_demos.episode_step
+    b = cartpole_demos.episode_boundaries
+    assert (st[b[:-1]] == 0).all()
+    assert st[b[1] - 1] == cartpole_demos.lengths[0] - 1
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="not found"):
+        load_demos(tmp_path / "nope.npz")
+
+
+def test_wrong_env(tmp_path, cartpole_demos):
+    p = _write(tmp_path, **_raw(cartpole_demos))
+    with pytest.raises(ValueError, match="recorded on 'CartPole-v1', not 'Acrobot-v1'"):
+        load_demos(p, "acrobot")
+
+
+def test_wrong_observation_dims(tmp_path, cartpole_demos):
+    raw = _raw(cartpole_demos)
+    raw["env_id"] = np.array("Hopper-v5")
+    raw["actions"] = np.zeros((raw["observations"].shape[0], 3), np.float32)
+    p = _write(tmp_path, **raw)
+    with pytest.raises(ValueError, match="observations have dimension 4, Hopper-v5 has 11"):
+        load_demos(p, "hopper")
+
+
+def test_wrong_action_dims_and_range(tmp_path, cartpole_demos):
+    raw = _raw(cartpole_demos)
+    raw["actions"] = raw["actions"].astype(np.float32)
+    with pytest.raises(ValueError, match="Discrete actions"):
+        load_demos(_write(tmp_path, **raw), "cartpole")
+    raw = _raw(cartpole_demos)
+    raw["actions"] = raw["actions"] + 5
+    with pytest.raises(ValueError, match=r"actions must lie in \[0, 2\)"):
+        load_demos(_write(tmp_path, **raw), "cartpole")
+
+
+def test_nan(tmp_path, cartpole_demos):
+    raw = _raw(cartpole_demos)
+    raw["observations"] = raw["observations"].copy()
+    raw["observations"][3, 1] = np.nan
+    with pytest.raises(ValueError, match="observations contains 1 NaN/inf"):
+        load_demos(_write(tmp_path, **raw))
+
+
+def test_empty(tmp_path):
+    raw = dict(observations=np.zeros((0, 4), np.float32), actions=np.zeros(0, np.int64),
+               rewards=np.zeros(0, np.float32), episode_boundaries=np.array([0, 0]),
+               terminated=np.zeros(1, bool), final_observations=np.zeros((1, 4), np.float32),
+               env_id=np.array("CartPole-v1"))
+    with pytest.raises(ValueError, match="empty"):
+        load_demos(_write(tmp_path, **raw))
+
+
+def test_missing_key_and_bad_boundaries(tmp_path, cartpole_demos):
+    raw = _raw(cartpole_demos)
+    del raw["terminated"]
+    with pytest.raises(ValueError, match=r"missing keys \['terminated'\]"):
+        load_demos(_write(tmp_path, **raw))
+    raw = _raw(cartpole_demos)
+    raw["episode_boundaries"] = raw["episode_boundaries"][::-1].copy()
+    with pytest.raises(ValueError, match="episode_boundaries must increase"):
+        load_demos(_write(tmp_path, **raw))
+
+
+def test_too_many_demos_requested(tmp_path, cartpole_demos):
+    p = tmp_path / "d.npz"
+    save_demos(cartpole_demos, p)
+    with pytest.raises(ValueError, match="asked for 4 demonstrations, the file has only 3"):
+        load_demos(p, n_trajectories=4)
+    with pytest.raises(ValueError, match="positive int"):
+        load_demos(p, n_trajectories=0)
+
+
+def test_corrupt_file(tmp_path):
+    p = tmp_path / "bad.npz"
+    p.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not a readable"):
+        load_demos(p)
+
+
+def test_box_actions_out_of_bounds(tmp_path):
+    spec = env_spec("hopper")
+    torch.manual_seed(0)
+    d = Demonstrations.from_policy(make_policy(spec), spec, 1, seed=0)
+    raw = _raw(d)
+    raw["actions"] = raw["actions"] * 0 + 2.0
+    with pytest.raises(ValueError, match="outside the action bounds"):
+        load_demos(_write(tmp_path, **raw), "hopper")
+
+
+@pytest.mark.parametrize("env", ["cartpole", "acrobot", "mountaincar", "hopper"])
+def test_shipped_demos_are_valid_and_match_stats(env):
+    p = shipped_demos_path(env)
+    if not p.exists():
+        pytest.skip(f"no shipped demos for {env}")
+    d = load_demos(p, env)
+    stats = json.loads((p.parent / "stats.json").read_text())
+    assert d.n_trajectories == stats["demos"]["n_trajectories"] >= (
+        25 if env == "hopper" else 10)
+    np.testing.assert_allclose(d.returns.mean(), stats["demos"]["mean_return"], rtol=1e-6)
+    assert stats["expert_return"]["n_episodes"] == stats["random_return"]["n_episodes"] == 50
+    assert stats["expert_return"]["mean"] > stats["random_return"]["mean"]
+
+
+def test_shipped_hopper_expert_is_strong():
+    p = shipped_demos_path("hopper").parent / "stats.json"
+    if not p.exists():
+        pytest.skip("no shipped Hopper expert")
+    stats = json.loads(p.read_text())
+    assert stats["expert_return"]["n_episodes"] == 50
+    assert stats["expert_return"]["mean"] >= 3000
+    d = load_demos(shipped_demos_path("hopper"), "hopper", n_trajectories=1)
+    assert d.lengths[0] == 1000  # the single demonstration of --demos 1 is a full episode

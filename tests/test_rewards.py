@@ -1,0 +1,275 @@
+"""Learned rewards: the continuous WAIL loss equals wail_ref's tabular objective, GAIL's loss,
+absorbing-state weights, and invariance of the policy update to the potential's constant."""
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+from scipy.spatial.distance import cdist
+from scipy.special import expit
+
+from continuous.envs import EnvSpec
+from continuous.networks import GaussianPolicy, ValueNet
+from continuous.rewards import (
+    FeatureScaler,
+    OccupancySamples,
+    gail_discriminator_loss,
+    gail_reward,
+    ground_cost,
+    policy_rewards,
+    reward_inputs,
+    rollout_samples,
+    wail_dual_objective,
+)
+from continuous.rollout import RolloutBatch
+from continuous.trpo import compute_gae, flat_params, update_policy
+from wail_ref import gridworld, occupancy_measure
+from wail_ref.costs import euclidean_cost
+from wail_ref.regularized import maximize_ot_dual, ot_dual_objective
+
+torch.set_num_threads(1)
+pytestmark = pytest.mark.filterwarnings("ignore:Converting a tensor with requires_grad")
+
+
+class TableReward(torch.nn.Module):
+    """r(x) = table[index of the key row equal to x] (a tabular reward as a 'network')."""
+
+    def __init__(self, keys: torch.Tensor, values: torch.Tensor):
+        super().__init__()
+        self.keys = keys
+        self.table = torch.nn.Parameter(values.clone().double())
+
+    def forward(self, x):
+        idx = torch.cdist(x.double(), self.keys.double()).argmin(1)
+        return self.table[idx]
+
+
+def _grid_problem(seed=0):
+    mdp = gridworld(3, 3, slip=0.1, gamma=0.9)
+    rng = np.random.default_rng(seed)
+    pi = rng.dirichlet(np.ones(4), size=mdp.n_states)
+    pi_e = rng.dirichlet(np.ones(4) * 0.3, size=mdp.n_states)
+    a = occupancy_measure(mdp, pi).ravel()
+    b = occupancy_measure(mdp, pi_e).ravel()
+    feats = mdp.sa_features()
+    return mdp, feats, a, b
+
+
+def _samples(feats, w):
+    return OccupancySamples(torch.as_tensor(feats, dtype=torch.float32),
+                            torch.zeros(len(w), dtype=torch.bool), torch.as_tensor(w))
+
+
+@pytest.mark.parametrize("regularization,eps", [("l2", 0.1), ("l2", 0.01), ("entropic", 0.5)])
+def test_wail_loss_equals_tabular_objective_on_exact_occupancies(regularization, eps):
+    _, feats, a, b = _grid_problem()
+    rng = np.random.default_rng(1)
+    r = rng.normal(size=len(a))
+    scaler = FeatureScaler.identity(feats.shape[1])
+    src, tgt = _samples(feats, a), _samples(feats, b)
+    keys = reward_inputs(src.features, src.absorbing, scaler)
+    net = TableReward(keys, torch.as_tensor(r))
+    got = float(wail_dual_objective(net, src, tgt, scaler, eps, regularization))
+    # route 2: wail_ref's tabular objective on the same measures and metric
+    c = euclidean_cost(feats)
+    tab = float(ot_dual_objective(torch.as_tensor(r), torch.as_tensor(r), torch.as_tensor(c),
+                                  eps, regularization, torch.as_tensor(a), torch.as_tensor(b)))
+    # route 3: the formula of Eq. (reg_ot) written out in numpy
+    z = r[None, :] - r[:, None] - cdist(feats, feats)
+    om = (-np.maximum(z, 0) ** 2 / (4 * eps) if regularization == "l2"
+          else -eps * np.exp(z / eps))
+    ref = b @ r - a @ r + a @ om @ b
+    assert got == pytest.approx(tab, rel=1e-6, abs=1e-9)
+    assert got == pytest.approx(ref, rel=1e-6, abs=1e-9)
+
+
+def test_wail_loss_maximum_equals_tabular_maximum():
+    _, feats, a, b = _grid_problem(seed=3)
+    eps = 0.2
+    scaler = FeatureScaler.identity(feats.shape[1])
+    src, tgt = _samples(feats, a), _samples(feats, b)
+    net = TableReward(reward_inputs(src.features, src.absorbing, scaler),
+                      torch.zeros(len(a)))
+    opt = torch.optim.LBFGS(net.parameters(), max_iter=500, tolerance_grad=1e-12,
+                            tolerance_change=1e-14, line_search_fn="strong_wolfe")
+
+    def closure():
+        opt.zero_grad()
+        loss = -wail_dual_objective(net, src, tgt, scaler, eps)
+        loss.backward()
+        return loss
+
+    for _ in range(5):
+        opt.step(closure)
+    got = float(wail_dual_objective(net, src, tgt, scaler, eps))
+    ref = maximize_ot_dual(a, b, euclidean_cost(feats), eps).value
+    assert got == pytest.approx(ref, rel=1e-5, abs=1e-7)
+
+
+def test_minibatch_objective_is_unbiased():
+    _, feats, a, b = _grid_problem(seed=4)
+    eps = 0.1
+    scaler = FeatureScaler.identity(feats.shape[1])
+    src, tgt = _samples(feats, a), _samples(feats, b)
+    r = torch.as_tensor(np.random.default_rng(0).normal(size=len(a)))
+    net = TableReward(reward_inputs(src.features, src.absorbing, scaler), r)
+    full = float(wail_dual_objective(net, src, tgt, scaler, eps))
+    g = torch.Generator().manual_seed(0)
+    vals = [float(wail_dual_objective(net, src.sample(64, g), tgt.sample(64, g), scaler, eps))
+            for _ in range(300)]
+    se = np.std(vals) / np.sqrt(len(vals))
+    assert abs(np.mean(vals) - full) < 4 * se + 1e-9
+
+
+def test_ground_cost_with_absorbing_states():
+    x = OccupancySamples(torch.tensor([[0.0, 0.0], [0.0, 0.0]]), torch.tensor([False, True]),
+                         torch.tensor([0.5, 0.5], dtype=torch.float64))
+    y = OccupancySamples(torch.tensor([[3.0, 4.0], [0.0, 0.0]]), torch.tensor([False, True]),
+                         torch.tensor([0.5, 0.5], dtype=torch.float64))
+    c = ground_cost(x, y, FeatureScaler.identity(2), absorbing_cost=7.0)
+    np.testing.assert_allclose(c.numpy(), [[5.0, 7.0], [7.0, 0.0]])
+
+
+def test_gail_loss_and_reward_closed_form():
+    torch.manual_seed(0)
+    feats = torch.randn(5, 3)
+    w_s = torch.tensor([0.1, 0.2, 0.3, 0.4, 0.0], dtype=torch.float64)
+    w_t = torch.tensor([0.2, 0.2, 0.2, 0.2, 0.2], dtype=torch.float64)
+    no_abs = torch.zeros(5, dtype=torch.bool)
+    src, tgt = OccupancySamples(feats, no_abs, w_s), OccupancySamples(feats, no_abs, w_t)
+    disc = torch.nn.Linear(4, 1)
+    net = lambda x: disc(x).squeeze(-1)  # noqa: E731
+    scaler = FeatureScaler.identity(3)
+    f = net(reward_inputs(feats, no_abs, scaler)).detach().double().numpy()
+    d = expit(f)  # D = probability of "policy"
+    ref = -(w_s.numpy() @ np.log(d)) - (w_t.numpy() @ np.log(1 - d))
+    got = float(gail_discriminator_loss(net, src, tgt, scaler))
+    assert got == pytest.approx(ref, rel=1e-6)
+    np.testing.assert_allclose(gail_reward(torch.as_tensor(f)).numpy(), -np.log(d), rtol=1e-6)
+
+
+SPEC = EnvSpec("Fake-v0", obs_dim=2, discrete=False, act_dim=1, action_low=(-1.0,),
+               action_high=(1.0,), max_episode_steps=10)
+
+
+def _batch(term_at=2, t_=5):
+    rng = np.random.default_rng(0)
+    terminated = np.zeros((t_, 1), bool)
+    terminated[term_at, 0] = True
+    step = np.array([[0], [1], [2], [0], [1]])[:t_]
+    return RolloutBatch(
+        obs=rng.normal(size=(t_, 1, 2)), actions=rng.uniform(-1, 1, size=(t_, 1, 1)),
+        next_obs=rng.normal(size=(t_, 1, 2)), rewards=np.ones((t_, 1)), terminated=terminated,
+        truncated=np.zeros((t_, 1), bool), episode_step=step, episode_returns=(3.0,),
+        episode_lengths=(3,),
+    )
+
+
+def test_rollout_samples_absorbing_weights():
+    # an episode that terminated after 3 of 10 steps would have spent 7 steps absorbed
+    s = rollout_samples(_batch(), SPEC)
+    assert s.absorbing.tolist() == [False] * 5 + [True]
+    np.testing.assert_allclose(s.weights.numpy(), np.array([1, 1, 1, 1, 1, 7]) / 12)
+    assert float(s.features[-1].abs().sum()) == 0.0
+    s0 = rollout_samples(_batch(), SPEC, use_absorbing=False)
+    np.testing.assert_allclose(s0.weights.numpy(), np.full(5, 0.2))
+
+
+def test_dual_objective_invariant_to_reward_constant():
+    _, feats, a, b = _grid_problem(seed=5)
+    scaler = FeatureScaler.identity(feats.shape[1])
+    src, tgt = _samples(feats, a), _samples(feats, b)
+    r = torch.as_tensor(np.random.default_rng(2).normal(size=len(a)))
+    keys = reward_inputs(src.features, src.absorbing, scaler)
+    v0 = float(wail_dual_objective(TableReward(keys, r), src, tgt, scaler, 0.1))
+    v1 = float(wail_dual_objective(TableReward(keys, r + 123.0), src, tgt, scaler, 0.1))
+    assert v0 == pytest.approx(v1, rel=1e-9, abs=1e-9)
+
+
+def test_policy_rewards_shift_and_absorbing_value():
+    batch = _batch()
+
+    def r_fn(feat, absorbing):
+        return np.where(absorbing.numpy(), -2.0, feat[:, 0].numpy())
+
+    def r_fn_c(feat, absorbing):
+        return r_fn(feat, absorbing) + 5.0
+
+    gamma = 0.9
+    r0, tv0 = policy_rewards(r_fn, batch, SPEC, gamma)
+    r1, tv1 = policy_rewards(r_fn_c, batch, SPEC, gamma)
+    np.testing.assert_allclose(r0[:, 0], batch.obs[:, 0, 0], rtol=1e-6)
+    np.testing.assert_allclose(tv0, -2.0 / (1 - gamma))
+    np.testing.assert_allclose(r1 - r0, 5.0, rtol=1e-6)
+    np.testing.assert_allclose(tv1 - tv0, 5.0 / (1 - gamma), rtol=1e-6)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_gae_invariant_to_reward_constant_only_with_absorbing_states(seed):
+    rng = np.random.default_rng(seed)
+    t_, n_, gamma, lam, c = 30, 3, 0.95, 0.9, 2.5
+    r = rng.normal(size=(t_, n_))
+    v = rng.normal(size=(t_, n_))
+    nv = rng.normal(size=(t_, n_))
+    term = rng.random((t_, n_)) < 0.1
+    trunc = (~term) & (rng.random((t_, n_)) < 0.05)
+    dones = (term | trunc).astype(float)
+    r_abs = -1.3
+    shift = c / (1 - gamma)  # the value function of r + c is V + c / (1 - gamma)
+
+    def adv(rew, vals, nvals, tv):
+        return compute_gae(rew, vals, np.where(term, tv, nvals), dones, gamma, lam)[0]
+
+    a0 = adv(r, v, nv, r_abs / (1 - gamma))
+    a1 = adv(r + c, v + shift, nv + shift, (r_abs + c) / (1 - gamma))
+    np.testing.assert_allclose(a1, a0, atol=1e-10)
+    # terminal value 0 (no absorbing state): the constant changes the advantages of every step
+    # that precedes a termination, i.e. it pays the agent to survive (c > 0) or to fall (c < 0)
+    b0 = adv(r, v, nv, 0.0)
+    b1 = adv(r + c, v + shift, nv + shift, 0.0)
+    assert np.abs(b1 - b0).max() > 1.0
+
+
+def test_trpo_update_invariant_to_reward_constant_with_absorbing_states():
+    """Same data, rewards r vs r + c, values V vs V + c/(1-gamma): identical policy step."""
+    torch.manual_seed(0)
+    gamma, c = 0.9, 3.0
+    b = _batch(t_=5)
+    rng = np.random.default_rng(0)
+    r = rng.normal(size=(5, 1))
+    r_abs = -0.7
+
+    def run(shift_c, absorbing):
+        torch.manual_seed(1)
+        pi = GaussianPolicy(2, 1)
+        vn = ValueNet(2)
+        if shift_c:
+            with torch.no_grad():
+                vn.net[-1].bias.add_(shift_c / (1 - gamma))
+        opt = torch.optim.Adam(vn.parameters(), lr=1e-3)
+        tv = (r_abs + shift_c) / (1 - gamma) if absorbing else 0.0
+        update_policy(pi, vn, opt, b.obs, b.actions, b.next_obs, r + shift_c, b.terminated,
+                      b.dones, tv, gamma=gamma, lam=0.95, max_kl=0.01, vf_epochs=0)
+        return flat_params(pi)
+
+    torch.testing.assert_close(run(c, True), run(0.0, True), rtol=1e-5, atol=1e-6)
+    assert not torch.allclose(run(c, False), run(0.0, False), atol=1e-4)
+
+
+def test_occupancy_samples_validation():
+    with pytest.raises(ValueError, match="sum to 1"):
+        OccupancySamples(torch.zeros(2, 1), torch.zeros(2, dtype=torch.bool),
+                         torch.tensor([0.2, 0.2], dtype=torch.float64))
+    with pytest.raises(ValueError, match="must be"):
+        OccupancySamples(torch.zeros(2, 1), torch.zeros(3, dtype=torch.bool),
+                         torch.tensor([0.5, 0.5], dtype=torch.float64))
+
+
+def test_feature_scaler_uses_real_expert_samples_only():
+    s = OccupancySamples(torch.tensor([[1.0], [3.0], [0.0]]), torch.tensor([False, False, True]),
+                         torch.tensor([0.25, 0.25, 0.5], dtype=torch.float64))
+    sc = FeatureScaler.from_samples(s)
+    assert float(sc.mean) == pytest.approx(2.0)
+    assert float(sc.std) == pytest.approx(1.0)
+    _ = copy.deepcopy(sc)
