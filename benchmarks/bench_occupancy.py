@@ -5,7 +5,8 @@ Baselines run in the same process on the same MDP and policy:
   * a separate power iteration d <- (1 - gamma) mu0 + gamma P_pi^T d to a change of 1e-12;
   * sparse LU (where it finishes) and GMRES forced through the same public function.
 Run it on an otherwise idle machine: under CPU contention multi-threaded BLAS inside GMRES
-slows by 10x (measured here while a training job ran), and the JSON records the load average.
+slows by 10x (measured here while a training job ran), and the JSON records the load average
+(after each row, and at the end) and the CPU time of ``occupancy_measure`` next to its wall time.
 Target (issue 2): S = 10^6 in under 3 s on the 2-core machine.
 
 Run: ``python -m benchmarks.bench_occupancy`` -> ``benchmarks/results/occupancy.json``.
@@ -32,6 +33,17 @@ def _best_of(fn, repeats: int) -> tuple[float, object]:
         out = fn()
         best = min(best, time.perf_counter() - t)
     return best, out
+
+
+def _best_of_cpu(fn, repeats: int) -> tuple[float, float, object]:
+    """Best wall time, best CPU time of this process (``time.process_time``) and the result."""
+    wall, cpu, out = float("inf"), float("inf"), None
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    return wall, cpu, out
 
 
 def dense_solve(mdp: w.FiniteMDP, pi: np.ndarray) -> np.ndarray:
@@ -72,17 +84,23 @@ def main() -> None:
             rng = np.random.default_rng(0)
             pi = rng.dirichlet(np.ones(4), size=mdp.n_states)
             reps = args.repeats if mdp.n_states <= 10**5 else 1
-            t_ours, rho = _best_of(lambda mdp=mdp, pi=pi: w.occupancy_measure(mdp, pi), reps)
+            t_ours, cpu_ours, rho = _best_of_cpu(
+                lambda mdp=mdp, pi=pi: w.occupancy_measure(mdp, pi), reps
+            )
             resid = float(np.max(np.abs(w.bellman_flow_residual(mdp, rho))))
             row = {
                 "mdp": kind,
                 "n_states": mdp.n_states,
                 "n_actions": 4,
                 "nnz_P": int(mdp.transition_matrix.nnz),
-                "solver": "lu" if mdp.n_states <= w.occupancy.DIRECT_SOLVE_MAX_STATES else "power",
+                # "hybrid": power iteration from mu0, handed to BiCGSTAB once a step shrinks
+                # the l1 residual by less than HYBRID_MAX_POWER_RATE (see wail_ref.occupancy)
+                "solver": "lu" if mdp.n_states <= w.occupancy.DIRECT_SOLVE_MAX_STATES else "hybrid",
                 "build_s": round(t_build, 4),
                 "occupancy_s": t_ours,
+                "occupancy_cpu_s": cpu_ours,
                 "flow_residual": resid,
+                "flow_residual_l1": float(np.sum(np.abs(w.bellman_flow_residual(mdp, rho)))),
             }
             if mdp.n_states <= (20_000 if kind == "gridworld" else 1_000):
                 t_lu, _ = _best_of(
@@ -90,12 +108,23 @@ def main() -> None:
                 )
                 row.update(lu_s=t_lu, lu_vs_ours=t_lu / t_ours)
             else:
-                row.update(lu_s=None, lu_skipped="fill-in: LU of larger random graphs does not finish")
-            # GMRES forced: the iterative alternative used for gamma > 0.95
-            t_gm, _ = _best_of(
-                lambda mdp=mdp, pi=pi: w.occupancy_measure(mdp, pi, solver="gmres"), reps
-            )
-            row.update(gmres_s=t_gm, gmres_vs_ours=t_gm / t_ours)
+                row.update(
+                    lu_s=None,
+                    lu_skipped=(
+                        "fill-in: the LU of a random graph this large does not finish"
+                        if kind == "garnet"
+                        else "not run above 20,000 states (time)"
+                    ),
+                )
+            # the other iterative routes of the same function, forced
+            for solver in ("gmres", "bicgstab"):
+                t_it, _ = _best_of(
+                    lambda mdp=mdp, pi=pi, solver=solver: w.occupancy_measure(
+                        mdp, pi, solver=solver
+                    ),
+                    reps,
+                )
+                row.update({f"{solver}_s": t_it, f"{solver}_vs_ours": t_it / t_ours})
             t_pow, (rho_pow, iters) = _best_of(lambda mdp=mdp, pi=pi: power_iteration(mdp, pi), reps)
             row.update(
                 power_iteration_s=t_pow,
@@ -110,6 +139,7 @@ def main() -> None:
                     dense_vs_ours=t_dense / t_ours,
                     max_abs_diff_dense=float(np.max(np.abs(rho_dense - rho))),
                 )
+            row["load_average"] = os.getloadavg()
             rows.append(row)
             print(row, flush=True)
     target = [r for r in rows if r["n_states"] >= 10**6]

@@ -10,7 +10,12 @@ from hypothesis import strategies as st
 
 import wail_ref as w
 from tests.strategies import mdp_and_policy, mdps, random_stochastic, rngs
-from wail_ref.occupancy import policy_matrix
+from wail_ref.occupancy import (
+    MERGE_MIN_DUPLICATE_FRACTION,
+    _duplicate_fraction,
+    _policy_transitions,
+    policy_matrix,
+)
 
 SETTINGS = settings(max_examples=40, deadline=None)
 
@@ -180,16 +185,36 @@ def test_sparse_and_dense_and_solvers_agree():
     np.testing.assert_array_equal(dense.dense_P(), sparse.dense_P())
     pi = random_stochastic(np.random.default_rng(0), (dense.n_states, 4))
     a = w.occupancy_measure(dense, pi, solver="lu")
-    b = w.occupancy_measure(sparse, pi, solver="gmres")
-    c = w.occupancy_measure(sparse, pi, solver="power")
-    np.testing.assert_allclose(a, b, atol=1e-12)
-    np.testing.assert_allclose(a, c, atol=1e-12)
-    big = w.gridworld(40, 40, slip=0.1)  # 1600 states: "auto" iterates
-    pib = random_stochastic(np.random.default_rng(1), (big.n_states, 4))
-    np.testing.assert_allclose(
-        w.occupancy_measure(big, pib), w.occupancy_measure(big, pib, solver="lu"), atol=1e-12
-    )
+    for solver in ("gmres", "power", "bicgstab"):
+        np.testing.assert_allclose(a, w.occupancy_measure(sparse, pi, solver=solver), atol=1e-12)
+    # 1600 / 600 states: "auto" iterates (gridworld: power hands over to BiCGSTAB; Garnet: power
+    # iteration throughout, on P_pi built without the sparse product)
+    for big in (w.gridworld(40, 40, slip=0.1), w.garnet(600, 3, 4, gamma=0.95, seed=2)):
+        pib = random_stochastic(np.random.default_rng(1), (big.n_states, big.n_actions))
+        lu = w.occupancy_measure(big, pib, solver="lu")
+        for solver in ("auto", "bicgstab", "power"):
+            rho = w.occupancy_measure(big, pib, solver=solver)
+            assert np.abs(rho - lu).sum() <= 1e-12  # the documented l1 guarantee
+            assert np.abs(w.bellman_flow_residual(big, rho)).sum() <= 1e-12 * (1 - big.gamma)
     np.testing.assert_allclose(a, dense_occupancy(dense, pi), atol=1e-12)
+
+
+def test_policy_transitions_both_builds_equal_the_dense_product():
+    """P_pi from T's own entries (Garnet: few duplicates) or from Pi @ T (gridworld: merged)."""
+    rng = np.random.default_rng(3)
+    for mdp, merged in ((w.garnet(60, 3, 4, seed=1), False), (w.gridworld(5, 6, slip=0.2), True)):
+        S, A = mdp.n_states, mdp.n_actions
+        T = mdp.transition_matrix
+        before = (T.data.copy(), T.indices.copy(), T.indptr.copy())
+        frac = _duplicate_fraction(T, S, A)
+        assert (frac >= MERGE_MIN_DUPLICATE_FRACTION) == merged
+        pi = random_stochastic(rng, (S, A))
+        P = _policy_transitions(mdp, pi)
+        np.testing.assert_allclose(
+            P.toarray(), np.einsum("sa,sat->st", pi, mdp.dense_P()), atol=1e-15
+        )
+        for got, want in zip((T.data, T.indices, T.indptr), before, strict=True):
+            np.testing.assert_array_equal(got, want)  # the MDP's matrix is shared, not changed
 
 
 def test_policy_from_occupancy_uniform_on_unvisited_states():

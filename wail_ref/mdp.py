@@ -30,6 +30,20 @@ from wail_ref._validation import (
 __all__ = ["FiniteMDP", "chain", "garnet", "gridworld"]
 
 
+def _int32_indices(T: sp.csr_array) -> sp.csr_array:
+    """``T`` with int32 ``indices``/``indptr`` when they fit (the generators' COO route gives int64).
+
+    Same matrix, same data array; 4 bytes less per stored entry, which every sparse product with
+    ``T`` (and with :math:`P_\\pi` built from it) streams: about 20 % off a 10^6-state Garnet
+    product, measured for ``occupancy_measure``.
+    """
+    if T.indices.dtype == np.int32 or max(T.nnz, *T.shape) >= np.iinfo(np.int32).max:
+        return T
+    return sp.csr_array(
+        (T.data, T.indices.astype(np.int32), T.indptr.astype(np.int32)), shape=T.shape
+    )
+
+
 @dataclass(frozen=True, eq=False)
 class FiniteMDP:
     r"""An infinite-horizon discounted MDP :math:`(\mathcal S, \mathcal A, p, r, \mu_0, \gamma)`.
@@ -93,6 +107,7 @@ class FiniteMDP:
                     f"{divmod(int(bad[0]), A)} sums to {sums[bad[0]]:.12g}"
                 )
             T.sort_indices()
+            T = _int32_indices(T)
             P_stored = T
         else:
             P = as_finite_array(self.P, "P", ndim=3)
@@ -101,7 +116,7 @@ class FiniteMDP:
                 raise ValueError(f"P: expected shape (S, A, S) with S, A >= 1, got {P.shape}")
             check_rows_stochastic(P, "P")  # names the first (s, a) whose row does not sum to 1
             P_stored = readonly(P)
-            T = sp.csr_array(P.reshape(S * A, S))
+            T = _int32_indices(sp.csr_array(P.reshape(S * A, S)))
         mu0 = as_probability_array(self.mu0, "mu0", shape=(S,))
         gamma = check_gamma(self.gamma)
         object.__setattr__(self, "P", P_stored)

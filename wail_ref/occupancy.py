@@ -14,8 +14,12 @@ Bellman flow equation
     \sum_{a'} \rho(s', a') = (1-\gamma)\,\mu_0(s') + \gamma \sum_{s, a} p(s'\mid s, a)\,\rho(s, a),
     \qquad \rho \ge 0.
 
-Everything is computed exactly from the flow equation with a sparse LU factorisation; the
-samplers exist only to give tests and tutorials an independent Monte-Carlo route.
+Everything is computed from the flow equation, never by simulation: by a sparse LU
+factorisation up to 500 states, and above iteratively on the same sparse system (Neumann
+series, handing over to BiCGSTAB when it contracts slowly) with a checked :math:`\ell_1`
+residual (:math:`\lVert\rho - \rho_\pi\rVert_1 \le 10^{-12}` up to the double-precision floor
+of :func:`state_occupancy`), which scales to :math:`10^6` states. The samplers exist only to give
+tests and tutorials an independent Monte-Carlo route.
 """
 
 from __future__ import annotations
@@ -60,72 +64,315 @@ def _check_mdp(mdp: object) -> FiniteMDP:
     return mdp
 
 
+def _policy_weights(pi: np.ndarray) -> sp.csr_array:
+    """:math:`\\Pi` of a validated (S, A) policy, built directly in CSR (no COO pass, no sort)."""
+    S, A = pi.shape
+    idx = np.int32 if S * A < np.iinfo(np.int32).max else np.int64
+    return sp.csr_array(
+        (pi.ravel(), np.arange(S * A, dtype=idx), np.arange(0, S * A + 1, A, dtype=idx)),
+        shape=(S, S * A),
+    )
+
+
 def policy_matrix(mdp: FiniteMDP, policy: np.ndarray) -> sp.csr_array:
     r"""The sparse (S, S * A) matrix :math:`\Pi` with :math:`\Pi[s, sA + a] = \pi(a\mid s)`.
 
     Then :math:`P_\pi = \Pi\,T` is the state transition matrix of :math:`\pi`, where
     :math:`T` = ``mdp.transition_matrix`` is (S * A, S).
     """
+    pi = as_policy(policy, mdp.n_states, mdp.n_actions)
+    return _policy_weights(np.array(pi, copy=True))
+
+
+#: :math:`P_\pi` is formed by the sparse product :math:`\Pi\,T` (which merges the entries that
+#: several actions send to the same next state) when a sample of states shows at least this
+#: fraction of T's entries to be such duplicates; otherwise :math:`P_\pi` keeps T's entries.
+MERGE_MIN_DUPLICATE_FRACTION = 0.25
+
+
+def _duplicate_fraction(T: sp.csr_array, S: int, A: int, n_sample: int = 1024) -> float:
+    """Fraction of T's entries of evenly spaced sample states that repeat a next state of s."""
+    states = np.unique(np.linspace(0, S - 1, min(S, n_sample)).astype(np.int64))
+    start, stop = T.indptr[states * A], T.indptr[(states + 1) * A]
+    lens = (stop - start).astype(np.int64)
+    total = int(lens.sum())
+    if total == 0:
+        return 0.0
+    pos = np.repeat(start - np.cumsum(lens) + lens, lens) + np.arange(total)
+    keys = np.repeat(np.arange(states.size, dtype=np.int64), lens) * S + T.indices[pos]
+    return 1.0 - np.unique(keys).size / total
+
+
+def _policy_transitions(mdp: FiniteMDP, pi: np.ndarray) -> sp.csr_array:
+    r""":math:`P_\pi = \Pi\,T`, (S, S) CSR, for a validated policy (the matrix the solvers use).
+
+    Row s of :math:`P_\pi` is rows :math:`sA, \dots, sA + A - 1` of T scaled by
+    :math:`\pi(a\mid s)`: T's own ``indices`` with ``indptr[::A]`` and one elementwise product,
+    O(nnz) and no sparse product. A next state reached by several actions is then stored once
+    per action; sparse products sum such duplicates. When they are many (a gridworld has 16
+    entries per state for 4-5 distinct next states) the sparse product :math:`\Pi\,T` merges
+    them first (4x fewer entries for every later product); for a random (Garnet) MDP there is
+    nothing to merge and that product is what dominated (measured at S = 10^6: 1.9 s against
+    0.16 s for the direct build; ``benchmarks/results/occupancy.json`` has the solve times).
+    """
+    T = mdp.transition_matrix
     S, A = mdp.n_states, mdp.n_actions
-    pi = as_policy(policy, S, A)
-    rows = np.repeat(np.arange(S), A)
-    cols = np.arange(S * A)
-    return sp.csr_array((pi.ravel(), (rows, cols)), shape=(S, S * A))
+    if _duplicate_fraction(T, S, A) >= MERGE_MIN_DUPLICATE_FRACTION:
+        return sp.csr_array(_policy_weights(pi) @ T)
+    data = T.data * np.repeat(pi.ravel(), np.diff(T.indptr))
+    return sp.csr_array((data, T.indices, T.indptr[::A].copy()), shape=(S, S))
 
 
 #: Above this many states the flow equation is solved iteratively instead of by sparse LU
 #: (measured in ``benchmarks/results/occupancy.json``: the LU of a 1000-state Garnet already
-#: costs 17x power iteration, and a 10^4-state Garnet did not finish in 10 minutes).
+#: costs 17x power iteration, and a 10^4-state Garnet did not finish in 10 minutes: the LU of a
+#: random sparse graph fills in catastrophically, so no direct method scales to Garnet).
 DIRECT_SOLVE_MAX_STATES = 500
 
+#: Every iterative solve stops at :math:`\lVert (I-\gamma X)x - b\rVert_1 \le` this
+#: :math:`\times\,\lVert b\rVert_1` (checked in :math:`\ell_1`, whatever norm the method uses).
+ITERATIVE_L1_RTOL = 1e-12
 
-def _solve(X: sp.sparray, b: np.ndarray, gamma: float, solver: str = "auto") -> np.ndarray:
-    r"""Solve :math:`(I - \gamma X)\,x = b` for a sparse (sub)stochastic X (or its transpose).
+#: ``"hybrid"`` (what :func:`state_occupancy` uses above :data:`DIRECT_SOLVE_MAX_STATES`) runs
+#: power iteration while every step shrinks the l1 residual by at least this factor and then
+#: hands its iterate to BiCGSTAB. Measured rates: Garnet 0.31-0.33 for every step (power
+#: iteration it stays: 28 products at S = 10^6, one matrix pass each, against 31 for BiCGSTAB);
+#: gridworld 0.43, 0.56, ... rising to 0.9 (BiCGSTAB takes over at the third step).
+HYBRID_MAX_POWER_RATE = 0.5
+
+#: Power iteration counts as stagnant after this many steps without a new smallest residual.
+STALL_STEPS = 100
+
+_SOLVERS = ("auto", "lu", "power", "gmres", "bicgstab")
+
+
+@dataclass
+class _L1Target:
+    r"""When an iterate x of :math:`(I - \gamma X)x = b` is accepted (l1 residual ``r1``).
+
+    ``tau`` :math:`= 10^{-12}\lVert b\rVert_1` always suffices. A residual above it is accepted
+    only if the iteration has stagnated *and* ``r1`` is below :meth:`floor`, four times the
+    standard rounding bound :math:`(k+2)\,\epsilon\,(\lVert b\rVert_1 + (1+\gamma)\lVert
+    x\rVert_1)` (k = longest row of X) on computing the residual itself: near it the computed
+    residual says nothing more. (Example: a deterministic policy on a walled 50x50 gridworld at
+    :math:`\gamma = 0.999`, where tau = 1e-15: BiCGSTAB stagnates at ~3e-15, about this
+    bound, and power iteration at 5e-14, where rounding errors resonate with the eigenvalue
+    :math:`-\gamma` of a 2-cycle.)
+    """
+
+    X: sp.sparray
+    b1: float
+    gamma: float
+    _k: int | None = None
+
+    @property
+    def tau(self) -> float:
+        return max(ITERATIVE_L1_RTOL * self.b1, 1e-300)
+
+    def floor(self, x: np.ndarray) -> float:
+        if self._k is None:
+            X = self.X
+            if X.nnz == 0:
+                self._k = 0
+            elif X.format == "csr":
+                self._k = int(np.diff(X.indptr).max())
+            else:  # csc: the rows are the entries of .indices
+                self._k = int(np.bincount(X.indices, minlength=X.shape[0]).max())
+        eps = float(np.finfo(np.float64).eps)
+        return 4.0 * (self._k + 2) * eps * (self.b1 + (1.0 + self.gamma) * float(np.abs(x).sum()))
+
+
+def _power(
+    X: sp.sparray,
+    b: np.ndarray,
+    gamma: float,
+    x: np.ndarray,
+    target: _L1Target,
+    give_up_rate: float | None = None,
+) -> tuple[np.ndarray, bool]:
+    """Neumann iteration from ``x`` until the l1 change (= residual of x) meets ``target``.
+
+    Returns ``(x, True)`` when converged, ``(x, False)`` when it stagnates above the round-off
+    floor (:data:`STALL_STEPS` steps without a new smallest residual) or, with
+    ``give_up_rate``, as soon as one step shrinks the l1 residual by less than that factor (a
+    Krylov method is then faster).
+    """
+    x = np.array(x, dtype=np.float64, copy=True)
+    tau = target.tau
+    prev = best = np.inf
+    stall = 0
+    for _ in range(100_000):
+        x_new = X @ x
+        x_new *= gamma
+        x_new += b
+        change = x_new - x
+        x = x_new
+        r1 = float(np.abs(change).sum())
+        if r1 <= tau:
+            return x, True
+        if give_up_rate is not None and r1 > give_up_rate * prev:
+            return x, False
+        prev = r1
+        if r1 < best:
+            best, stall = r1, 0
+        else:
+            stall += 1
+            if stall >= STALL_STEPS:
+                return x, r1 <= target.floor(x)
+    raise RuntimeError("power iteration did not converge in 100000 steps")
+
+
+def _krylov(
+    method: str,
+    X: sp.sparray,
+    b: np.ndarray,
+    gamma: float,
+    x: np.ndarray,
+    target: _L1Target,
+) -> np.ndarray:
+    """scipy's BiCGSTAB/GMRES on v -> v - gamma X v until the l1 residual meets ``target``.
+
+    BiCGSTAB gets the polynomial preconditioner I + gamma X; GMRES runs unpreconditioned.
+    """
+    n = b.shape[0]
+    x = np.array(x, dtype=np.float64, copy=True)
+    tau = target.tau
+
+    def apply(v: np.ndarray) -> np.ndarray:
+        y = X @ v
+        y *= -gamma
+        y += v
+        return y
+
+    def neumann(v: np.ndarray) -> np.ndarray:
+        y = X @ v
+        y *= gamma
+        y += v
+        return y
+
+    op = spla.LinearOperator((n, n), matvec=apply, dtype=np.float64)
+    # BiCGSTAB is preconditioned (on the right, so it still monitors the true residual) by the
+    # first two Neumann terms I + gamma X of (I - gamma X)^{-1}: the same number of products
+    # with X (86 for the 10^6-state gridworld) in half the iterations, hence half of BiCGSTAB's
+    # ~20 vector operations per iteration, which cost as much as the products there (-25 % time).
+    prec = spla.LinearOperator((n, n), matvec=neumann, dtype=np.float64)
+    r = b - apply(x)
+    r1 = float(np.abs(r).sum())
+    for _ in range(4):
+        if r1 <= tau:
+            return x
+        # The method stops on ||r||_2; translate the l1 target with the l1/l2 ratio of the
+        # current residual (in [1, sqrt(n)]) and a factor 1/2, then check the l1 norm itself.
+        atol = 0.5 * tau * float(np.linalg.norm(r)) / r1
+        if method == "bicgstab":
+            x_new, _ = spla.bicgstab(op, b, x0=x, rtol=0.0, atol=atol, M=prec, maxiter=2000)
+        else:
+            x_new, _ = spla.gmres(op, b, x0=x, rtol=0.0, atol=atol, restart=50, maxiter=200)
+        r_new = b - apply(x_new)
+        r1_new = float(np.abs(r_new).sum())
+        if not r1_new < r1:  # breakdown or stagnation: keep the better iterate
+            if r1 <= target.floor(x):
+                return x
+            break
+        x, r, r1 = x_new, r_new, r1_new
+    if r1 <= tau:
+        return x
+    # Fallback: the Neumann contraction (rate gamma in l1 for ||X||_1 <= 1) from the best iterate.
+    x, done = _power(X, b, gamma, x, target)
+    if not done:
+        raise RuntimeError(
+            f"{method} and power iteration stagnated above the l1 residual target "
+            f"{tau:.1e} and the round-off floor {target.floor(x):.1e}; use solver='lu'"
+        )
+    return x
+
+
+def _solve(
+    X: sp.sparray,
+    b: np.ndarray,
+    gamma: float,
+    solver: str = "auto",
+    x0: np.ndarray | None = None,
+) -> np.ndarray:
+    r"""Solve :math:`(I - \gamma X)\,x = b` for a sparse (sub)stochastic X or its transpose.
+
+    X is used as given (a CSC view such as ``P.T`` is applied as is: converting the transpose of
+    a 10^6-state Garnet's :math:`P_\pi` to CSR alone costs ~4.5 s of CPU).
 
     ``"lu"``: sparse LU (SuperLU, COLAMD ordering) — exact to round-off, and fast while the fill-in
-    stays small (any MDP up to ~10^3 states, gridworlds up to ~10^4). ``"power"``: the Neumann
-    series :math:`x_{k+1} = b + \gamma X x_k`, an exact contraction with rate :math:`\gamma`
-    (about :math:`\log(10^{-13})/\log\gamma` sparse products: 280 at :math:`\gamma = 0.9`).
-    ``"gmres"``: restarted GMRES, whose iteration count grows far more slowly as
-    :math:`\gamma\to 1`. Both iterative routes stop at an :math:`\ell_1` residual of about
-    1e-12 :math:`\lVert b\rVert_1` (power; GMRES: 1e-13 in :math:`\ell_2`) and GMRES raises
-    if it ends above 1e-11 :math:`\lVert b\rVert_1`. We write the Neumann
-    iteration ourselves (a three-line loop scipy does not ship) because the LU of a random
-    (Garnet) graph fills in catastrophically — a 10^4-state Garnet did not finish in 10 minutes —
-    and, measured in ``benchmarks/results/occupancy.json``, plain iteration beats GMRES at the
-    moderate discounts of our MDPs. ``"auto"``: LU up to :data:`DIRECT_SOLVE_MAX_STATES` states,
-    else power iteration for :math:`\gamma \le 0.95` and GMRES above.
+    stays small (any MDP up to ~10^3 states, gridworlds up to ~10^4); the LU of a random
+    (Garnet) graph fills in catastrophically (a 10^4-state Garnet did not finish in 10 minutes).
+    ``"power"``: the Neumann series :math:`x_{k+1} = b + \gamma X x_k` from ``x0`` (default b),
+    a contraction with rate :math:`\gamma` (rate :math:`\gamma|\lambda_2|` on the error when
+    ``x0`` has the exact total mass, see :func:`state_occupancy`); if rounding makes it stagnate
+    above the target (seen at :math:`\gamma = 0.999`) BiCGSTAB continues from its iterate.
+    ``"bicgstab"`` / ``"gmres"``: scipy's Krylov solvers (GMRES restarted every 50) on the
+    operator :math:`v \mapsto v - \gamma X v`, warm-started at ``x0`` (BiCGSTAB right-preconditioned
+    by the two-term Neumann polynomial :math:`I + \gamma X`); their :math:`\ell_2` stopping
+    tolerance is derived from the :math:`\ell_1` target and the :math:`\ell_1` residual is then
+    checked (up to 4 warm-started rounds, then power iteration from the best iterate; if that
+    stagnates too, ``RuntimeError``).
+    ``"hybrid"``: power iteration while each step shrinks the :math:`\ell_1` residual by at least
+    :data:`HYBRID_MAX_POWER_RATE`, then BiCGSTAB from its iterate.
+
+    Every iterative route returns x with :math:`\lVert(I-\gamma X)x-b\rVert_1 \le \tau =
+    10^{-12}\lVert b\rVert_1` (:data:`ITERATIVE_L1_RTOL`) or raises — except that an iteration
+    that has stagnated below four times the rounding bound of the residual itself,
+    :math:`4(k+2)\,\epsilon\,(\lVert b\rVert_1 + (1+\gamma)\lVert x\rVert_1)` with k the
+    longest row of X (:class:`_L1Target`), stops there. For :math:`X = P_\pi^\top`
+    (:math:`\lVert X\rVert_1 \le 1`) the error is at most the residual over :math:`1-\gamma`:
+    :math:`\lVert x - x^*\rVert_1 \le \lVert r\rVert_1/(1-\gamma)`.
+    ``"auto"`` (the rule :mod:`wail_ref.planning` uses): LU up to
+    :data:`DIRECT_SOLVE_MAX_STATES` states, else power iteration for :math:`\gamma \le 0.95` and
+    GMRES above; :func:`state_occupancy` uses ``"hybrid"`` instead.
     """
+    if solver not in (*_SOLVERS, "hybrid"):
+        raise ValueError(
+            f"solver: expected 'auto', 'lu', 'power', 'gmres' or 'bicgstab', got {solver!r}"
+        )
     n = X.shape[0]
-    X = sp.csr_array(X)
-    # residuals are measured in l1 relative to ||b||_1: ||x - x*||_1 <= ||M x - b||_1 / (1 - gamma)
-    scale = max(float(np.sum(np.abs(b))), 1e-300)
+    if X.format not in ("csr", "csc"):
+        X = sp.csr_array(X)
     if solver == "auto":
         if n <= DIRECT_SOLVE_MAX_STATES:
             solver = "lu"
         else:
             solver = "power" if gamma <= 0.95 else "gmres"
-    if solver not in ("lu", "power", "gmres"):
-        raise ValueError(f"solver: expected 'auto', 'lu', 'power' or 'gmres', got {solver!r}")
-    if solver == "power":
-        x = b.copy()
-        for _ in range(100_000):
-            x_new = b + gamma * (X @ x)
-            done = np.sum(np.abs(x_new - x)) <= 1e-12 * scale  # change == residual of x
-            x = x_new
-            if done:
-                return x
-        raise RuntimeError("power iteration did not converge in 100000 steps; use solver='gmres'")
-    M = (sp.identity(n, format="csr") - gamma * X).tocsr()
     if solver == "lu":
-        return np.asarray(spla.spsolve(sp.csc_array(M), b))
-    x, _ = spla.gmres(M, b, rtol=1e-13, atol=0.0, restart=50, maxiter=200)
-    resid = float(np.sum(np.abs(M @ x - b)))
-    if resid > 1e-11 * scale:
-        raise RuntimeError(
-            f"{solver} did not converge (residual {resid:.2e}); retry with solver='lu'"
+        M = sp.csc_array(sp.identity(n, format="csc") - gamma * sp.csc_array(X))
+        return np.asarray(spla.spsolve(M, b))
+    target = _L1Target(X, float(np.abs(b).sum()), gamma)
+    x = b if x0 is None else np.asarray(x0, dtype=np.float64)
+    if solver == "power":
+        x, done = _power(X, b, gamma, x, target)
+        if done:
+            return x
+        solver = "bicgstab"  # stagnated above the round-off floor: BiCGSTAB from its iterate
+    if solver == "hybrid":
+        x, done = _power(X, b, gamma, x, target, give_up_rate=HYBRID_MAX_POWER_RATE)
+        if done:
+            return x
+        solver = "bicgstab"
+    return _krylov(solver, X, b, gamma, x, target)
+
+
+def _state_occupancy(mdp: FiniteMDP, pi: np.ndarray, solver: str) -> np.ndarray:
+    """:func:`state_occupancy` for a validated (S, A) policy."""
+    if solver not in _SOLVERS:
+        raise ValueError(
+            f"solver: expected 'auto', 'lu', 'power', 'gmres' or 'bicgstab', got {solver!r}"
         )
-    return x
+    if solver == "auto":
+        solver = "lu" if mdp.n_states <= DIRECT_SOLVE_MAX_STATES else "hybrid"
+    P_pi = _policy_transitions(mdp, pi)
+    mu0 = np.asarray(mdp.mu0)
+    # Start at mu0: it has the exact total mass 1 = sum(d), so the error has no component on
+    # the Perron direction (which decays only like gamma^k) and power iteration contracts it
+    # like gamma |lambda_2(P_pi)| (28 instead of 263 products for the 10^6-state Garnet).
+    d = _solve(P_pi.T, (1.0 - mdp.gamma) * mu0, mdp.gamma, solver, x0=mu0)
+    # The exact d is >= 0; round-off (LU) or the 1e-12 solve error can leave tiny negative
+    # entries: clipping them moves d towards the exact d, so the l1 error bound still holds.
+    return np.clip(d, 0.0, None)
 
 
 def state_occupancy(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") -> np.ndarray:
@@ -135,22 +382,31 @@ def state_occupancy(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") ->
         d_\pi = (1-\gamma)\,(I - \gamma P_\pi^\top)^{-1} \mu_0,
         \qquad P_\pi[s, s'] = \sum_a \pi(a\mid s)\, p(s'\mid s, a).
 
+    Up to :data:`DIRECT_SOLVE_MAX_STATES` states by sparse LU (exact to round-off); above,
+    iteratively from :math:`\mu_0` (power iteration, handing over to BiCGSTAB when it contracts
+    the residual by less than :data:`HYBRID_MAX_POWER_RATE` per step; :func:`_solve`), with
+    :math:`\lVert d - d_\pi\rVert_1 \le 10^{-12}` (the :math:`\ell_1` flow residual is at most
+    :math:`10^{-12}(1-\gamma)`), hence :math:`|\sum_s d(s) - 1| \le 10^{-12}`. Only an
+    iteration stagnating at the double-precision floor stops above that flow residual, at most
+    :math:`8(k+2)\epsilon` (k the most stored transitions into one state; error
+    :math:`\le 8(k+2)\epsilon/(1-\gamma)`, still below :math:`10^{-12}` unless
+    :math:`(k+2)/(1-\gamma) > 560`: large :math:`\gamma`, or many states funnelled into one).
+
     Parameters
     ----------
     mdp : FiniteMDP with S states
     policy : (S, A) array, rows summing to 1
-    solver : ``"auto"``, ``"lu"``, ``"power"`` or ``"gmres"`` (see :func:`_solve`)
+    solver : ``"auto"`` (LU up to 500 states, else power iteration / BiCGSTAB as above),
+        ``"lu"``, ``"power"``, ``"gmres"`` or ``"bicgstab"`` (see :func:`_solve`; every
+        iterative one meets the same :math:`\ell_1` bound)
 
     Returns
     -------
     d : (S,) array, non-negative, sums to 1.
     """
     mdp = _check_mdp(mdp)
-    Pi = policy_matrix(mdp, policy)
-    P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    d = _solve(P_pi.T, (1.0 - mdp.gamma) * np.asarray(mdp.mu0), mdp.gamma, solver)
-    # The exact d is >= 0; LU round-off can leave entries of order -1e-17: clip those only.
-    return np.clip(d, 0.0, None)
+    pi = as_policy(policy, mdp.n_states, mdp.n_actions)
+    return _state_occupancy(mdp, pi, solver)
 
 
 def occupancy_measure(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") -> np.ndarray:
@@ -161,15 +417,18 @@ def occupancy_measure(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") 
         d_\pi = (1-\gamma)\,(I - \gamma P_\pi^\top)^{-1}\mu_0,
 
     solved with a sparse LU factorisation of :math:`I - \gamma P_\pi^\top` (never by
-    simulating), or iteratively (Neumann series / GMRES) on the same sparse system for large
-    MDPs whose LU fills in (see :func:`_solve`), so it scales to :math:`S \sim 10^6`.
+    simulating), or for more than 500 states iteratively on the same sparse system (power
+    iteration from :math:`\mu_0`, BiCGSTAB once that contracts slowly, :math:`\ell_1` residual
+    checked; see :func:`state_occupancy` and :func:`_solve`), so it scales to
+    :math:`S \sim 10^6`. Iterative results satisfy :math:`\lVert\rho - \rho_\pi\rVert_1 \le
+    10^{-12}` (up to the double-precision floor described in :func:`state_occupancy`).
 
     Parameters
     ----------
     mdp : FiniteMDP
     policy : (S, A) array, ``policy[s, a] = pi(a|s)``, rows summing to 1
-    solver : ``"auto"`` (LU up to 500 states, then power iteration, or GMRES for
-        :math:`\gamma > 0.95`), ``"lu"``, ``"power"`` or ``"gmres"``
+    solver : ``"auto"`` (LU up to 500 states, then power iteration / BiCGSTAB), ``"lu"``,
+        ``"power"``, ``"gmres"`` or ``"bicgstab"``
 
     Returns
     -------
@@ -177,7 +436,7 @@ def occupancy_measure(mdp: FiniteMDP, policy: np.ndarray, solver: str = "auto") 
     """
     mdp = _check_mdp(mdp)
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
-    d = state_occupancy(mdp, pi, solver)
+    d = _state_occupancy(mdp, pi, solver)
     return d[:, None] * pi
 
 
