@@ -8,7 +8,8 @@ Baseline: the :class:`~gymnasium.vector.SyncVectorEnv` that training uses (same 
 number of sub-environments, SAME_STEP autoreset) stepped with uniform random actions. Measured:
 ``continuous.train.Trainer.adversarial_iteration`` (sampling with the policy, reward steps,
 TRPO with GAE and value regression) for ``--iterations`` iterations, timing the sampling part
-separately. Baseline and training alternate in ``--rounds`` rounds (baseline, WAIL, GAIL) in
+separately. The same random stepping through gymnasium's ``AsyncVectorEnv`` (one process per
+sub-environment) is measured too, to justify the synchronous choice. Baseline and training alternate in ``--rounds`` rounds (baseline, WAIL, GAIL) in
 one process; ratios are per round (same load), and medians over rounds are reported. Writes
 ``benchmarks/results/bench_continuous.json`` with env-steps/s, ratios, the time split, peak
 memory and the machine's load average (other processes on a shared machine slow everything).
@@ -22,19 +23,28 @@ import tempfile
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 
 from benchmarks._machine import peak_rss_mib, write_result
+from continuous import trpo
 from continuous.demos import Demonstrations, save_demos, shipped_demos_path
-from continuous.envs import env_spec, make_vector_env
+from continuous.envs import env_spec, make_vector_env, resolve_env_id
 from continuous.networks import make_policy
 from continuous.train import TrainConfig, Trainer
 
 
-def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0) -> float:
-    """Env-steps/s of the vector env under uniform random actions."""
-    envs = make_vector_env(env, n_envs, seed)
+def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0,
+                    asynchronous: bool = False) -> float:
+    """Env-steps/s of the vector env under uniform random actions (``asynchronous``: the same
+    sub-environments in gymnasium's AsyncVectorEnv, one process each, for comparison)."""
+    if asynchronous:
+        env_id = resolve_env_id(env)
+        envs = gym.vector.AsyncVectorEnv([lambda: gym.make(env_id) for _ in range(n_envs)],
+                                         autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    else:
+        envs = make_vector_env(env, n_envs, seed)
     envs.reset(seed=seed)
     envs.action_space.seed(seed)
     t0 = time.perf_counter()
@@ -43,6 +53,9 @@ def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0) -> float
     dt = time.perf_counter() - t0
     envs.close()
     return (n_steps // n_envs) * n_envs / dt
+
+
+_TIMERS: dict[str, list[float]] = {}
 
 
 class _TimedTrainer:
@@ -61,10 +74,32 @@ class _TimedTrainer:
             return out
 
         self.tr.sampler.collect = timed
+        # where the rest of an iteration goes: TRPO step and value regression (module globals
+        # looked up at call time, so wrapping them here times exactly the calls training makes)
+        self.parts = {"trpo_step": 0.0, "fit_value": 0.0}
+        for name in self.parts:
+            self._wrap(trpo, name)
+
+    def _wrap(self, module, name: str) -> None:
+        orig = getattr(module, name)
+        if hasattr(orig, "__wrapped_timer__"):
+            orig = orig.__wrapped_timer__
+        parts = _TIMERS.setdefault(name, [0.0])
+
+        def timed(*a, **k):
+            t = time.perf_counter()
+            out = orig(*a, **k)
+            parts[0] += time.perf_counter() - t
+            return out
+
+        timed.__wrapped_timer__ = orig
+        setattr(module, name, timed)
 
     def round(self, iterations: int) -> dict:
         """Env-steps/s of ``iterations`` iterations and the share spent sampling."""
         self.sample_time = 0.0
+        for v in _TIMERS.values():
+            v[0] = 0.0
         s0 = self.tr.steps_done
         t0 = time.perf_counter()
         for _ in range(iterations):
@@ -72,7 +107,8 @@ class _TimedTrainer:
         dt = time.perf_counter() - t0
         steps = self.tr.steps_done - s0
         return {"steps": steps, "seconds": dt, "steps_per_s": steps / dt,
-                "sampling_fraction": self.sample_time / dt}
+                "sampling_fraction": self.sample_time / dt,
+                **{f"{k}_fraction": v[0] / dt for k, v in _TIMERS.items()}}
 
 
 def main(argv=None) -> None:
@@ -105,7 +141,9 @@ def main(argv=None) -> None:
             trainers[algo] = _TimedTrainer(cfg, rd)
         rounds: list[dict] = []
         for k in range(a.rounds):  # interleaved, so that load changes hit all three alike
-            rec = {"random_stepping_steps_per_s": random_stepping(a.env, a.n_envs, n_steps, k)}
+            rec = {"random_stepping_steps_per_s": random_stepping(a.env, a.n_envs, n_steps, k),
+                   "async_random_stepping_steps_per_s": random_stepping(
+                       a.env, a.n_envs, n_steps, k, asynchronous=True)}
             for algo, t in trainers.items():
                 rec[algo] = t.round(a.iterations)
             rounds.append(rec)
@@ -119,6 +157,10 @@ def main(argv=None) -> None:
             "ratio_per_round": ratios,
             "sampling_fraction_median": float(np.median(
                 [r[algo]["sampling_fraction"] for r in rounds])),
+            "trpo_step_fraction_median": float(np.median(
+                [r[algo]["trpo_step_fraction"] for r in rounds])),
+            "fit_value_fraction_median": float(np.median(
+                [r[algo]["fit_value_fraction"] for r in rounds])),
         }
     payload = {
         "env_id": spec.env_id,
@@ -128,6 +170,11 @@ def main(argv=None) -> None:
         "rounds": rounds,
         "demos": demo_note,
         "random_stepping_steps_per_s_median": float(np.median(base)),
+        "async_random_stepping_steps_per_s_median": float(np.median(
+            [r["async_random_stepping_steps_per_s"] for r in rounds])),
+        "sync_over_async_median": float(np.median(
+            [r["random_stepping_steps_per_s"] / r["async_random_stepping_steps_per_s"]
+             for r in rounds])),
         "training": res,
         "peak_rss_mib": peak_rss_mib(),
         "loadavg_before": load_before,

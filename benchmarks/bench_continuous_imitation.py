@@ -10,13 +10,18 @@ Each run is ``python -m continuous.train`` with the defaults (plus monitoring ev
 every 10 iterations for the curves) into ``runs/bench_imitation/``. After every run the
 summary ``benchmarks/results/bench_continuous_imitation.json`` (per-run final 50-episode
 returns, normalized scores, wall times; per-algorithm mean and std over seeds) and the curves
-``benchmarks/results/bench_continuous_imitation.png`` are rewritten.
+``benchmarks/results/bench_continuous_imitation.png`` are rewritten, and the run's small files
+(``config.json``, ``metrics.jsonl``, ``results.json``, ``final_model.pt``: policy and learned
+reward) are copied to ``benchmarks/results/bench_continuous_imitation_runs/RUN_NAME/`` for
+notebook 06 and the docs.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 
@@ -30,6 +35,21 @@ from continuous.train import TASK_DEFAULTS, TrainConfig, resume, train
 def _find(out: Path, prefix: str) -> Path | None:
     runs = sorted(out.glob(prefix + "*"))
     return runs[-1] if runs else None
+
+
+#: small files of a finished run committed with the summary (curves, reward surface, config)
+KEEP = ("config.json", "metrics.jsonl", "results.json", "final_model.pt")
+
+
+def _keep(run_dir: Path, dest: Path) -> None:
+    """Copy a finished run's small files to ``dest`` (atomically per file)."""
+    dest.mkdir(parents=True, exist_ok=True)
+    for name in KEEP:
+        src = run_dir / name
+        if src.exists():
+            tmp = dest / (name + ".tmp")
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dest / name)
 
 
 def main(argv=None) -> None:
@@ -71,6 +91,7 @@ def main(argv=None) -> None:
                       f" normalized {res['normalized_score']}", flush=True)
                 rd = _find(out, prefix)
             run_dirs.append(rd)
+            _keep(rd, RESULTS_DIR / f"{a.name}_runs" / rd.name)
             summary["runs"].append({"run_dir": str(rd), **{k: res[k] for k in (
                 "algo", "seed", "steps", "wall_time_s", "eval_return_mean", "eval_return_std",
                 "eval_length_mean", "normalized_score")}})

@@ -146,15 +146,20 @@ def test_box_actions_out_of_bounds(tmp_path):
         load_demos(_write(tmp_path, **raw), "hopper")
 
 
-@pytest.mark.parametrize("env", ["cartpole", "acrobot", "mountaincar", "hopper"])
+CLASSIC = ("cartpole", "acrobot", "mountaincar")
+MUJOCO = ("hopper", "walker", "halfcheetah", "reacher")
+
+
+@pytest.mark.parametrize("env", CLASSIC + MUJOCO)
 def test_shipped_demos_are_valid_and_match_stats(env):
+    """Every task the issue lists ships demos (>= 25 trajectories for MuJoCo, 10 for classic
+    control) whose returns match the ``stats.json`` written when they were made."""
     p = shipped_demos_path(env)
-    if not p.exists():
-        pytest.skip(f"no shipped demos for {env}")
+    assert p.exists(), f"no shipped demos for {env}: python -m continuous.expert --env {env}"
     d = load_demos(p, env)
     stats = json.loads((p.parent / "stats.json").read_text())
     assert d.n_trajectories == stats["demos"]["n_trajectories"] >= (
-        25 if env == "hopper" else 10)
+        25 if env in MUJOCO else 10)
     np.testing.assert_allclose(d.returns.mean(), stats["demos"]["mean_return"], rtol=1e-6)
     assert stats["expert_return"]["n_episodes"] == stats["random_return"]["n_episodes"] == 50
     assert stats["expert_return"]["mean"] > stats["random_return"]["mean"]
@@ -169,3 +174,24 @@ def test_shipped_hopper_expert_is_strong():
     assert stats["expert_return"]["mean"] >= 3000
     d = load_demos(shipped_demos_path("hopper"), "hopper", n_trajectories=1)
     assert d.lengths[0] == 1000  # the single demonstration of --demos 1 is a full episode
+
+
+@pytest.mark.parametrize("env", ("cartpole", "acrobot") + MUJOCO)
+def test_shipped_demos_are_the_shipped_experts_actions(env):
+    """Independent route to "these demos come from this expert": replay the demo observations
+    through the shipped ``expert_policy.pt`` and compare its deterministic action (clipped to
+    the action bounds, as the env received it) with the recorded action."""
+    data = shipped_demos_path(env).parent
+    ck = torch.load(data / "expert_policy.pt", weights_only=False)
+    spec = env_spec(env)
+    assert ck["env_id"] == spec.env_id
+    policy = make_policy(spec, hidden=tuple(ck["hidden"]))
+    policy.load_state_dict(ck["state_dict"])
+    d = load_demos(shipped_demos_path(env), env, n_trajectories=2)
+    with torch.no_grad():
+        act = policy.mode(torch.tensor(d.observations, dtype=torch.float32)).numpy()
+    if spec.discrete:
+        np.testing.assert_array_equal(act, d.actions)
+    else:
+        np.testing.assert_allclose(np.clip(act, spec.action_low, spec.action_high), d.actions,
+                                   atol=1e-5)
