@@ -150,7 +150,7 @@ CLASSIC = ("cartpole", "acrobot", "mountaincar")
 MUJOCO = ("hopper", "walker", "halfcheetah", "reacher")
 
 
-@pytest.mark.parametrize("env", CLASSIC + MUJOCO)
+@pytest.mark.parametrize("env", (*CLASSIC, *MUJOCO))
 def test_shipped_demos_are_valid_and_match_stats(env):
     """Every task the issue lists ships demos (>= 25 trajectories for MuJoCo, 10 for classic
     control) whose returns match the ``stats.json`` written when they were made."""
@@ -176,7 +176,7 @@ def test_shipped_hopper_expert_is_strong():
     assert d.lengths[0] == 1000  # the single demonstration of --demos 1 is a full episode
 
 
-@pytest.mark.parametrize("env", ("cartpole", "acrobot") + MUJOCO)
+@pytest.mark.parametrize("env", ("cartpole", "acrobot", *MUJOCO))
 def test_shipped_demos_are_the_shipped_experts_actions(env):
     """Independent route to "these demos come from this expert": replay the demo observations
     through the shipped ``expert_policy.pt`` and compare its deterministic action (clipped to

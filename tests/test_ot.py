@@ -201,11 +201,13 @@ def test_graph_w1_matches_emd_on_shortest_path_metric(problem):
         d = graph_shortest_path_cost(g)
         idx = np.arange(g.n_nodes)
         expected = pot.emd2(p, q, d)
-    for solver, tol in (("ipm", 1e-7), ("simplex", 1e-9)):
+    for solver, tol in (("network", 1e-9), ("ipm", 1e-7), ("simplex", 1e-9)):
         res = wasserstein_graph(p, q, g, solver=solver)
         assert res.value == pytest.approx(expected, abs=tol), solver
         r = res.potential
         assert r @ (q - p) == pytest.approx(res.value, abs=tol)
+        assert res.dual_gap == pytest.approx(res.value - r @ (q - p), abs=1e-12)
+        assert -1e-12 <= res.dual_gap <= tol
         # edge-Lipschitz, hence Lipschitz for the shortest-path metric on all pairs
         u, v = g.edges[:, 0], g.edges[:, 1]
         assert np.all(np.abs(r[u] - r[v]) <= g.weights + 1e-9)
@@ -225,17 +227,98 @@ def _subgraph(g: WeightedGraph, idx: np.ndarray):
     return e[ok], g.weights[ok]
 
 
+@st.composite
+def random_graph_problems(draw):
+    """Random graphs (possibly disconnected, with parallel edges and self-loops) with random
+    lengths spanning several orders of magnitude, and measures that balance per component."""
+    n = draw(st.integers(2, 12))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    m = draw(st.integers(1, 3 * n))
+    edges = rng.integers(0, n, size=(m, 2))
+    lengths = np.exp(rng.uniform(-3.0, 3.0, size=m))
+    g = WeightedGraph(n, edges, lengths)
+    from scipy.sparse.csgraph import connected_components
+
+    _, labels = connected_components(g.adjacency(), directed=False)
+    zf = draw(st.sampled_from([0.0, 0.5]))
+    p, q = _measure(rng, n, zf), _measure(rng, n, zf)
+    # move q's mass so that every component holds the same mass under p and q
+    for c in np.unique(labels):
+        idx = labels == c
+        if p[idx].sum() == 0:
+            q[idx] = 0.0
+        elif q[idx].sum() == 0:
+            q[idx] = p[idx]
+        else:
+            q[idx] *= p[idx].sum() / q[idx].sum()
+    return g, p, q / q.sum()
+
+
+@SETTINGS
+@given(random_graph_problems())
+def test_graph_w1_network_matches_highs_on_random_graphs(problem):
+    g, p, q = problem
+    res = wasserstein_graph(p, q, g)  # default solver: "network"
+    ref_simplex = wasserstein_graph(p, q, g, solver="simplex")
+    ref_ipm = wasserstein_graph(p, q, g, solver="ipm")
+    scale = 1.0 + float(g.weights.max())
+    assert res.value == pytest.approx(ref_simplex.value, abs=1e-9 * scale)
+    assert res.value == pytest.approx(ref_ipm.value, abs=1e-7 * scale)
+    assert abs(res.dual_gap) <= 1e-9 * scale
+    r = res.potential
+    assert r @ (q - p) == pytest.approx(res.value, abs=1e-9 * scale)
+    u, v = g.edges[:, 0], g.edges[:, 1]
+    assert np.max(np.abs(r[u] - r[v]) - g.weights) <= 1e-9
+    # the flow lives on the edges without self-loops and has divergence q - p
+    keep = u != v
+    assert res.flow.shape == (int(keep.sum()),)
+    div = np.zeros(g.n_nodes)
+    np.add.at(div, u[keep], -res.flow)
+    np.add.at(div, v[keep], res.flow)
+    np.testing.assert_allclose(div, q - p, atol=1e-12)
+
+
+def test_graph_w1_network_large_gridworld_with_walls_matches_ipm():
+    """A 30 x 30 grid (3360 state-actions, a wall with a gap) against HiGHS IPM."""
+    walls = [(15, k) for k in range(25)]
+    g = gridworld_sa_graph(30, 30, walls=walls)
+    rng = np.random.default_rng(7)
+    p, q = rng.dirichlet(np.ones(g.n_nodes)), rng.dirichlet(np.ones(g.n_nodes))
+    res = wasserstein_graph(p, q, g)
+    ref = wasserstein_graph(p, q, g, solver="ipm")
+    assert res.value == pytest.approx(ref.value, abs=1e-7)
+    assert abs(res.dual_gap) <= 1e-10
+    u, v = g.edges[:, 0], g.edges[:, 1]
+    assert np.max(np.abs(res.potential[u] - res.potential[v]) - g.weights) <= 1e-9
+
+
 def test_graph_w1_inputs_and_errors():
     edges = np.array([[0, 1], [1, 2]])
     p, q = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
-    assert wasserstein_graph(p, q, edges, weights=[1.0, 2.0]).value == pytest.approx(3.0)
+    for solver in ("network", "ipm", "simplex"):
+        res = wasserstein_graph(p, q, edges, weights=[1.0, 2.0], solver=solver)
+        assert res.value == pytest.approx(3.0)
+        assert res.potential[2] - res.potential[0] == pytest.approx(3.0, abs=1e-7)
+        with pytest.raises(ValueError, match="graph: is disconnected"):
+            wasserstein_graph(
+                np.array([1.0, 0, 0, 0]),
+                np.array([0, 0, 0, 1.0]),
+                np.array([[0, 1], [2, 3]]),
+                solver=solver,
+            )
     res = wasserstein_graph(p, q, WeightedGraph(3, edges, np.array([1.0, 2.0])))
-    assert res.potential[2] - res.potential[0] == pytest.approx(3.0, abs=1e-7)
-    with pytest.raises(ValueError, match="graph: is disconnected"):
-        wasserstein_graph(
-            np.array([1.0, 0, 0, 0]), np.array([0, 0, 0, 1.0]), np.array([[0, 1], [2, 3]])
-        )
+    assert res.potential[2] - res.potential[0] == pytest.approx(3.0, abs=1e-12)
+    assert res.dual_gap == pytest.approx(0.0, abs=1e-15)
+    # equal measures: zero flow, zero value
+    same = wasserstein_graph(np.ones(3) / 3, np.ones(3) / 3, edges, weights=[1.0, 2.0])
+    assert same.value == 0.0 and not same.flow.any()
     with pytest.raises(ValueError, match="graph: has 3 nodes"):
         wasserstein_graph(np.ones(4) / 4, np.ones(4) / 4, WeightedGraph(3, edges, np.ones(2)))
     with pytest.raises(ValueError, match="solver"):
         wasserstein_graph(p, q, edges, solver="networkx")
+    with pytest.raises(ValueError, match="weights"):
+        wasserstein_graph(p, q, edges, weights=[1.0, -2.0])
+    with pytest.raises(ValueError, match="target"):
+        wasserstein_graph(p, np.array([0.5, 0.5]), edges)
+    with pytest.raises(ValueError, match="source"):
+        wasserstein_graph(np.array([0.5, 0.6, 0.0]), q, edges)

@@ -45,7 +45,7 @@ from wail_ref.costs import WeightedGraph, _check_metric_basics, as_graph
 #: Methods accepted by :func:`wasserstein`.
 METHODS = ("emd", "highs_primal", "highs_dual", "cvxpy")
 #: Solvers accepted by :func:`wasserstein_graph`.
-GRAPH_SOLVERS = ("ipm", "simplex")
+GRAPH_SOLVERS = ("network", "ipm", "simplex")
 
 _BLOCK_ELEMENTS = 1 << 22  # ~32 MiB of float64 per temporary block
 
@@ -75,17 +75,22 @@ class GraphOTResult:
 
     Attributes
     ----------
-    value : float, :math:`\min_f \sum_e w_e |f_e|` subject to :math:`\operatorname{div} f = q-p`.
+    value : float, :math:`\sum_e w_e |f_e|` of the returned flow (the primal value
+        :math:`\min_f \sum_e w_e |f_e|` subject to :math:`\operatorname{div} f = q-p`).
     flow : (m,) ndarray, optimal signed flow on each edge, positive from ``edges[e, 0]`` to
         ``edges[e, 1]``.
     potential : ndarray with the shape of ``source``: node reward :math:`r` with
         :math:`|r_u - r_v| \le w_{uv}` on every edge (hence 1-Lipschitz for the shortest-path
-        metric) and ``value == <r, target> - <r, source>``.
+        metric) and ``value == <r, target> - <r, source>`` up to ``dual_gap``.
+    dual_gap : float, the optimality certificate ``value - <r, target - source>`` (primal
+        minus dual value, both on the real edge lengths; :math:`\ge 0` up to rounding by weak
+        duality, so a tiny gap proves both the flow and the potential optimal).
     """
 
     value: float
     flow: np.ndarray
     potential: np.ndarray
+    dual_gap: float = 0.0
 
 
 def _as_measure_pair(source: object, target: object) -> tuple[np.ndarray, np.ndarray, tuple]:
@@ -366,7 +371,7 @@ def wasserstein_graph(
     graph: object,
     *,
     weights: object | None = None,
-    solver: str = "ipm",
+    solver: str = "network",
 ) -> GraphOTResult:
     r"""W1 for the shortest-path metric of a graph, as a minimum-cost flow (Beckmann).
 
@@ -377,30 +382,48 @@ def wasserstein_graph(
         \;=\; \max_{r:\ |r_u - r_v| \le w_{uv}\ \forall \{u,v\}\in E} \langle r, q - p\rangle
 
     with :math:`B` the node-edge incidence matrix (:math:`+1` at the head, :math:`-1` at the
-    tail). Only the :math:`m` edges are used, so the all-pairs cost matrix is never formed:
-    this scales to :math:`10^5`–:math:`10^6` state-actions. The edge LP (variables
-    :math:`f = f^+ - f^-`) is solved by HiGHS: ``solver="ipm"`` (default) runs its interior
-    point method without crossover through ``highspy`` (relative accuracy ~1e-8, by far the
-    fastest HiGHS route on these network LPs; falls back to ``scipy.optimize.linprog`` when
-    highspy is missing), ``"simplex"`` its dual simplex (an exact vertex, slower). The
-    equality duals are node potentials, made exactly edge-Lipschitz by the graph c-transform
-    :math:`r(x) = \max_{j \in \mathrm{supp}\,q} r_j - d_G(x, j)` (one multi-source Dijkstra).
+    tail) — Prop. 3.1 of the WAIL paper for the metric :math:`d_G`. Only the :math:`m` edges
+    are used, so the all-pairs cost matrix is never formed.
 
-    Cost (``benchmarks/results/bench_ot.json``, 2 shared cores): about 3-4 s for a 50 x 50
-    gridworld (:math:`10^4` state-actions) and 75-260 s for :math:`10^5` depending on machine
-    load (HiGHS IPM scales roughly as :math:`n^{1.5}` here), so :math:`10^6` is out of reach
-    of this route; a compiled network simplex on the edge list would be needed for that.
+    Solvers. ``"network"`` (default): LEMON's network simplex (compiled, through ``pylmcf``)
+    on the directed graph with both arcs of every edge, uncapacitated. It needs int64 data, so
+    supplies :math:`q - p` are scaled by :math:`2^{59}` and rounded (the rounding is repaired so
+    that every connected component balances exactly: :math:`|\tilde b_i - b_i| \le 2^{-60}`
+    except at one node per component), and lengths by the power of two :math:`s_w` with
+    :math:`n\, s_w \max_e w_e \le 2^{60}` (so that path sums of at most :math:`n-1` arcs, i.e.
+    the simplex-tree potentials, stay below LEMON's artificial cost :math:`2^{62}` and no int64
+    sum overflows; flow values stay below :math:`2^{60}`). The flow is then optimal for lengths
+    rounded to a relative :math:`2^{-1}/(s_w \min_e w_e)` (about :math:`10^{-12}` for a
+    :math:`10^6`-node gridworld), ``value`` is computed on the real lengths, and the LEMON node
+    potentials (residual shortest-path distances for the rounded lengths) divided by
+    :math:`s_w` are made exactly edge-Lipschitz for the *real* lengths by the graph c-transform
+    :math:`r(x) = \max_{j \in \mathrm{supp}\,q} r_j - d_G(x, j)` (one multi-source Dijkstra).
+    ``dual_gap`` certifies the result.
+    ``"ipm"``: HiGHS' interior point method without crossover through ``highspy`` (relative
+    accuracy ~1e-8; falls back to ``scipy.optimize.linprog`` when highspy is missing),
+    ``"simplex"``: HiGHS' dual simplex; both on the edge LP (:math:`f = f^+ - f^-`), with the
+    equality duals completed by the same c-transform. These are the independent routes.
+
+    Cost (``benchmarks/results/bench_ot.json``, graph section; ``solver="network"``, one
+    process on 2 shared cores, load average ~2-3, wall seconds of the whole call): on
+    ``gridworld_sa_graph`` with full-support Dirichlet measures, 0.28 s at :math:`10^4`
+    state-actions (HiGHS IPM: 3.1 s, 10x slower), 11.6 s at :math:`10^5` (peak RSS 270 MiB;
+    another instance took 23-32 s of CPU under heavier load) and more than 900 s at
+    :math:`10^6` (not finished); with 1%-support measures 0.09 s, 3.6 s and 234 s (peak RSS
+    1.9 GiB) at :math:`10^4, 10^5, 10^6`; one unit of mass moved across the grid 0.09 s,
+    2.3 s and 85 s. The network simplex scales roughly as :math:`n^{1.4}`-:math:`n^{2.2}`
+    here. Primal-dual gaps :math:`\le 3\cdot 10^{-13}` in absolute value throughout.
 
     Parameters
     ----------
     source, target : (S, A) or (n,) probability arrays, n = number of nodes.
     graph : :class:`~wail_ref.costs.WeightedGraph`, an adjacency matrix of edge lengths, or an
         (m, 2) edge list (with ``weights``), undirected.
-    solver : ``"ipm"`` or ``"simplex"`` (see above).
+    solver : ``"network"``, ``"ipm"`` or ``"simplex"`` (see above).
 
     Returns
     -------
-    GraphOTResult(value, flow, potential).
+    GraphOTResult(value, flow, potential, dual_gap).
     """
     p, q, shape = _as_measure_pair(source, target)
     n = p.size
@@ -424,23 +447,89 @@ def wasserstein_graph(
         )
     if m == 0:  # no edges: every component is a single node and b = 0 on it
         return GraphOTResult(0.0, np.zeros(0), np.zeros(shape))
-    cols = np.arange(m)
-    inc = sp.csr_array(
-        (
-            np.concatenate([np.ones(m), -np.ones(m)]),
-            (np.concatenate([edges[:, 1], edges[:, 0]]), np.concatenate([cols, cols])),
-        ),
-        shape=(n, m),
-    )
-    a_eq = sp.hstack([inc, -inc]).tocsc()
-    # equal component masses: project b onto the range of B (a change below the input tolerance)
-    b_eq = b - (comp_excess / np.bincount(labels, minlength=n_comp))[labels]
-    x, y = _solve_flow_lp(np.concatenate([w, w]), a_eq, b_eq, solver)
-    flow = x[:m] - x[m:]
+    if solver == "network":
+        flow, y = _solve_flow_network(n, edges, w, b, labels, n_comp)
+    else:
+        cols = np.arange(m)
+        inc = sp.csr_array(
+            (
+                np.concatenate([np.ones(m), -np.ones(m)]),
+                (np.concatenate([edges[:, 1], edges[:, 0]]), np.concatenate([cols, cols])),
+            ),
+            shape=(n, m),
+        )
+        a_eq = sp.hstack([inc, -inc]).tocsc()
+        # equal component masses: project b onto the range of B (a change below the input
+        # tolerance)
+        b_eq = b - (comp_excess / np.bincount(labels, minlength=n_comp))[labels]
+        x, y = _solve_flow_lp(np.concatenate([w, w]), a_eq, b_eq, solver)
+        flow = x[:m] - x[m:]
     value = float(w @ np.abs(flow))
     r = _graph_extension(y, np.flatnonzero(q > 0), adj, labels, n_comp)
     r -= float(r @ (0.5 * (p + q)))
-    return GraphOTResult(value, flow, r.reshape(shape))
+    gap = value - float(r @ b)
+    return GraphOTResult(value, flow, r.reshape(shape), gap)
+
+
+#: int64 scaling of :func:`_solve_flow_network`: supplies by ``2**_SUPPLY_BITS``; lengths by the
+#: power of two ``s_w`` with ``n * s_w * max(w) <= 2**_PATH_COST_BITS``.
+_SUPPLY_BITS = 59
+_PATH_COST_BITS = 60
+
+
+def _solve_flow_network(
+    n: int, edges: np.ndarray, w: np.ndarray, b: np.ndarray, labels: np.ndarray, n_comp: int
+) -> tuple[np.ndarray, np.ndarray]:
+    r"""Uncapacitated min-cost flow by LEMON's network simplex (``pylmcf``) on int64 data.
+
+    Returns the signed edge flow (real units, divergence :math:`\tilde b \approx b`) and node
+    potentials :math:`y` (real length units) with :math:`y_v - y_u \le \tilde w_{uv}` on every
+    arc and equality on arcs carrying flow, :math:`\tilde w` the rounded lengths.
+
+    Overflow bounds (int64 < :math:`2^{63}`): the total supply :math:`T = \sum_i \tilde
+    b_i^+ \le 2^{59}(1 + 2^{-59} n) < 2^{60}` bounds every arc flow (the arc capacity is
+    :math:`T`); every integer length is at most :math:`2^{60}/n`, so any path or tree
+    potential is below :math:`2^{60}` and LEMON's artificial cost :math:`2^{62}` plus a
+    potential difference stays below :math:`2^{63}`. The cost total :math:`\sum` flow
+    :math:`\times` length, which may overflow, is never formed in integers (the value is
+    recomputed in float64 on the real lengths).
+    """
+    try:
+        import pylmcf
+    except ImportError as exc:  # pragma: no cover - pylmcf is a runtime dependency
+        raise ImportError(
+            "solver='network' needs pylmcf (pip install pylmcf); or use solver='ipm'"
+        ) from exc
+    m = edges.shape[0]
+    s_b = 2.0**_SUPPLY_BITS
+    # supplies: LEMON's supply is out - in = p - q
+    supply = np.rint(-b * s_b).astype(np.int64)
+    # repair: each component must balance exactly; its integer excess (rounding, at most n/2
+    # units, plus the float error of its mass) goes to its node of largest |supply|
+    by_comp = np.lexsort((np.abs(supply), labels))
+    first = np.flatnonzero(np.diff(labels[by_comp], prepend=-1))
+    last = np.append(first[1:], n) - 1
+    supply[by_comp[last]] -= np.add.reduceat(supply[by_comp], first)
+    total = int(supply[supply > 0].sum())
+    # lengths: largest power of two with n * s_w * max(w) <= 2**60
+    s_w = 2.0 ** np.floor(_PATH_COST_BITS - np.log2(float(n) * float(w.max())))
+    tails = np.concatenate([edges[:, 0], edges[:, 1]])
+    heads = np.concatenate([edges[:, 1], edges[:, 0]])
+    order = np.lexsort((heads, tails))  # pylmcf wants arcs sorted by (tail, head)
+    cost = np.rint(np.concatenate([w, w])[order] * s_w).astype(np.int64)
+    net = pylmcf.Graph(n, tails[order].astype(np.int64), heads[order].astype(np.int64))
+    net.set_node_supply(supply)
+    net.set_edge_costs(cost)
+    net.set_edge_capacities(np.full(2 * m, max(total, 1), dtype=np.int64))
+    try:
+        net.solve()
+    except RuntimeError as exc:  # pragma: no cover - components balance, so always feasible
+        raise RuntimeError(f"network simplex (min-cost flow) failed: {exc}") from exc
+    arc_flow = np.empty(2 * m)
+    arc_flow[order] = np.asarray(net.result(), dtype=float)
+    flow = (arc_flow[:m] - arc_flow[m:]) / s_b
+    y = np.asarray(net.potentials(), dtype=float) / s_w
+    return flow, y
 
 
 def _solve_flow_lp(cost: np.ndarray, a_eq: sp.csc_array, b_eq: np.ndarray, solver: str):
