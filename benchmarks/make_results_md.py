@@ -87,7 +87,7 @@ def imitation_section(name, title, intro):
                        "Re-generate this page when it finishes.")
         if not ref.get("expert_training_finished", True):
             out.append("\n> Note: the expert's training was stopped before its step budget (`training_finished: false` "
-                       "in `stats.json`); the shipped policy is its best evaluated checkpoint, and a score above 1 means "
+                       "in `stats.json`); the shipped policy is whichever of its saved checkpoints returned most over 50 episodes, and a score above 1 means "
                        "the imitator's 50 evaluation episodes returned more than the expert's 50.")
         if (RES / f"{name}.png").exists():
             out.append(f"\n![{title}: training curves](../benchmarks/results/{name}.png)\n")
