@@ -257,6 +257,28 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
     return run_dir
 
 
+def _return_stats(ev) -> dict:
+    """Return and episode-length summary of a deterministic-policy evaluation."""
+    return {"mean": ev.mean, "std": ev.std, "n_episodes": len(ev.returns),
+            "mean_length": float(np.mean(ev.lengths)), "min_length": int(np.min(ev.lengths)),
+            "deterministic": True}
+
+
+def _reference_stats(ev_rand, demos, spec) -> dict:
+    """The ``stats.json`` entries shared by trained and scripted experts: the random policy's
+    return, the demos' summary, the published references and the creation time."""
+    return {
+        "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
+                          "n_episodes": len(ev_rand.returns),
+                          "policy": "uniform random actions"},
+        "demos": {"file": "demos.npz", "n_trajectories": demos.n_trajectories,
+                  "mean_return": float(np.mean(demos.returns)),
+                  "mean_length": float(np.mean(demos.lengths)), "deterministic": True},
+        "published": PUBLISHED.get(spec.env_id, {}),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
 def export_expert(cfg: ExpertConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
@@ -316,19 +338,10 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "policy_steps": d["steps"],
         "training_steps_total": total_steps,
         "training_finished": (run_dir / "final.pt").exists(),
-        "expert_return": {"mean": ev.mean, "std": ev.std, "n_episodes": len(ev.returns),
-                          "mean_length": float(np.mean(ev.lengths)),
-                          "min_length": int(np.min(ev.lengths)), "deterministic": True},
+        "expert_return": _return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
-                          "n_episodes": len(ev_rand.returns),
-                          "policy": "uniform random actions"},
-        "demos": {"file": "demos.npz", "n_trajectories": demos.n_trajectories,
-                  "mean_return": float(np.mean(demos.returns)),
-                  "mean_length": float(np.mean(demos.lengths)), "deterministic": True},
-        "published": PUBLISHED.get(spec.env_id, {}),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        **_reference_stats(ev_rand, demos, spec),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported {chosen} to {out_dir}: expert {ev.mean:.1f} +- {ev.std:.1f}, "
@@ -379,17 +392,8 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
         "seed": cfg.seed,
         "training_steps_total": 0,
         "training_finished": None,
-        "expert_return": {"mean": ev.mean, "std": ev.std, "n_episodes": len(ev.returns),
-                          "mean_length": float(np.mean(ev.lengths)),
-                          "min_length": int(np.min(ev.lengths)), "deterministic": True},
-        "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
-                          "n_episodes": len(ev_rand.returns),
-                          "policy": "uniform random actions"},
-        "demos": {"file": "demos.npz", "n_trajectories": demos.n_trajectories,
-                  "mean_return": float(np.mean(demos.returns)),
-                  "mean_length": float(np.mean(demos.lengths)), "deterministic": True},
-        "published": PUBLISHED.get(spec.env_id, {}),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "expert_return": _return_stats(ev),
+        **_reference_stats(ev_rand, demos, spec),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported scripted expert to {out_dir}: {ev.mean:.1f} +- {ev.std:.1f}, "

@@ -164,3 +164,19 @@ def test_expert_training_and_export(tmp_path):
     assert d.n_trajectories == 2
     assert np.mean(d.returns) == pytest.approx(stats["demos"]["mean_return"])
     assert stats["published"]["paper_expert"] == 500.0
+
+
+def test_scripted_expert_export_is_labelled_and_loadable(tmp_path):
+    from continuous.demos import load_demos
+    from continuous.expert import build_config, export_scripted
+
+    cfg, _ = build_config(["--env", "mountaincar", "--scripted", "--out-dir", str(tmp_path),
+                           "--n-demos", "2", "--final-episodes", "3"])
+    stats = export_scripted(cfg, log=lambda *_: None)
+    assert stats["scripted"] is True and stats["training_steps_total"] == 0
+    assert stats["expert_return"]["n_episodes"] == stats["random_return"]["n_episodes"] == 3
+    d = load_demos(tmp_path / "demos.npz", "mountaincar")
+    assert d.n_trajectories == 2
+    assert np.mean(d.returns) == pytest.approx(stats["demos"]["mean_return"])
+    # the scripted controller reaches the goal, which a random policy never does in 200 steps
+    assert stats["expert_return"]["mean"] > stats["random_return"]["mean"] == -200.0
