@@ -15,6 +15,7 @@ policy state_dict carries the statistics it was trained with.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import gymnasium as gym
@@ -167,3 +168,27 @@ class RunningMeanStd:
         self.mean = self.mean + delta * b_n / tot
         self.var = m2 / tot
         self.count = tot
+
+
+def discounted_return_std(rewards: np.ndarray, dones: np.ndarray, ret: np.ndarray,
+                          rms: RunningMeanStd, gamma: float) -> float:
+    r"""Running std of the discounted return, for reward scaling (VecNormalize-style).
+
+    Accumulates :math:`R_t = \gamma R_{t-1} + r_t` per environment (reset to 0 after an
+    episode ends), merges the batch of :math:`R_t` into ``rms`` and returns
+    :math:`\sqrt{\operatorname{Var}[R] + 10^{-8}}`. Dividing rewards by this positive constant
+    leaves the optimal policy unchanged.
+
+    Parameters
+    ----------
+    rewards, dones : (T, N) arrays of one rollout batch.
+    ret : (N,) running discounted return per environment, updated in place.
+    rms : one-dimensional :class:`RunningMeanStd`, updated in place.
+    """
+    rets = np.zeros_like(rewards)
+    for t in range(rewards.shape[0]):
+        ret[:] = ret * gamma + rewards[t]
+        rets[t] = ret
+        ret[dones[t]] = 0.0
+    rms.update(rets.reshape(-1, 1))
+    return math.sqrt(rms.var[0] + 1e-8)

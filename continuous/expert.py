@@ -44,7 +44,13 @@ from continuous._io import (
     seed_everything,
     set_rng_state,
 )
-from continuous.envs import RunningMeanStd, env_spec, resolve_env_id, short_name
+from continuous.envs import (
+    RunningMeanStd,
+    discounted_return_std,
+    env_spec,
+    resolve_env_id,
+    short_name,
+)
 from continuous.networks import ValueNet, make_policy
 from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
@@ -137,18 +143,6 @@ def _paths(cfg: ExpertConfig) -> tuple[Path, Path]:
     return run_dir, out_dir
 
 
-def _scale(rewards: np.ndarray, dones: np.ndarray, ret: np.ndarray, rms: RunningMeanStd,
-           gamma: float) -> np.ndarray:
-    """Scale rewards by the running std of the discounted return (updates ``ret`` and ``rms``)."""
-    rets = np.zeros_like(rewards)
-    for t in range(rewards.shape[0]):
-        ret[:] = ret * gamma + rewards[t]
-        rets[t] = ret
-        ret[dones[t]] = 0.0
-    rms.update(rets.reshape(-1, 1))
-    return rewards / np.sqrt(rms.var[0] + 1e-8)
-
-
 def train_expert(cfg: ExpertConfig, log=print) -> Path:
     """Run (or resume) TRPO on the true reward; returns the run directory."""
     torch.set_num_threads(1)
@@ -205,7 +199,7 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
             b = sampler.collect(policy, cfg.steps_per_env)
             rew = b.rewards
             if cfg.scale_rewards:
-                rew = _scale(rew, b.dones, ret_acc, ret_rms, cfg.gamma)
+                rew = rew / discounted_return_std(rew, b.dones, ret_acc, ret_rms, cfg.gamma)
             upd = update_policy(
                 policy, value, vopt, b.obs, b.actions, b.next_obs, rew, b.terminated, b.dones,
                 0.0, cfg.gamma, cfg.lam, cfg.max_kl, cfg.damping, cfg.vf_epochs, cfg.vf_minibatch,

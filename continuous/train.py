@@ -34,7 +34,6 @@ import argparse
 import copy
 import dataclasses
 import json
-import math
 import shlex
 import sys
 import time
@@ -55,7 +54,13 @@ from continuous._io import (
 )
 from continuous.bc import fit_bc
 from continuous.demos import load_demos, shipped_demos_path
-from continuous.envs import RunningMeanStd, env_spec, resolve_env_id, short_name
+from continuous.envs import (
+    RunningMeanStd,
+    discounted_return_std,
+    env_spec,
+    resolve_env_id,
+    short_name,
+)
 from continuous.networks import ScalarNet, ValueNet, make_policy
 from continuous.rewards import (
     FeatureScaler,
@@ -179,16 +184,6 @@ TASK_DEFAULTS: dict[str, dict] = {
     "HalfCheetah-v5": dict(epsilon=0.001),
     "Reacher-v5": dict(epsilon=0.001),
 }
-
-
-def _scale(rewards, dones, ret, rms: RunningMeanStd, gamma):
-    rets = np.zeros_like(rewards)
-    for t in range(rewards.shape[0]):
-        ret[:] = ret * gamma + rewards[t]
-        rets[t] = ret
-        ret[dones[t]] = 0.0
-    rms.update(rets.reshape(-1, 1))
-    return 1.0 / math.sqrt(rms.var[0] + 1e-8)
 
 
 def expert_reference(env: str) -> dict | None:
@@ -369,7 +364,8 @@ class Trainer:
                 logp = self.policy.log_prob(o, a.long() if spec.discrete else a.float())
             rewards = rewards - cfg.entropy_weight * logp.numpy().reshape(rewards.shape)
         if cfg.scale_rewards:
-            k = _scale(rewards, batch.dones, self.ret_acc, self.ret_rms, cfg.gamma)
+            k = 1.0 / discounted_return_std(rewards, batch.dones, self.ret_acc, self.ret_rms,
+                                            cfg.gamma)
             rewards, terminal_values = rewards * k, terminal_values * k
         upd = update_policy(
             self.policy, self.value, self.vopt, batch.obs, batch.actions, batch.next_obs,
