@@ -25,6 +25,18 @@ PANELS = (
 )
 
 
+def _save(fig, out: str | Path) -> Path:
+    """Lay out, write ``fig`` as a PNG to ``out`` (parents created), close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
 def read_metrics(run_dir: str | Path) -> list[dict]:
     """The records of ``RUN_DIR/metrics.jsonl``."""
     p = Path(run_dir) / "metrics.jsonl"
@@ -66,12 +78,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:
         ax.grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=c, label=n) for n, c in colors.items()]
     axes[0][0].legend(handles=handles, fontsize=6)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def _group_name(run_dir: Path) -> str:
@@ -123,12 +130,7 @@ def plot_groups(run_dirs: list[str | Path], out: str | Path,
         ax.set_xlabel("environment steps", fontsize=8)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110)
-    plt.close(fig)
-    return out
+    return _save(fig, out)
 
 
 def main(argv=None) -> None:
