@@ -55,7 +55,27 @@ def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0,
     return (n_steps // n_envs) * n_envs / dt
 
 
+#: accumulated seconds in the functions of continuous.trpo that training calls (reset per round)
 _TIMERS: dict[str, list[float]] = {}
+
+
+def _time_trpo_parts() -> None:
+    """Wrap ``continuous.trpo.trpo_step`` / ``fit_value`` with timers (once per process).
+
+    ``update_policy`` looks them up as module globals at call time, so the wrappers time
+    exactly the calls training makes.
+    """
+    for name in ("trpo_step", "fit_value"):
+        orig = getattr(trpo, name)
+        acc = _TIMERS.setdefault(name, [0.0])
+
+        def timed(*a, _orig=orig, _acc=acc, **k):
+            t = time.perf_counter()
+            out = _orig(*a, **k)
+            _acc[0] += time.perf_counter() - t
+            return out
+
+        setattr(trpo, name, timed)
 
 
 class _TimedTrainer:
@@ -74,26 +94,6 @@ class _TimedTrainer:
             return out
 
         self.tr.sampler.collect = timed
-        # where the rest of an iteration goes: TRPO step and value regression (module globals
-        # looked up at call time, so wrapping them here times exactly the calls training makes)
-        self.parts = {"trpo_step": 0.0, "fit_value": 0.0}
-        for name in self.parts:
-            self._wrap(trpo, name)
-
-    def _wrap(self, module, name: str) -> None:
-        orig = getattr(module, name)
-        if hasattr(orig, "__wrapped_timer__"):
-            orig = orig.__wrapped_timer__
-        parts = _TIMERS.setdefault(name, [0.0])
-
-        def timed(*a, **k):
-            t = time.perf_counter()
-            out = orig(*a, **k)
-            parts[0] += time.perf_counter() - t
-            return out
-
-        timed.__wrapped_timer__ = orig
-        setattr(module, name, timed)
 
     def round(self, iterations: int) -> dict:
         """Env-steps/s of ``iterations`` iterations and the share spent sampling."""
@@ -132,6 +132,7 @@ def main(argv=None) -> None:
             demo_note = "untrained-policy demos (no shipped demos yet)"
         n_steps = a.iterations * a.n_envs * a.steps_per_env
         load_before = os.getloadavg()
+        _time_trpo_parts()
         trainers = {}
         for algo in ("wail", "gail"):
             cfg = TrainConfig(env=a.env, algo=algo, demos=1, demo_file=str(demo_file),
