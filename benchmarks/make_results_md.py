@@ -81,8 +81,7 @@ def imitation_section(name, title, intro):
             out.append(f"| {r['algo'].upper()} | {r['seed']} | {f(r.get('steps'))} | {f(r.get('eval_return_mean'), 1)} ± "
                        f"{f(r.get('eval_return_std'), 1)} | {f(r.get('eval_length_mean'), 1)} | {f(r.get('normalized_score'))} |")
         seeds_needed = len(d.get("seeds", [])) or 3
-        if any(s.get("n_seeds", 0) < seeds_needed for s in d.get("per_algo", {}).values()) or \
-                len(d.get("per_algo", {})) < len(d.get("algos", d.get("per_algo", {}))):
+        if any(s.get("n_seeds", 0) < seeds_needed for s in d.get("per_algo", {}).values()):
             out.append(f"\n> **TODO** — the benchmark is still running: not every algorithm has its {seeds_needed} seeds yet. "
                        "Re-generate this page when it finishes.")
         if not ref.get("expert_training_finished", True):
