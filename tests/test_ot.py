@@ -207,7 +207,10 @@ def test_graph_w1_matches_emd_on_shortest_path_metric(problem):
         r = res.potential
         assert r @ (q - p) == pytest.approx(res.value, abs=tol)
         assert res.dual_gap == pytest.approx(res.value - r @ (q - p), abs=1e-12)
-        assert -1e-12 <= res.dual_gap <= tol
+        # weak duality: gap >= 0 for an exactly feasible flow. The network simplex's flow is
+        # exact (up to the 2**-59 supply rounding); the HiGHS flows are feasible only to the
+        # solver's tolerance, so their gap can dip below 0 by that much (seen in CI: -2.2e-12).
+        assert (-1e-12 if solver == "network" else -tol) <= res.dual_gap <= tol, solver
         # edge-Lipschitz, hence Lipschitz for the shortest-path metric on all pairs
         u, v = g.edges[:, 0], g.edges[:, 1]
         assert np.all(np.abs(r[u] - r[v]) <= g.weights + 1e-9)
