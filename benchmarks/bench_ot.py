@@ -20,8 +20,9 @@ grids of side 50, 158, 500 (1e4, 1e5, 1e6 state-actions), for three workloads (f
 Dirichlet measures, Dirichlet measures on random 1% supports, one unit of mass moved corner to
 corner), each measurement in a fresh
 subprocess (wall and CPU time, peak RSS, load average, primal-dual gap, edge-Lipschitz
-violation, flow-divergence residual) that is killed after ``--graph-budget`` seconds; HiGHS
-IPM (``solver="ipm"``) is the in-process baseline at 1e4.
+violation, flow-divergence residual) that is killed after ``--graph-budget`` seconds. Baselines,
+each in its own subprocess: HiGHS IPM (``solver="ipm"``) at 1e4, and at 1e5 the same network
+simplex with LEMON's default pivot rule ``block_search`` instead of ours (``candidate_list``).
 """
 
 from __future__ import annotations
@@ -167,6 +168,11 @@ def graph_case(spec: dict) -> dict:
         "rss_before_solve_mib": _hwm_mib(),
         "load_average_before": os.getloadavg(),
     }
+    if "pivot_rule" in spec:  # baseline runs: LEMON's own default pivot rule
+        import wail_ref.ot
+
+        wail_ref.ot._PIVOT_RULE = spec["pivot_rule"]
+    row["pivot_rule"] = _pivot_rule() if spec["solver"] == "network" else None
     c0, t0 = time.process_time(), time.perf_counter()
     res = wasserstein_graph(p, q, g, solver=spec["solver"])
     row["wall_s"] = time.perf_counter() - t0
@@ -182,6 +188,12 @@ def graph_case(spec: dict) -> dict:
     div = np.bincount(v, weights=res.flow, minlength=n) - np.bincount(u, weights=res.flow, minlength=n)
     row["divergence_residual"] = float(np.abs(div - (q - p)).max())
     return row
+
+
+def _pivot_rule() -> str:
+    import wail_ref.ot
+
+    return wail_ref.ot._PIVOT_RULE
 
 
 def _run_case(spec: dict, timeout_s: float) -> dict:
@@ -201,7 +213,7 @@ def _run_case(spec: dict, timeout_s: float) -> dict:
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def graph(sides, budget_s, ipm_max_n, out, save):
+def graph(sides, budget_s, ipm_max_n, pivot_baseline_n, out, save):
     import ot as pot
 
     rng = np.random.default_rng(1)
@@ -234,6 +246,13 @@ def graph(sides, budget_s, ipm_max_n, out, save):
                     row["ipm_over_network_wall"] = base["wall_s"] / row["wall_s"]
                     row["ipm_over_network_cpu"] = base["cpu_s"] / row["cpu_s"]
                     row["abs_value_diff_vs_ipm"] = abs(base["value"] - row["value"])
+            if abs(row.get("n", side * side * 4) - pivot_baseline_n) < 0.05 * pivot_baseline_n:
+                base = _run_case({**spec, "pivot_rule": "block_search"}, budget_s)
+                row["block_search_wall_s"] = base.get("wall_s")
+                row["block_search_cpu_s"] = base.get("cpu_s")
+                if base.get("wall_s") and row.get("wall_s"):
+                    row["block_search_over_default_wall"] = base["wall_s"] / row["wall_s"]
+                    row["abs_value_diff_vs_block_search"] = abs(base["value"] - row["value"])
             rows.append(row)
             print({k: v for k, v in row.items() if not k.startswith("load")}, flush=True)
             save()
@@ -248,7 +267,7 @@ def main() -> None:
         help="run one part; the other part's results already in the JSON are kept",
     )
     ap.add_argument(
-        "--graph-budget", type=float, default=1200.0,
+        "--graph-budget", type=float, default=2400.0,
         help="wall-clock limit of one graph measurement (its subprocess is killed after it)",
     )
     ap.add_argument("--graph-case", help=argparse.SUPPRESS)  # internal: one child measurement
@@ -300,6 +319,8 @@ def main() -> None:
             "settings": {
                 "workloads": GRAPH_WORKLOADS,
                 "solver": "network (default of wasserstein_graph); ipm baseline at n <= 1e4",
+                "pivot_rule": f"{_pivot_rule()} (default); LEMON's block_search as the "
+                "baseline at n ~ 1e5 (block_search_* keys)",
                 "timing": "wall_s and cpu_s (process time) of wasserstein_graph in a fresh "
                 "subprocess (validation, components, solve, potential repair, certificate)",
                 "memory": "peak_rss_mib: peak RSS of that subprocess; rss_before_solve_mib: "
@@ -312,7 +333,10 @@ def main() -> None:
                 "niceness": os.nice(0),
             }
         }
-        graph(sides, args.graph_budget, 10_000 if not args.quick else 2_000, out, save)
+        graph(
+            sides, args.graph_budget, 10_000 if not args.quick else 2_000,
+            100_000 if not args.quick else 1_600, out, save,
+        )
     print("wrote", write_result(name, payload))
 
 

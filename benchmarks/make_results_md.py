@@ -127,10 +127,11 @@ imitation_section(
 if load("bench_continuous_imitation_walker.json") is not None:
     imitation_section(
         "bench_continuous_imitation_walker",
-        "Neural imitation on Walker2d-v5: WAIL vs GAIL vs BC, 1 demonstration, 1M steps, one seed",
+        "Neural imitation on Walker2d-v5: WAIL vs GAIL vs BC, 1 demonstration, 1M steps",
         "Command: `OMP_NUM_THREADS=1 nohup nice python -m benchmarks.bench_continuous_imitation --env walker "
-        "--seeds 0 --name bench_continuous_imitation_walker --out runs/bench_walker` (defaults as for Hopper). "
-        "One seed only: an indication, not a result with error bars.")
+        "--name bench_continuous_imitation_walker --out runs/bench_walker` (defaults as for Hopper). Seed 0 ran "
+        "a few hours before seeds 1 and 2 on 2026-12-15; the code changes in between were refactors checked to be "
+        "numerically neutral (the first iterations of the committed Hopper WAIL run reproduce bit-for-bit).")
 
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")
@@ -217,7 +218,8 @@ else:
                    f"{', '.join(f(x, 2) for x in gs.get('load_average_at_start', []))}, niceness {gs.get('niceness', '?')}. "
                    "Each measurement runs in a fresh subprocess: wall and CPU seconds of the whole call (validation, components, "
                    "solve, potential repair), peak RSS of that process, primal-dual gap `value - <r, q - p>` (the certificate), "
-                   "HiGHS IPM (`solver=\"ipm\"`) as the baseline at 10^4.\n")
+                   "HiGHS IPM (`solver=\"ipm\"`) as the baseline at 10^4, and at 10^5 the same solver with LEMON's "
+                   f"default pivot rule `block_search` as the baseline of the pivot rule used (`{gs.get('pivot_rule', '?').split()[0]}`).\n")
         chk = g.get("check_10x10_walls")
         if chk:
             out.append(f"Cross-check on a 10×10 grid with walls (n = {chk['n']}) against POT `ot.emd2` on the all-pairs shortest paths: "
@@ -227,14 +229,15 @@ else:
         wl = gs.get("workloads", {})
         if wl:
             out.append("Workloads: " + "; ".join(f"`{k}`: {v}" for k, v in wl.items()) + ".\n")
-        out.append("| n (state-actions) | edges | workload | network wall s | network CPU s | peak RSS MiB | primal-dual gap | edge-Lipschitz violation | IPM wall s | IPM / network (CPU) | abs. value diff. to IPM | load avg (1 min) | note |")
-        out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+        out.append("| n (state-actions) | edges | workload | network wall s | network CPU s | peak RSS MiB | primal-dual gap | edge-Lipschitz violation | IPM wall s | IPM / network (CPU) | abs. value diff. to IPM | block_search wall s | block_search / default (wall) | load avg (1 min) | note |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
         for r in g.get("grids", []):
             n_sa = r.get("n", 4 * r["side"] ** 2)
             la = r.get("load_average_before") or r.get("load_average_at_kill") or [None]
             out.append(f"| {f(n_sa)} | {f(r.get('edges'))} | {r.get('workload', '')} | {f(r.get('wall_s'), 2)} | {f(r.get('cpu_s'), 2)} | "
                        f"{f(r.get('peak_rss_mib'), 0)} | {f(r.get('dual_gap'))} | {f(r.get('edge_lipschitz_violation'))} | "
                        f"{f(r.get('ipm_wall_s'), 2)} | {f(r.get('ipm_over_network_cpu'), 1)} | {f(r.get('abs_value_diff_vs_ipm'))} | "
+                       f"{f(r.get('block_search_wall_s'), 2)} | {f(r.get('block_search_over_default_wall'), 2)} | "
                        f"{f(la[0], 2)} | {r.get('note', '')} |")
     except Exception as e:
         out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")

@@ -405,14 +405,18 @@ def wasserstein_graph(
     equality duals completed by the same c-transform. These are the independent routes.
 
     Cost (``benchmarks/results/bench_ot.json``, graph section; ``solver="network"``, one
-    process on 2 shared cores, load average ~2-3, wall seconds of the whole call): on
-    ``gridworld_sa_graph`` with full-support Dirichlet measures, 0.28 s at :math:`10^4`
-    state-actions (HiGHS IPM: 3.1 s, 10x slower), 11.6 s at :math:`10^5` (peak RSS 270 MiB;
-    another instance took 23-32 s of CPU under heavier load) and more than 900 s at
-    :math:`10^6` (not finished); with 1%-support measures 0.09 s, 3.6 s and 234 s (peak RSS
-    1.9 GiB) at :math:`10^4, 10^5, 10^6`; one unit of mass moved across the grid 0.09 s,
-    2.3 s and 85 s. The network simplex scales roughly as :math:`n^{1.4}`-:math:`n^{2.2}`
-    here. Primal-dual gaps :math:`\le 3\cdot 10^{-13}` in absolute value throughout.
+    process on 2 shared cores, load average ~1-2, wall seconds of the whole call): on
+    ``gridworld_sa_graph`` with full-support Dirichlet measures, 0.25 s at :math:`10^4`
+    state-actions (HiGHS IPM: 12x the CPU time), 8.3 s at :math:`10^5` (peak RSS 270 MiB),
+    and not finished within 2400 s at :math:`10^6`; with 1%-support measures 0.09 s, 2.9 s and
+    240 s (200 s CPU, peak RSS 1.9 GiB) at :math:`10^4, 10^5, 10^6`; one unit of mass moved
+    across the grid 0.09 s, 1.5 s and 86 s (55 s CPU). LEMON's pivot rule is
+    ``candidate_list``: its default ``block_search`` is 1.18-1.37x slower at :math:`10^5` on
+    all three workloads (same optimum). The network simplex scales as :math:`n^{1.2}`-
+    :math:`n^{1.9}` on the workloads that finish, and worse than :math:`n^2` for full support
+    from :math:`10^5` to :math:`10^6`: full-support measures at :math:`10^6` are out of reach. Its pivot search scans arcs in node-label order: keep neighbouring nodes at nearby
+    labels (the row-major gridworld labels do). Primal-dual gaps :math:`\le 3\cdot 10^{-13}`
+    in absolute value throughout.
 
     Parameters
     ----------
@@ -475,6 +479,10 @@ def wasserstein_graph(
 #: power of two ``s_w`` with ``n * s_w * max(w) <= 2**_PATH_COST_BITS``.
 _SUPPLY_BITS = 59
 _PATH_COST_BITS = 60
+#: LEMON pivot rule. ``candidate_list`` measured 20-30% faster than LEMON's default
+#: ``block_search`` on every gridworld workload at 1e5 state-actions (bench_ot.json, graph
+#: section, ``pivot_rule_1e5``); the optimum (value) does not depend on it.
+_PIVOT_RULE = "candidate_list"
 
 
 def _solve_flow_network(
@@ -521,6 +529,7 @@ def _solve_flow_network(
     net.set_node_supply(supply)
     net.set_edge_costs(cost)
     net.set_edge_capacities(np.full(2 * m, max(total, 1), dtype=np.int64))
+    net.set_pivot_rule(_PIVOT_RULE)
     try:
         net.solve()
     except RuntimeError as exc:  # pragma: no cover - components balance, so always feasible
