@@ -38,6 +38,7 @@ import tracemalloc
 
 import numpy as np
 
+import wail_ref.ot
 from benchmarks._machine import RESULTS_DIR, peak_rss_mib, write_result
 from wail_ref.costs import euclidean_cost, graph_shortest_path_cost, gridworld_sa_graph
 from wail_ref.ot import lipschitz_violation, wasserstein, wasserstein_graph
@@ -169,10 +170,8 @@ def graph_case(spec: dict) -> dict:
         "load_average_before": os.getloadavg(),
     }
     if "pivot_rule" in spec:  # baseline runs: LEMON's own default pivot rule
-        import wail_ref.ot
-
         wail_ref.ot._PIVOT_RULE = spec["pivot_rule"]
-    row["pivot_rule"] = _pivot_rule() if spec["solver"] == "network" else None
+    row["pivot_rule"] = wail_ref.ot._PIVOT_RULE if spec["solver"] == "network" else None
     c0, t0 = time.process_time(), time.perf_counter()
     res = wasserstein_graph(p, q, g, solver=spec["solver"])
     row["wall_s"] = time.perf_counter() - t0
@@ -188,12 +187,6 @@ def graph_case(spec: dict) -> dict:
     div = np.bincount(v, weights=res.flow, minlength=n) - np.bincount(u, weights=res.flow, minlength=n)
     row["divergence_residual"] = float(np.abs(div - (q - p)).max())
     return row
-
-
-def _pivot_rule() -> str:
-    import wail_ref.ot
-
-    return wail_ref.ot._PIVOT_RULE
 
 
 def _run_case(spec: dict, timeout_s: float) -> dict:
@@ -319,7 +312,7 @@ def main() -> None:
             "settings": {
                 "workloads": GRAPH_WORKLOADS,
                 "solver": "network (default of wasserstein_graph); ipm baseline at n <= 1e4",
-                "pivot_rule": f"{_pivot_rule()} (default); LEMON's block_search as the "
+                "pivot_rule": f"{wail_ref.ot._PIVOT_RULE} (default); LEMON's block_search as the "
                 "baseline at n ~ 1e5 (block_search_* keys)",
                 "timing": "wall_s and cpu_s (process time) of wasserstein_graph in a fresh "
                 "subprocess (validation, components, solve, potential repair, certificate)",
