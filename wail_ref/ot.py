@@ -414,7 +414,8 @@ def wasserstein_graph(
     ``candidate_list``: its default ``block_search`` is 1.18-1.37x slower at :math:`10^5` on
     all three workloads (same optimum). The network simplex scales as :math:`n^{1.2}`-
     :math:`n^{1.9}` on the workloads that finish, and worse than :math:`n^2` for full support
-    from :math:`10^5` to :math:`10^6`: full-support measures at :math:`10^6` are out of reach. Its pivot search scans arcs in node-label order: keep neighbouring nodes at nearby
+    from :math:`10^5` to :math:`10^6`: full-support measures at :math:`10^6` are out of
+    reach. Its pivot search scans arcs in node-label order: keep neighbouring nodes at nearby
     labels (the row-major gridworld labels do). Primal-dual gaps :math:`\le 3\cdot 10^{-13}`
     in absolute value throughout.
 
@@ -479,9 +480,9 @@ def wasserstein_graph(
 #: power of two ``s_w`` with ``n * s_w * max(w) <= 2**_PATH_COST_BITS``.
 _SUPPLY_BITS = 59
 _PATH_COST_BITS = 60
-#: LEMON pivot rule. ``candidate_list`` measured 20-30% faster than LEMON's default
-#: ``block_search`` on every gridworld workload at 1e5 state-actions (bench_ot.json, graph
-#: section, ``pivot_rule_1e5``); the optimum (value) does not depend on it.
+#: LEMON pivot rule. LEMON's default ``block_search`` took 1.18-1.37x the wall time of
+#: ``candidate_list`` on every gridworld workload at 1e5 state-actions (bench_ot.json, graph
+#: section, ``block_search_*`` keys); the optimum (value) does not depend on it.
 _PIVOT_RULE = "candidate_list"
 
 
