@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks._machine import RESULTS_DIR, peak_rss_mib, write_result
+from continuous.envs import resolve_env_id
 from continuous.plot import plot_runs
 from continuous.train import TASK_DEFAULTS, TrainConfig, resume, train
 
@@ -80,7 +81,7 @@ def main(argv=None) -> None:
                 print(f"resuming {rd}", flush=True)
                 res = resume(rd, progress=False)
             else:
-                kw = dict(TASK_DEFAULTS.get(a.env, {}))
+                kw = dict(TASK_DEFAULTS.get(resolve_env_id(a.env), {}))  # keyed by env id
                 kw.update(env=a.env, algo=algo, demos=a.demos, steps=a.steps, seed=seed,
                           out=str(out), progress=False, monitor_episodes=5, monitor_every=10)
                 kw.update(extra)

@@ -143,20 +143,45 @@ def demo_samples(demos, spec: EnvSpec, use_absorbing: bool = True) -> OccupancyS
 
 @dataclass(frozen=True)
 class FeatureScaler:
-    """Affine standardisation :math:`(x - \\mu_E) / \\sigma_E` by expert feature statistics
-    (``identity()`` to use raw features). ``sigma`` is floored at ``1e-3``."""
+    r"""Per-feature affine map :math:`\tilde x = (x - \mu_E) / \sigma` before the ground
+    cost and the reward net (``identity()`` to use raw features).
+
+    :math:`\mu_E` is the expert's mean; the scale of feature :math:`k` is
+
+    .. math::
+        \sigma_k = \max(\sigma_{E,k},\ \sigma_{R,k}) \quad (\text{or } 1 \text{ if both }
+        < 10^{-6})
+
+    with :math:`\sigma_E` the expert's std and :math:`\sigma_R` the std under uniformly random
+    actions (:func:`random_reference_features`). Standardising by the expert alone (the old
+    rule, with a :math:`10^{-3}` floor) turns a feature that is constant in the demonstrations
+    (Reacher's target with one demo; MountainCar's never-taken action) into a coordinate of
+    size :math:`10^3`, so one feature decides every distance. With the max, a feature is never
+    magnified beyond its natural spread in the environment, and features the expert varies
+    keep the expert's scale. The map is fixed for the whole run, so the ground cost, and hence
+    the objective, does not drift during training.
+    """
 
     mean: torch.Tensor
     std: torch.Tensor
 
     @staticmethod
-    def from_samples(samples: OccupancySamples) -> FeatureScaler:
-        """Weighted mean and std of the real (non-absorbing) expert samples."""
+    def from_samples(samples: OccupancySamples, reference: torch.Tensor | None = None
+                     ) -> FeatureScaler:
+        """Weighted mean and std of the real (non-absorbing) expert samples; ``reference``
+        (R, D): features whose per-feature std floors the expert's (see class docstring)."""
         real = ~samples.absorbing
         x, w = samples.features[real].double(), samples.weights[real]
         w = w / w.sum()
         mu = (w[:, None] * x).sum(0)
-        sd = torch.sqrt((w[:, None] * (x - mu) ** 2).sum(0)).clamp_min(1e-3)
+        sd = torch.sqrt((w[:, None] * (x - mu) ** 2).sum(0))
+        if reference is not None:
+            ref = torch.as_tensor(reference).double()
+            if ref.ndim != 2 or ref.shape[1] != x.shape[1] or ref.shape[0] < 2:
+                raise ValueError(f"reference must be (R >= 2, {x.shape[1]}), got "
+                                 f"{tuple(ref.shape)}")
+            sd = torch.maximum(sd, ref.std(0, correction=0))
+        sd = torch.where(sd < 1e-6, torch.ones_like(sd), sd)
         return FeatureScaler(mu.float(), sd.float())
 
     @staticmethod
@@ -168,6 +193,36 @@ class FeatureScaler:
         return (x - self.mean) / self.std
 
 
+def random_reference_features(spec: EnvSpec, n_steps: int = 2000, seed: int = 0
+                              ) -> torch.Tensor:
+    r"""(n_steps, D) :math:`[s, a]` features of uniformly random actions in the task (episodes
+    restarted as they end), the environment's natural spread used by :class:`FeatureScaler`.
+
+    One environment seeded with ``seed`` (actions from its action space seeded with ``seed``);
+    these steps are preprocessing, not training steps.
+    """
+    import gymnasium as gym
+
+    from continuous.rollout import env_action
+
+    env = gym.make(spec.env_id)
+    try:
+        env.action_space.seed(seed)
+        obs, _ = env.reset(seed=seed)
+        os_, as_ = [], []
+        for _ in range(int(n_steps)):
+            a = env.action_space.sample()
+            os_.append(np.asarray(obs, dtype=np.float64))
+            as_.append(a)
+            obs, _, term, trunc, _ = env.step(a)
+            if term or trunc:
+                obs, _ = env.reset()
+    finally:
+        env.close()
+    acts = np.asarray(as_)
+    return sa_features(np.asarray(os_), env_action(spec, acts), spec)
+
+
 def reward_inputs(features: torch.Tensor, absorbing: torch.Tensor, scaler: FeatureScaler
                   ) -> torch.Tensor:
     """Network input :math:`[\\tilde x (1 - \\text{abs}), \\text{abs}]`, (B, D + 1)."""
@@ -176,10 +231,28 @@ def reward_inputs(features: torch.Tensor, absorbing: torch.Tensor, scaler: Featu
 
 
 def ground_cost(x: OccupancySamples, y: OccupancySamples, scaler: FeatureScaler,
-                absorbing_cost: float) -> torch.Tensor:
-    r"""(n, m) Euclidean cost :math:`\|\tilde x_i - \tilde y_j\|_2` between scaled features;
-    ``absorbing_cost`` between a real and an absorbing sample; 0 between two absorbing ones."""
-    c = torch.cdist(scaler(x.features).double(), scaler(y.features).double())
+                absorbing_cost: float, truncate: bool = False) -> torch.Tensor:
+    r"""(n, m) ground cost between scaled state-action samples, absorbing state included:
+
+    .. math::
+        d(x, y) = \min\big(\|\tilde x - \tilde y\|_2,\ 2c\big), \qquad
+        d(x, s_\text{abs}) = c, \qquad d(s_\text{abs}, s_\text{abs}) = 0
+
+    with :math:`c` = ``absorbing_cost``. The truncation at :math:`2c` is what keeps :math:`d`
+    a metric on real state-actions plus the absorbing point: without it, two real points
+    farther apart than :math:`2c` violate :math:`d(x,y) \le d(x,s_\text{abs}) +
+    d(s_\text{abs},y)`, and Prop. 3.1's single-potential dual needs the triangle inequality
+    (``docs/propositions.md``). A truncated metric is a metric; only pairs more than two
+    absorbing costs apart are affected (logged as ``wail/cost_truncated_frac``). Training with
+    absorbing states passes ``truncate=True``; ``truncate=False`` (the default, and runs
+    without absorbing states) gives the plain Euclidean cost between real samples.
+    """
+    # the direct difference route (not the |x|^2 - 2xy + |y|^2 matrix product): exact zeros on
+    # the diagonal and exact symmetry, so check_metric's audit holds to 1e-9
+    c = torch.cdist(scaler(x.features.double()), scaler(y.features.double()),
+                    compute_mode="donot_use_mm_for_euclid_dist")
+    if truncate:
+        c = torch.clamp(c, max=2.0 * float(absorbing_cost))
     xa, ya = x.absorbing[:, None], y.absorbing[None, :]
     c = torch.where(xa ^ ya, torch.full_like(c, float(absorbing_cost)), c)
     return torch.where(xa & ya, torch.zeros_like(c), c)
@@ -199,16 +272,16 @@ def expert_diameter(samples: OccupancySamples, scaler: FeatureScaler, max_points
 
 def wail_dual_objective(reward_net: torch.nn.Module, source: OccupancySamples,
                         target: OccupancySamples, scaler: FeatureScaler, epsilon: float,
-                        regularization: str = "l2", absorbing_cost: float = 1.0
-                        ) -> torch.Tensor:
+                        regularization: str = "l2", absorbing_cost: float = 1.0,
+                        truncate: bool = False) -> torch.Tensor:
     r"""The regularised OT dual of Eq. (reg_ot) for the potential ``reward_net`` (a scalar
     to *maximise*), evaluated by :func:`wail_ref.regularized.ot_dual_objective` on the weighted
-    samples ``source`` (policy) and ``target`` (expert)."""
+    samples ``source`` (policy) and ``target`` (expert), with the cost of :func:`ground_cost`."""
     from wail_ref.regularized import ot_dual_objective
 
     r_s = reward_net(reward_inputs(source.features, source.absorbing, scaler)).double()
     r_t = reward_net(reward_inputs(target.features, target.absorbing, scaler)).double()
-    cost = ground_cost(source, target, scaler, absorbing_cost)
+    cost = ground_cost(source, target, scaler, absorbing_cost, truncate)
     return ot_dual_objective(r_s, r_t, cost, epsilon, regularization=regularization,
                              source_weights=source.weights, target_weights=target.weights)
 

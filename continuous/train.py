@@ -61,14 +61,16 @@ from continuous.envs import (
     resolve_env_id,
     short_name,
 )
-from continuous.networks import ScalarNet, ValueNet, make_policy
+from continuous.networks import ScalarNet, ValueNet, input_layer, make_policy
 from continuous.rewards import (
     FeatureScaler,
     demo_samples,
     expert_diameter,
     gail_discriminator_loss,
     gail_reward,
+    ground_cost,
     policy_rewards,
+    random_reference_features,
     reward_inputs,
     rollout_samples,
     wail_dual_objective,
@@ -141,8 +143,12 @@ class TrainConfig:
     reward_minibatch: int = 512
     """Policy and expert samples per reward minibatch (the cost matrix is this squared)."""
     standardize: bool = True
-    """Standardise [s, a] by the expert's mean and std before the ground cost and the reward
-    net."""
+    """Standardise [s, a] before the ground cost and the reward net: centre on the expert's
+    mean, divide by max(expert std, random-action std) per feature (continuous.rewards.
+    FeatureScaler)."""
+    reference_steps: int = 2000
+    """Uniform-random-action steps whose per-feature std floors the expert's in the feature
+    scaling (0 = expert std only); preprocessing, not counted in ``steps``."""
     absorbing: bool = True
     """Absorbing states for terminated episodes (DAC), so the reward's constant cannot pay the
     agent to survive or to fall; see continuous.rewards."""
@@ -217,6 +223,7 @@ class Trainer:
             if getattr(cfg, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
         for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
+                     "reference_steps",
                      "entropy_weight"):
             if getattr(cfg, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
@@ -238,14 +245,20 @@ class Trainer:
         self.demos = load_demos(demo_file, self.spec, cfg.demos)
         self.demo_file = demo_file
         seed_everything(cfg.seed)
-        self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init)
+        # no observation clipping: statistics updates are then exactly function-preserving
+        # (ObsNormalizer.set_stats with preserve; docs/algorithms/trpo.md)
+        self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init, obs_clip=None)
         self.value = ValueNet(self.spec.obs_dim)
-        self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr)
+        # foreach: the same numbers as the default loop, fewer kernel launches
+        self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr, foreach=True)
         d_feat = self.spec.obs_dim + self.spec.act_dim
         self.reward_net = ScalarNet(d_feat + 1)
-        self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr)
+        self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr,
+                                     foreach=True)
         self.expert = demo_samples(self.demos, self.spec, cfg.absorbing)
-        self.scaler = (FeatureScaler.from_samples(self.expert) if cfg.standardize
+        reference = (random_reference_features(self.spec, cfg.reference_steps, cfg.seed)
+                     if cfg.standardize and cfg.reference_steps > 1 else None)
+        self.scaler = (FeatureScaler.from_samples(self.expert, reference) if cfg.standardize
                        else FeatureScaler.identity(d_feat))
         self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0
                                else expert_diameter(self.expert, self.scaler))
@@ -260,9 +273,15 @@ class Trainer:
         if cfg.algo == "bc" or cfg.bc_init_epochs > 0:
             # BC sees only expert states: normalise by their statistics
             self.obs_rms.update(self.demos.observations)
-            self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var,
-                                             self.obs_rms.count)
+            self._set_obs_stats()
         self.wall_time = 0.0
+
+    def _set_obs_stats(self) -> None:
+        """Copy ``obs_rms`` into the policy, re-parameterising the first layers of the policy
+        and the value net so that neither function changes (the trust region stays intact)."""
+        self.policy.normalizer.set_stats(
+            self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count,
+            preserve=(input_layer(self.policy), input_layer(self.value)))
 
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
@@ -336,7 +355,8 @@ class Trainer:
             ys = self.expert.sample(cfg.reward_minibatch)
             if cfg.algo == "wail":
                 obj = wail_dual_objective(self.reward_net, xs, ys, self.scaler, cfg.epsilon,
-                                          cfg.regularization, self.absorbing_cost)
+                                          cfg.regularization, self.absorbing_cost,
+                                          truncate=cfg.absorbing)
                 loss = -obj
             else:
                 loss = gail_discriminator_loss(self.reward_net, xs, ys, self.scaler)
@@ -349,6 +369,7 @@ class Trainer:
             if cfg.algo == "wail":
                 m["wail/dual_objective"] = float(-loss)
                 m["wail/potential_gap"] = float(r_t.mean() - r_s.mean())
+                m.update(self._wail_split_metrics(xs, ys, r_s, r_t))
             else:
                 m["gail/disc_loss"] = float(loss)
                 m["gail/policy_acc"] = float((r_s > 0).float().mean())
@@ -373,7 +394,7 @@ class Trainer:
             cfg.max_kl, cfg.damping, cfg.vf_epochs, cfg.vf_minibatch, fvp_stride=cfg.fvp_stride,
         )
         self.obs_rms.update(batch.obs.reshape(-1, spec.obs_dim))
-        self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count)
+        self._set_obs_stats()
         self.recent_returns = (self.recent_returns + list(batch.episode_returns))[-20:]
         m.update({
             "train/episode_return": float(np.mean(self.recent_returns))
@@ -389,6 +410,33 @@ class Trainer:
             "value/explained_variance": upd.explained_variance,
         })
         return m
+
+    def _wail_split_metrics(self, xs, ys, r_s, r_t) -> dict:
+        r"""The dual objective's real and absorbing parts, logged apart: absorbing masses of
+        the minibatch, the exact W1 between the *real* policy and expert samples (each
+        renormalised, same ground cost; POT's network simplex), the real-sample potential gap,
+        the gap between real policy samples and the absorbing state, and the fraction of
+        real pairs whose cost is truncated at twice the absorbing cost."""
+        import ot
+
+        out: dict = {"wail/abs_mass_policy": float(xs.absorbing.double().mean()),
+                     "wail/abs_mass_expert": float(ys.absorbing.double().mean())}
+        xr, yr = ~xs.absorbing, ~ys.absorbing
+        if xr.any() and yr.any():
+            sub = ground_cost(xs, ys, self.scaler, self.absorbing_cost,
+                              truncate=self.cfg.absorbing)[xr][:, yr]
+            a = np.full(int(xr.sum()), 1.0 / int(xr.sum()))
+            b = np.full(int(yr.sum()), 1.0 / int(yr.sum()))
+            out["wail/w1_real"] = float(ot.emd2(a, b, sub.numpy()))
+            out["wail/potential_gap_real"] = float(r_t[yr].mean() - r_s[xr].mean())
+            out["wail/cost_truncated_frac"] = (
+                float((sub >= 2.0 * self.absorbing_cost - 1e-12).double().mean())
+                if self.cfg.absorbing else 0.0)
+        if self.cfg.absorbing and xr.any():
+            r_abs = self.reward_net(reward_inputs(xs.features[:1] * 0, torch.ones(1, dtype=torch.bool),
+                                                  self.scaler))
+            out["wail/abs_potential_gap"] = float(r_s[xr].mean() - r_abs[0])
+        return out
 
     def bc_iteration(self, epochs: int) -> dict:
         """``epochs`` epochs of behaviour cloning."""
@@ -498,7 +546,7 @@ class Trainer:
         }
         if ref is None:
             results["note"] = "no shipped stats.json: normalized score unavailable"
-        atomic_torch_save({"policy": self.policy.state_dict(),
+        atomic_torch_save({"policy": self.policy.state_dict(), "obs_clip": None,
                            "reward_net": self.reward_net.state_dict(),
                            "scaler": {"mean": self.scaler.mean, "std": self.scaler.std},
                            "env_id": self.spec.env_id, "algo": cfg.algo},

@@ -84,3 +84,42 @@ def test_make_policy_by_action_space(env, cls):
 def test_value_and_scalar_net_shapes():
     assert ValueNet(5)(torch.zeros(3, 5)).shape == (3,)
     assert ScalarNet(6)(torch.zeros(4, 6)).shape == (4,)
+
+
+@pytest.mark.parametrize("policy_cls", ["gaussian", "categorical"])
+def test_set_stats_with_preserve_keeps_policy_and_value_unchanged(policy_cls):
+    """W' = W diag(s1/s0), b' = b + W (m1 - m0)/s0 (ObsNormalizer.set_stats): the networks'
+    functions of the raw observation are unchanged, far outliers included."""
+    from continuous.networks import input_layer
+
+    torch.manual_seed(0)
+    rng = np.random.default_rng(0)
+    pi = (GaussianPolicy(4, 2, obs_clip=None) if policy_cls == "gaussian"
+          else CategoricalPolicy(4, 3, obs_clip=None))
+    v = ValueNet(4)
+    with torch.no_grad():  # undo the small last-layer init, so that outputs depend on s
+        [m for m in pi.modules() if isinstance(m, torch.nn.Linear)][-1].weight.mul_(100)
+    pi.normalizer.set_stats(rng.normal(size=4), rng.uniform(1e-6, 3, size=4), 10)
+    obs = torch.as_tensor(np.concatenate([rng.normal(size=(50, 4)),
+                                          1e3 * rng.normal(size=(5, 4))]), dtype=torch.float32)
+    with torch.no_grad():
+        d0, v0 = pi.dist(obs), v(pi.normalizer(obs))
+        pi.normalizer.set_stats(rng.normal(size=4) * 5, rng.uniform(1e-3, 50, size=4), 20,
+                                preserve=(input_layer(pi), input_layer(v)))
+        d1, v1 = pi.dist(obs), v(pi.normalizer(obs))
+    from torch.distributions import kl_divergence
+
+    assert float(kl_divergence(d0, d1).max()) < 1e-6
+    torch.testing.assert_close(v1, v0, rtol=1e-4, atol=1e-4)
+    # without preserve the same update changes the policy: the check can fail
+    pi.normalizer.set_stats(np.zeros(4), np.ones(4), 30)
+    with torch.no_grad():
+        assert float(kl_divergence(d1, pi.dist(obs)).max()) > 1e-3
+
+
+def test_set_stats_preserve_refuses_clipping():
+    from continuous.networks import input_layer
+
+    pi = GaussianPolicy(2, 1)  # clip 10 (experts)
+    with pytest.raises(ValueError, match="clip=None"):
+        pi.normalizer.set_stats(np.zeros(2), np.ones(2), 1, preserve=(input_layer(pi),))

@@ -273,3 +273,105 @@ def test_feature_scaler_uses_real_expert_samples_only():
     assert float(sc.mean) == pytest.approx(2.0)
     assert float(sc.std) == pytest.approx(1.0)
     _ = copy.deepcopy(sc)
+
+
+# ------------------------------------------------------------------ feature scaling (metric)
+def _old_expert_only_scaler(samples):
+    """The rule before the fix, as a negative control: expert std floored at 1e-3."""
+    real = ~samples.absorbing
+    x = samples.features[real].double()
+    return FeatureScaler(x.mean(0).float(), x.std(0, correction=0).clamp_min(1e-3).float())
+
+
+def test_scaler_does_not_magnify_constant_or_unused_features():
+    """A feature constant in the demos gets the reference spread as its scale (numpy route),
+    a feature constant everywhere gets scale 1; the others keep the larger of the two stds."""
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 3))
+    x[:, 1] = 0.7  # constant in the demos (an unused one-hot action, a fixed target)
+    x[:, 2] *= 5.0
+    ref = rng.normal(size=(500, 3)) * np.array([0.1, 0.4, 1.0])
+    ref[:, 0] *= 0.0
+    ref[:, 0] += 3.0  # constant under random actions too -> scale 1 only if the expert is too
+    samples = OccupancySamples(torch.as_tensor(x, dtype=torch.float32),
+                               torch.zeros(200, dtype=torch.bool),
+                               torch.full((200,), 1 / 200, dtype=torch.float64))
+    sc = FeatureScaler.from_samples(samples, torch.as_tensor(ref))
+    want = np.maximum(x.std(0), ref.std(0))
+    np.testing.assert_allclose(sc.std.numpy(), want, rtol=1e-5)
+    both_const = FeatureScaler.from_samples(
+        OccupancySamples(torch.ones(10, 1), torch.zeros(10, dtype=torch.bool),
+                         torch.full((10,), 0.1, dtype=torch.float64)), torch.ones(5, 1) * 2)
+    assert float(both_const.std[0]) == 1.0
+    # a policy sample that moves the demo-constant feature by 0.4 is 1 unit away, not 400
+    y = torch.as_tensor(x[:1] + np.array([[0.0, 0.4, 0.0]]), dtype=torch.float32)
+    d = float(torch.linalg.norm(sc(y) - sc(torch.as_tensor(x[:1], dtype=torch.float32))))
+    assert d == pytest.approx(0.4 / ref[:, 1].std(), rel=1e-5)
+
+
+def _metric_sample(env, scaler_fn, truncate, seed=0):
+    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.envs import env_spec
+    from continuous.rewards import (
+        demo_samples,
+        expert_diameter,
+        ground_cost,
+        random_reference_features,
+    )
+
+    spec = env_spec(env)
+    ex = demo_samples(load_demos(shipped_demos_path(env), spec, 1), spec, True)
+    ref = random_reference_features(spec, 2000, seed)
+    sc = scaler_fn(ex, ref)
+    c_abs = expert_diameter(ex, sc)
+    g = torch.Generator().manual_seed(seed)
+    real_e = ex.features[~ex.absorbing]
+    pts = torch.cat([real_e[torch.randperm(len(real_e), generator=g)[:60]],
+                     ref[torch.randperm(len(ref), generator=g)[:60]]])  # "policy" samples
+    abs_flag = torch.cat([torch.zeros(len(pts), dtype=torch.bool), torch.ones(1, dtype=torch.bool)])
+    pts = torch.cat([pts, torch.zeros(1, pts.shape[1])])
+    s = OccupancySamples(pts, abs_flag, torch.full((len(pts),), 1 / len(pts), dtype=torch.float64))
+    return ground_cost(s, s, sc, c_abs, truncate=truncate).numpy()
+
+
+@pytest.mark.parametrize("env", ["mountaincar", "reacher", "hopper"])
+def test_training_ground_cost_is_a_metric_with_absorbing_state(env):
+    """check_metric on the cost training uses (expert and random-action samples plus the
+    absorbing point): no triangle violation. The old scaling without truncation violates it
+    on MountainCar and Reacher (the check can fail)."""
+    from wail_ref.costs import check_metric
+
+    new = _metric_sample(env, lambda ex, ref: FeatureScaler.from_samples(ex, ref), True)
+    rep = check_metric(new, "ground cost", atol=1e-9)
+    assert rep.n_violations == 0, rep
+    if env != "hopper":
+        old = _metric_sample(env, lambda ex, ref: _old_expert_only_scaler(ex), False)
+        assert check_metric(old, "old ground cost", atol=1e-9).n_violations > 0
+
+
+def test_reacher_other_expert_episodes_are_near_the_demo_after_scaling():
+    """Reacher, 1 demo: the target is constant within an episode. Other episodes of the same
+    expert sit within about one expert diameter of the demo under the new scaling (median of
+    nearest distances <= 2 diameters), against ~24 diameters (237 vs 10.1) under the old."""
+    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.envs import env_spec
+    from continuous.rewards import (
+        demo_samples,
+        expert_diameter,
+        random_reference_features,
+        sa_features,
+    )
+
+    spec = env_spec("reacher")
+    d_all = load_demos(shipped_demos_path("reacher"), spec, None)
+    d1 = load_demos(shipped_demos_path("reacher"), spec, 1)
+    ex = demo_samples(d1, spec, True)
+    n1 = d1.observations.shape[0]
+    other = sa_features(d_all.observations[n1:], d_all.actions[n1:], spec)
+    ratios = {}
+    for name, sc in (("new", FeatureScaler.from_samples(ex, random_reference_features(spec))),
+                     ("old", _old_expert_only_scaler(ex))):
+        near = torch.cdist(sc(other).double(), sc(ex.features[~ex.absorbing]).double()).min(1)
+        ratios[name] = float(near.values.median()) / expert_diameter(ex, sc)
+    assert ratios["new"] <= 2.0, ratios
+    assert ratios["old"] > 10.0, ratios
