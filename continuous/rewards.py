@@ -8,7 +8,8 @@ WAIL (Algorithm 1, reward step) ascends the regularised OT dual of Eq. (reg_ot),
 
 with source :math:`x_i` = policy state-actions (weights :math:`a`), target :math:`y_j` =
 expert state-actions (weights :math:`b`), Euclidean ground cost :math:`d` on concatenated
-:math:`[s, a]` features, and :math:`\Omega` from :mod:`wail_ref.regularized` (L2 by default,
+:math:`[s, a]` features scaled by :class:`FeatureScaler` (truncated at twice the absorbing
+cost, :func:`ground_cost`), and :math:`\Omega` from :mod:`wail_ref.regularized` (L2 by default,
 entropic as an option): one implementation shared with the tabular code. The potential is high
 on the expert; the policy is trained on the reward :math:`r_w(s,a)` (Eq. (policy_gradient)).
 
@@ -31,8 +32,9 @@ whose reward :math:`r(s_\text{abs})` is learned like any other. Then
   it would have had up to the time limit), both for the policy and for the expert
   (:func:`rollout_samples`, :func:`demo_samples`);
 * the ground cost between a real and the absorbing state-action is a constant
-  ``absorbing_cost`` (default: the diameter of the expert's standardised features), 0 between
-  two absorbing ones;
+  ``absorbing_cost`` :math:`c` (default: the diameter of the expert's scaled features), 0
+  between two absorbing ones, and the real–real cost is truncated at :math:`2c` so that the
+  cost stays a metric;
 * in the policy step the value after a terminal transition is that of staying absorbed,
   :math:`r(s_\text{abs})/(1-\gamma)` (:func:`policy_rewards`), instead of 0.
 
