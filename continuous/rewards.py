@@ -335,3 +335,61 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
         else:
             tv = 0.0
     return r.reshape(t_, n_), np.full((t_, n_), tv)
+
+
+@dataclass(frozen=True)
+class FrozenReward:
+    r"""A learned reward, frozen, for re-training a fresh policy on it (``--algo rl``).
+
+    ``kind`` is ``"wail"`` (the potential :math:`r_w`), ``"gail"`` (:math:`-\log D =
+    \operatorname{softplus}(-f)`) or ``"survival"`` (1 per real step, 0 in the absorbing state:
+    the return is the episode length, the baseline that shows how much of a learned reward
+    is survival). The paper (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential
+    is a valid reward after training while GAIL's surrogate becomes constant; re-training
+    from scratch on each measures that claim.
+    """
+
+    kind: str
+    net: torch.nn.Module | None
+    scaler: FeatureScaler | None
+    absorbing: bool
+
+    @staticmethod
+    def from_run(run_dir) -> FrozenReward:
+        """The final reward of a finished ``continuous.train`` run (``final_model.pt`` and the
+        run's ``config.json`` for its absorbing-state setting)."""
+        import json
+        from pathlib import Path
+
+        from continuous.networks import ScalarNet
+
+        run_dir = Path(run_dir)
+        fm, cf = run_dir / "final_model.pt", run_dir / "config.json"
+        if not fm.is_file() or not cf.is_file():
+            raise FileNotFoundError(f"reward_from: {run_dir} is not a finished run (needs "
+                                    "final_model.pt and config.json)")
+        model = torch.load(fm, weights_only=False)
+        if not isinstance(model, dict) or model.get("algo") not in ("wail", "gail"):
+            raise ValueError(f"reward_from: {fm} holds no learned WAIL/GAIL reward "
+                             f"(algo {model.get('algo') if isinstance(model, dict) else None!r})")
+        sd = model["reward_net"]
+        net = ScalarNet(int(sd["net.0.weight"].shape[1]))
+        net.load_state_dict(sd)
+        net.requires_grad_(False)
+        cfg = json.loads(cf.read_text())["config"]
+        sc = FeatureScaler(torch.as_tensor(model["scaler"]["mean"]),
+                           torch.as_tensor(model["scaler"]["std"]))
+        return FrozenReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)))
+
+    @staticmethod
+    def survival() -> FrozenReward:
+        """1 per real step, 0 in the absorbing state."""
+        return FrozenReward("survival", None, None, True)
+
+    def __call__(self, features: torch.Tensor, absorbing: torch.Tensor) -> np.ndarray:
+        """Rewards (B,) of feature rows (B, D) with absorbing flags (B,) (no gradient)."""
+        if self.kind == "survival":
+            return (~absorbing).double().numpy()
+        with torch.no_grad():
+            out = self.net(reward_inputs(features, absorbing, self.scaler))
+            return (out if self.kind == "wail" else gail_reward(out)).numpy()

@@ -64,6 +64,7 @@ from continuous.envs import (
 from continuous.networks import ScalarNet, ValueNet, input_layer, make_policy
 from continuous.rewards import (
     FeatureScaler,
+    FrozenReward,
     demo_samples,
     expert_diameter,
     gail_discriminator_loss,
@@ -78,7 +79,7 @@ from continuous.rewards import (
 from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
 
-ALGOS = ("wail", "gail", "bc")
+ALGOS = ("wail", "gail", "bc", "rl")
 
 
 @dataclass
@@ -89,7 +90,7 @@ class TrainConfig:
     """Task: short name (hopper, walker, halfcheetah, reacher, cartpole, acrobot, mountaincar,
     ...) or a gymnasium id."""
     algo: str = "wail"
-    """wail | gail | bc."""
+    """wail | gail | bc | rl (TRPO on a frozen learned reward, see reward_from)."""
     demos: int = 1
     """Number of expert trajectories used (the first N of the demo file)."""
     steps: int = 1_000_000
@@ -153,8 +154,10 @@ class TrainConfig:
     """Absorbing states for terminated episodes (DAC), so the reward's constant cannot pay the
     agent to survive or to fall; see continuous.rewards."""
     absorbing_cost: float = -1.0
-    """Ground cost between a real and the absorbing state-action (<0: the expert features'
-    diameter)."""
+    """Ground cost between a real and the absorbing state-action (<0: absorbing_cost_scale
+    times the expert features' diameter)."""
+    absorbing_cost_scale: float = 1.0
+    """Multiple of the expert diameter used as absorbing cost when absorbing_cost < 0."""
     bc_epochs: int = 2000
     """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC)."""
     bc_lr: float = 1e-3
@@ -175,6 +178,10 @@ class TrainConfig:
     """Iterations between checkpoints."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    reward_from: str = ""
+    """algo rl: a finished wail/gail RUN_DIR whose final learned reward is frozen and used as
+    the reward of a fresh, randomly initialised policy (no reward updates, no demonstrations),
+    or 'survival' (1 per step alive, 0 absorbed)."""
 
 
 #: Per-task overrides of the defaults (applied unless given on the command line).
@@ -242,6 +249,21 @@ class Trainer:
                 f"expert first with `python -m continuous.expert --env {cfg.env}` or pass "
                 "--demo-file"
             )
+        self.frozen: FrozenReward | None = None
+        if cfg.algo == "rl":
+            if not cfg.reward_from:
+                raise ValueError("algo rl needs reward_from (a finished wail/gail run "
+                                 "directory, or 'survival')")
+            if cfg.bc_init_epochs:
+                raise ValueError("algo rl trains a fresh policy: bc_init_epochs must be 0")
+            self.frozen = (FrozenReward.survival() if cfg.reward_from == "survival"
+                           else FrozenReward.from_run(cfg.reward_from))
+            if self.frozen.absorbing != cfg.absorbing:
+                raise ValueError(f"absorbing={cfg.absorbing} but the reward of "
+                                 f"{cfg.reward_from} was learned with absorbing="
+                                 f"{self.frozen.absorbing}")
+        elif cfg.reward_from:
+            raise ValueError(f"reward_from is only used with algo rl, not {cfg.algo!r}")
         self.demos = load_demos(demo_file, self.spec, cfg.demos)
         self.demo_file = demo_file
         seed_everything(cfg.seed)
@@ -260,8 +282,9 @@ class Trainer:
                      if cfg.standardize and cfg.reference_steps > 1 else None)
         self.scaler = (FeatureScaler.from_samples(self.expert, reference) if cfg.standardize
                        else FeatureScaler.identity(d_feat))
-        self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0
-                               else expert_diameter(self.expert, self.scaler))
+        self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0 else
+                               cfg.absorbing_cost_scale * expert_diameter(self.expert,
+                                                                          self.scaler))
         self.obs_rms = RunningMeanStd(self.spec.obs_dim)
         self.ret_rms = RunningMeanStd(1)
         self.ret_acc = np.zeros(cfg.n_envs)
@@ -336,6 +359,8 @@ class Trainer:
         return self.sampler.total_steps if self.sampler else 0
 
     def _reward_fn(self):
+        if self.frozen is not None:
+            return self.frozen
         net, scaler, algo = self.reward_net, self.scaler, self.cfg.algo
 
         def fn(feat, absorbing):
@@ -344,10 +369,9 @@ class Trainer:
 
         return fn
 
-    def adversarial_iteration(self) -> dict:
-        """Sample, update the reward, take a TRPO step; returns the iteration's metrics."""
+    def _reward_step(self, batch) -> dict:
+        """``reward_steps`` Adam steps on the reward (WAIL dual ascent / GAIL logistic loss)."""
         cfg, spec = self.cfg, self.spec
-        batch = self.sampler.collect(self.policy, cfg.steps_per_env)
         m: dict = {}
         source = rollout_samples(batch, spec, cfg.absorbing)
         for _ in range(cfg.reward_steps):
@@ -374,6 +398,15 @@ class Trainer:
                 m["gail/disc_loss"] = float(loss)
                 m["gail/policy_acc"] = float((r_s > 0).float().mean())
                 m["gail/expert_acc"] = float((r_t < 0).float().mean())
+        return m
+
+    def adversarial_iteration(self) -> dict:
+        """Sample, update the reward, take a TRPO step; returns the iteration's metrics."""
+        cfg, spec = self.cfg, self.spec
+        batch = self.sampler.collect(self.policy, cfg.steps_per_env)
+        m: dict = {}
+        if self.frozen is None:
+            m.update(self._reward_step(batch))
         rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
                                                   cfg.absorbing)
         m["reward/mean"] = float(rewards.mean())
