@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from continuous import train as train_mod
-from continuous.demos import Demonstrations, save_demos, shipped_demos_path
+from continuous.demos import Demonstrations, save_demos
 from continuous.envs import env_spec
 from continuous.networks import make_policy
 from continuous.plot import plot_groups, plot_runs
@@ -134,17 +134,6 @@ def test_plot_writes_png(tmp_path, demo_files):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     png = plot_groups([run_dir], tmp_path / "g.png", keys=("train/episode_return",))
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-
-
-def test_wail_learns_cartpole_from_one_demo(tmp_path):
-    """WAIL with 1 shipped demonstration reaches >= 475 on CartPole in 120k steps (~35 s)."""
-    if not shipped_demos_path("cartpole").exists():
-        pytest.skip("no shipped CartPole demos")
-    cfg = TrainConfig(env="cartpole", algo="wail", demos=1, steps=120_000, seed=0,
-                      out=str(tmp_path), n_envs=8, steps_per_env=128, max_kl=0.01,
-                      bc_init_epochs=0, eval_episodes=20, progress=False, checkpoint_every=50)
-    res = train(cfg)
-    assert res["eval_return_mean"] >= 475
 
 
 def test_expert_training_and_export(tmp_path):

@@ -82,3 +82,37 @@ def test_rl_refuses_an_absorbing_mismatch(wail_run, tmp_path):
     with pytest.raises(ValueError, match="absorbing"):
         Trainer(TrainConfig(algo="rl", reward_from=str(wail_run), absorbing=False,
                             out=str(tmp_path), **TINY), tmp_path)
+
+
+def _agreement_on_held_out_expert_states(run_dir) -> float:
+    """Fraction of the states of the shipped demos 2..N (not used for training) on which the
+    run's deterministic policy takes the expert's recorded action."""
+    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.envs import env_spec
+    from continuous.networks import make_policy
+
+    spec = env_spec("cartpole")
+    demos = load_demos(shipped_demos_path("cartpole"), spec, None)
+    n1 = int(demos.lengths[0])
+    fm = torch.load(run_dir / "final_model.pt", weights_only=False)
+    pi = make_policy(spec, obs_clip=fm.get("obs_clip", 10.0))
+    pi.load_state_dict(fm["policy"])
+    with torch.no_grad():
+        a = pi.mode(torch.as_tensor(demos.observations[n1:], dtype=torch.float32)).numpy()
+    return float((a == demos.actions[n1:]).mean())
+
+
+def test_wail_imitates_cartpole_beyond_survival(tmp_path):
+    """On CartPole survival *is* the task, so reaching 500 does not show imitation. WAIL from
+    one demo (30k steps) must reach >= 475 *and* agree with the expert's actions on held-out
+    expert states clearly more often than a policy trained the same way on the survival-only
+    reward (measured: WAIL 0.651 / 0.613, survival 0.506 / 0.531 on seeds 0 / 1; GAIL 0.59)."""
+    kw = dict(env="cartpole", demos=1, steps=30_000, seed=0, n_envs=8, steps_per_env=128,
+              max_kl=0.01, bc_init_epochs=0, eval_episodes=10, progress=False,
+              checkpoint_every=50)
+    res_w = train(TrainConfig(algo="wail", out=str(tmp_path / "w"), **kw))
+    train(TrainConfig(algo="rl", reward_from="survival", out=str(tmp_path / "s"), **kw))
+    assert res_w["eval_return_mean"] >= 475
+    agree_w = _agreement_on_held_out_expert_states(next((tmp_path / "w").iterdir()))
+    agree_s = _agreement_on_held_out_expert_states(next((tmp_path / "s").iterdir()))
+    assert agree_w >= agree_s + 0.05, (agree_w, agree_s)
