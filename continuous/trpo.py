@@ -167,7 +167,11 @@ def mean_kl(policy: nn.Module, obs: torch.Tensor, old_dist: Distribution) -> tor
 
 
 def fisher_vector_product(
-    policy: nn.Module, obs: torch.Tensor, v: torch.Tensor, damping: float = 0.0
+    policy: nn.Module,
+    obs: torch.Tensor,
+    v: torch.Tensor,
+    damping: float = 0.0,
+    old_dist: Distribution | None = None,
 ) -> torch.Tensor:
     r"""Product of the Fisher matrix (Hessian of the mean KL at :math:`\theta_\text{old}`) with v.
 
@@ -176,15 +180,27 @@ def fisher_vector_product(
         H = \nabla^2_\theta\, \bar D_{KL}(\theta_\text{old}, \theta)\big|_{\theta=\theta_\text{old}},
         \qquad Hv = \nabla_\theta\big((\nabla_\theta \bar D_{KL})^\top v\big)
 
+    This is the product :func:`trpo_step`'s conjugate gradient and step size use.
+
     Parameters
     ----------
     policy : module with ``dist(obs)``; its current parameters are :math:`\theta_\text{old}`.
     obs : (B, obs_dim) observations.
     v : (n_params,) vector.
     damping : Tikhonov damping added to H (the paper's TRPO table uses 0.01).
+    old_dist : :math:`\pi_{\theta_\text{old}}(\cdot\mid s_b)` on ``obs`` without gradient (batch
+        shape (B,)), to compute it once for many products; ``None``: from ``policy`` now.
     """
     params = [p for p in policy.parameters() if p.requires_grad]
-    old = detach_distribution(policy.dist(obs))
+    if old_dist is None:
+        old = detach_distribution(policy.dist(obs))
+    else:
+        if tuple(old_dist.batch_shape) != (obs.shape[0],):
+            raise ValueError(
+                f"old_dist has batch shape {tuple(old_dist.batch_shape)}, "
+                f"expected ({obs.shape[0]},) to match obs"
+            )
+        old = old_dist
     kl = mean_kl(policy, obs, old)
     g = _flat_grad(kl, params, create_graph=True)
     hv = _flat_grad(g @ v, params)
@@ -276,13 +292,11 @@ def trpo_step(
     obs_sub = obs[::fvp_stride]
     old_sub = old_dist if fvp_stride == 1 else detach_distribution(policy.dist(obs_sub))
 
-    def fvp(v: torch.Tensor, o=obs_sub, od=old_sub) -> torch.Tensor:
-        kl = mean_kl(policy, o, od)
-        gk = _flat_grad(kl, params, create_graph=True)
-        return _flat_grad(gk @ v, params) + damping * v
+    def fvp(v: torch.Tensor) -> torch.Tensor:
+        return fisher_vector_product(policy, obs_sub, v, damping, old_dist=old_sub)
 
     step_dir = conjugate_gradient(fvp, g, cg_iters)
-    shs = float(step_dir @ fvp(step_dir, obs, old_dist))
+    shs = float(step_dir @ fisher_vector_product(policy, obs, step_dir, damping, old_dist=old_dist))
     if not np.isfinite(shs) or shs <= 0:
         return TRPOStepResult(False, 0.0, surr_before, surr_before, 0.0, 0.0,
                               float(old_dist.entropy().mean()))

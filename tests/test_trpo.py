@@ -141,6 +141,79 @@ def test_fisher_vector_product_equals_kl_hessian(kind):
         torch.set_default_dtype(torch.float32)
 
 
+def _surrogate_gradient(policy, obs, act, adv):
+    """Gradient of theta -> mean(exp(log pi_theta - log pi_old) A) at theta_old, by autograd."""
+    theta0 = flat_params(policy).clone()
+    with torch.no_grad():
+        old_logp = policy.dist(obs).log_prob(act)
+
+    def surr_of(theta):
+        params, i = {}, 0
+        for name, p in policy.named_parameters():
+            params[name] = theta[i : i + p.numel()].view_as(p)
+            i += p.numel()
+        d = torch.func.functional_call(policy, params, (obs,), strict=False)
+        return (torch.exp(d.log_prob(act) - old_logp) * adv).mean()
+
+    return torch.autograd.functional.jacobian(surr_of, theta0)
+
+
+@pytest.mark.parametrize("kind", ["gaussian", "categorical"])
+@pytest.mark.parametrize("fvp_stride", [1, 3])
+def test_trpo_step_equals_dense_natural_gradient_step(kind, fvp_stride):
+    """The step trpo_step takes (the code path training runs: its CG on fisher_vector_product
+    over every fvp_stride-th sample, its step size on all samples) against a dense route: the
+    KL Hessian by torch.autograd.functional.hessian, solved by torch.linalg.solve, with
+    cg_iters = n_params so that CG is exact up to rounding."""
+    torch.manual_seed(3)
+    torch.set_default_dtype(torch.float64)
+    try:
+        base = (GaussianPolicy(3, 2, hidden=(4,)) if kind == "gaussian"
+                else CategoricalPolicy(3, 3, hidden=(4,)))
+        with torch.no_grad():
+            for p in base.parameters():
+                p.add_(0.3 * torch.randn_like(p))
+        policy = _DistWrapper(base)
+        obs = torch.randn(12, 3)
+        with torch.no_grad():
+            act = base.dist(obs).sample()
+        # large advantages (|g| ~ 1e7): CG's absolute residual_tol (|r|^2 < 1e-10) then stops
+        # it only near rounding level; the step's direction and length do not depend on the scale
+        adv = 1e6 * torch.randn(12)
+        max_kl, damping = 0.01, 0.1
+        theta0 = flat_params(base).clone()
+        n = theta0.numel()
+        eye = torch.eye(n)
+        h_cg = _kl_hessian(policy, obs[::fvp_stride]) + damping * eye
+        h_all = _kl_hessian(policy, obs) + damping * eye
+        g = _surrogate_gradient(policy, obs, act, adv)
+        s = torch.linalg.solve(h_cg, g)
+        full_step = s * torch.sqrt(2.0 * max_kl / (s @ h_all @ s))
+        res = trpo_step(base, obs, act, adv, max_kl=max_kl, damping=damping, cg_iters=n,
+                        fvp_stride=fvp_stride)
+        assert res.accepted and res.step_fraction > 0
+        step = flat_params(base) - theta0
+        # tolerance: rounding of n_params CG iterations in float64 on damped Fisher matrices
+        # with condition numbers below 40 (measured relative error <= 2e-11)
+        torch.testing.assert_close(step, res.step_fraction * full_step, rtol=1e-8, atol=1e-12)
+        assert res.expected_improvement == pytest.approx(float(g @ full_step), rel=1e-7)
+    finally:
+        torch.set_default_dtype(torch.float32)
+
+
+def test_fisher_vector_product_old_dist_argument():
+    """Passing the old distribution gives the same product as computing it inside; a batch
+    mismatch is refused."""
+    policy, obs, _, _ = _step_data("gaussian", 4)
+    v = torch.randn(flat_params(policy).numel())
+    with torch.no_grad():
+        old = detach_distribution(policy.dist(obs))
+    torch.testing.assert_close(fisher_vector_product(policy, obs, v, 0.1, old_dist=old),
+                               fisher_vector_product(policy, obs, v, 0.1), rtol=0, atol=0)
+    with pytest.raises(ValueError, match="old_dist has batch shape"):
+        fisher_vector_product(policy, obs[:5], v, old_dist=old)
+
+
 def _step_data(kind, seed):
     torch.manual_seed(seed)
     policy = GaussianPolicy(4, 2) if kind == "gaussian" else CategoricalPolicy(4, 3)
@@ -210,3 +283,92 @@ def test_fit_value_fits_a_smooth_function():
         before = float((v(x) - y).pow(2).mean())
     after = fit_value(v, opt, x, y, epochs=40, minibatch_size=32)
     assert after < 0.05 * before
+
+
+def test_update_policy_bootstraps_truncation_and_cuts_the_trace(monkeypatch):
+    """A hand-built batch, T = 4 steps of N = 3 environments, GAE by hand per episode:
+    env 0 is truncated by the time limit at t = 1 (the step bootstraps V(final_obs)), env 1
+    terminates at t = 1 (terminal_values, not V), env 2 ends at t = 2 with both flags
+    (termination wins). Every episode end cuts the lambda-trace; the last step of the batch,
+    not an episode end, bootstraps V(next_obs) and carries no trace beyond the batch."""
+    import continuous.trpo as trpo_mod
+    from continuous.trpo import update_policy
+
+    rng = np.random.default_rng(0)
+    torch.manual_seed(0)
+    t_, n_, d = 4, 3, 3
+    gamma, lam, c_term = 0.9, 0.8, 3.0
+    # episodes of each env: (first step, last step, how it ended: "trunc", "term", "both", None)
+    episodes = {0: [(0, 1, "trunc"), (2, 3, None)],
+                1: [(0, 1, "term"), (2, 3, None)],
+                2: [(0, 2, "both"), (3, 3, None)]}
+    obs = rng.normal(size=(t_, n_, d))
+    final = rng.normal(size=(t_, n_, d))  # final observation where an episode ends
+    next_obs = np.zeros_like(obs)
+    terminated = np.zeros((t_, n_), dtype=bool)
+    truncated = np.zeros((t_, n_), dtype=bool)
+    for i, eps in episodes.items():
+        for a, b, end in eps:
+            for t in range(a, b):
+                next_obs[t, i] = obs[t + 1, i]
+            next_obs[b, i] = final[b, i]
+            terminated[b, i] = end in ("term", "both")
+            truncated[b, i] = end in ("trunc", "both")
+    rewards = rng.normal(size=(t_, n_))
+    actions = rng.integers(0, 2, size=(t_, n_))
+    policy = CategoricalPolicy(d, 2, hidden=(8,))
+    value_net = ValueNet(d, hidden=(8,))
+    with torch.no_grad():  # values of order 1, different for different states
+        for p in value_net.parameters():
+            p.add_(torch.randn_like(p))
+
+    def v(x):  # the value net's output on one raw observation
+        with torch.no_grad():
+            xt = torch.as_tensor(x[None], dtype=torch.float32)
+            return float(value_net(policy.normalizer(xt))[0])
+
+    # the test is only meaningful if the three candidate next values differ
+    assert abs(v(final[1, 0]) - v(obs[2, 0])) > 0.1 and abs(v(final[1, 0])) > 0.1
+    assert abs(v(final[1, 1]) - c_term) > 0.1
+
+    adv_hand = np.zeros((t_, n_))
+    for i, eps in episodes.items():
+        for a, b, end in eps:
+            deltas = []
+            for t in range(a, b + 1):
+                if t < b:
+                    v_next = v(obs[t + 1, i])
+                elif end in ("term", "both"):
+                    v_next = c_term
+                else:  # truncated by the time limit, or cut by the end of the batch
+                    v_next = v(final[b, i])
+                deltas.append(rewards[t, i] + gamma * v_next - v(obs[t, i]))
+            for t in range(a, b + 1):
+                adv_hand[t, i] = sum((gamma * lam) ** (k - t) * deltas[k - a]
+                                     for k in range(t, b + 1))
+    values_hand = np.array([[v(obs[t, i]) for i in range(n_)] for t in range(t_)])
+    ret_hand = adv_hand + values_hand
+
+    seen = {}
+    real_step, real_fit = trpo_mod.trpo_step, trpo_mod.fit_value
+
+    def spy_step(policy_, obs_, act_, adv_, *args, **kwargs):
+        seen["adv"] = adv_.clone()
+        return real_step(policy_, obs_, act_, adv_, *args, **kwargs)
+
+    def spy_fit(value_net_, opt_, obs_n_, returns_, *args, **kwargs):
+        seen["returns"] = returns_.clone()
+        return real_fit(value_net_, opt_, obs_n_, returns_, *args, **kwargs)
+
+    monkeypatch.setattr(trpo_mod, "trpo_step", spy_step)
+    monkeypatch.setattr(trpo_mod, "fit_value", spy_fit)
+    opt = torch.optim.Adam(value_net.parameters(), lr=1e-3)
+    res = update_policy(policy, value_net, opt, obs, actions, next_obs, rewards, terminated,
+                        terminated | truncated, terminal_values=c_term, gamma=gamma, lam=lam,
+                        vf_epochs=1)
+    # float32 networks: values agree to float32 rounding (values and rewards are O(1))
+    np.testing.assert_allclose(seen["returns"].numpy().reshape(t_, n_), ret_hand, atol=1e-5)
+    a = adv_hand.ravel()
+    np.testing.assert_allclose(seen["adv"].numpy(), (a - a.mean()) / (a.std() + 1e-8), atol=1e-5)
+    assert res.advantage_mean == pytest.approx(adv_hand.mean(), abs=1e-6)
+    assert res.return_mean == pytest.approx(ret_hand.mean(), abs=1e-6)
