@@ -1,5 +1,6 @@
 """Environments: names, specs, running statistics, sampler bookkeeping and exact state capture."""
 
+import gymnasium as gym
 import numpy as np
 import pytest
 import torch
@@ -56,8 +57,7 @@ def test_sampler_next_obs_and_episode_bookkeeping(env):
     s = Sampler(spec, 3, seed=0)
     b = s.collect(pi, 120)
     done = b.dones
-    # inside an episode next_obs is the following observation; at an episode end it is not
-    # the reset observation that follows in obs
+    # inside an episode next_obs is the following observation (episode ends: the next test)
     inside = ~done[:-1]
     np.testing.assert_array_equal(b.next_obs[:-1][inside], b.obs[1:][inside])
     assert done.any()
@@ -70,6 +70,41 @@ def test_sampler_next_obs_and_episode_bookkeeping(env):
     if env == "cartpole":  # reward 1 per step
         np.testing.assert_allclose(b.episode_returns, b.episode_lengths)
     s.close()
+
+
+@pytest.mark.parametrize("env,end", [("cartpole", "terminated"), ("reacher", "truncated")])
+def test_sampler_episode_end_next_obs_is_the_final_observation(env, end):
+    """Replay every sub-environment as a plain gymnasium env (no vector env, no autoreset,
+    no ``infos``), seeded as the sampler seeds it, with the sampler's actions: each step's
+    next_obs, reward and end flags are what the plain env's ``step`` returned, so at an
+    episode end next_obs is the last observation of the finished episode, not the reset
+    observation that follows in obs. CartPole ends by termination (the pole falls), Reacher
+    by its 50-step time limit."""
+    spec = env_spec(env)
+    torch.manual_seed(0)
+    pi = make_policy(spec)
+    n_envs, seed, n_steps = 2, 7, 70
+    s = Sampler(spec, n_envs, seed=seed)
+    b = s.collect(pi, n_steps)
+    s.close()
+    flags = getattr(b, end)
+    assert flags.any() and not (b.truncated if end == "terminated" else b.terminated).any()
+    for i in range(n_envs):
+        plain = gym.make(spec.env_id)
+        o, _ = plain.reset(seed=seed + i)
+        for t in range(n_steps):
+            np.testing.assert_array_equal(b.obs[t, i], o, err_msg=f"obs t={t} env {i}")
+            a = env_action(spec, b.actions[t, i])
+            o2, r, term, trunc, _ = plain.step(int(a) if spec.discrete else a)
+            np.testing.assert_array_equal(b.next_obs[t, i], o2, err_msg=f"next_obs t={t}")
+            assert (b.rewards[t, i], b.terminated[t, i], b.truncated[t, i]) == (r, term, trunc)
+            if term or trunc:
+                o, _ = plain.reset()  # the vector env's autoreset: no new seed
+                if t + 1 < n_steps:  # the final observation is not the reset one
+                    assert not np.array_equal(b.next_obs[t, i], b.obs[t + 1, i])
+            else:
+                o = o2
+        plain.close()
 
 
 @pytest.mark.parametrize("env", ["cartpole", "hopper"])
