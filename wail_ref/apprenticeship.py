@@ -42,7 +42,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.optimize import linprog
 
-from wail_ref._validation import as_finite_array, as_probability_array, check_positive
+from wail_ref._validation import (
+    as_finite_array,
+    as_probability_array,
+    check_cvxpy_solver,
+    check_positive,
+)
 from wail_ref.costs import as_cost_matrix
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import (
@@ -121,22 +126,61 @@ def _table(x: object, mdp: FiniteMDP, name: str) -> np.ndarray:
 CLARABEL_TOLERANCES = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
 
 
-def _solve_cvxpy(prob, solver: str, what: str) -> None:
-    """Solve with tight tolerances; accept OPTIMAL and OPTIMAL_INACCURATE, raise otherwise.
+#: Above this ratio of the entropy coefficient :math:`\lambda/(1-\gamma)` to the scale of the
+#: other term, a failed solve is blamed on ``entropy_weight`` (``ValueError``). Measured on a
+#: 3-state Garnet (max D = 1.9): CLARABEL solves :func:`wasserstein_apprenticeship` up to a
+#: ratio of 5e6 and fails ('unbounded', or a solver error) from 5e7.
+ILL_CONDITIONED_ENTROPY_RATIO = 1e5
+
+
+def _solve_cvxpy(
+    prob, solver: str, what: str, *, lam: float, gamma: float, scale: float, scale_what: str
+) -> None:
+    r"""Solve with tight tolerances; accept OPTIMAL and OPTIMAL_INACCURATE, raise otherwise.
 
     "Inaccurate" here means CLARABEL stopped short of the 1e-10 targets, typically still at
     ~1e-9; every result is certified independently by the tests, never trusted on status.
+    Every program here is feasible and bounded, so any other status is a numerical failure:
+    when the entropy coefficient :math:`\lambda/(1-\gamma)` exceeds
+    :data:`ILL_CONDITIONED_ENTROPY_RATIO` times ``scale`` (the size of the other term) it is
+    a ``ValueError`` naming ``entropy_weight``, else a ``RuntimeError``. A solver without
+    exponential cones is a ``ValueError`` naming ``solver``.
     """
     import warnings
 
     import cvxpy as cp
 
     kwargs = CLARABEL_TOLERANCES if solver == "CLARABEL" else {}
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-        prob.solve(solver=solver, **kwargs)
-    if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
-        raise RuntimeError(f"{what}: cvxpy ({solver}) returned status {prob.status!r}")
+    try:
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=solver, **kwargs)
+    except cp.error.SolverError as exc:
+        if "cannot solve" in str(exc):
+            raise ValueError(
+                f"solver: cvxpy's {solver!r} cannot solve {what}, an exponential-cone program; "
+                "use an installed solver with exponential cones, e.g. 'CLARABEL' (the default) "
+                "or 'SCS'"
+            ) from None
+        status = f"a solver error ({exc})"
+    else:
+        if prob.status in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
+            return
+        status = f"status {prob.status!r}"
+    coef = lam / (1.0 - gamma)
+    ratio = coef / scale if scale > 0 else math.inf
+    detail = (
+        f"entropy_weight = {lam:g} gives the entropy term the coefficient lambda / (1 - gamma) "
+        f"= {coef:.3g}, {ratio:.2g} times {scale_what} ({scale:.3g})"
+    )
+    if ratio > ILL_CONDITIONED_ENTROPY_RATIO:
+        raise ValueError(
+            f"entropy_weight: {what} failed numerically, cvxpy ({solver}) returned {status} for "
+            f"a problem that is always feasible and bounded: {detail}. Ratios beyond about 1e6 "
+            "break the solve; the optimal policy depends only on this ratio, so rescale "
+            "entropy_weight (or the cost) to a moderate one"
+        )
+    raise RuntimeError(f"{what}: cvxpy ({solver}) returned {status} ({detail})")
 
 
 def soft_optimal_value(mdp: FiniteMDP, reward: object, entropy_weight: float) -> float:
@@ -406,6 +450,7 @@ def wasserstein_apprenticeship(
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
+    solver = check_cvxpy_solver(solver)
     q = _measure(rho_E, mdp, "rho_E")
     D = _cost(cost, mdp)
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
@@ -418,7 +463,10 @@ def wasserstein_apprenticeship(
     coef = lam / (1.0 - mdp.gamma)
     objective = coef * _entropy_term(cp, rho, S, A) + cp.sum(cp.multiply(D[:, J], T))
     prob = cp.Problem(cp.Minimize(objective), cons)
-    _solve_cvxpy(prob, solver, "wasserstein_apprenticeship")
+    _solve_cvxpy(
+        prob, solver, "wasserstein_apprenticeship", lam=lam, gamma=mdp.gamma,
+        scale=float(D.max()), scale_what="the largest cost",
+    )
     rho_star = np.maximum(np.asarray(rho.value), 0.0).reshape(S, A)
     policy = policy_from_occupancy(rho_star)
     occ = occupancy_measure(mdp, policy)
@@ -479,6 +527,7 @@ def wasserstein_apprenticeship_graph(
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
+    solver = check_cvxpy_solver(solver)
     q = _measure(rho_E, mdp, "rho_E")
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
     g = as_graph(graph, weights=weights, n_nodes=n)
@@ -499,7 +548,10 @@ def wasserstein_apprenticeship_graph(
     div = inc @ f == q - rho
     objective = lam / (1.0 - mdp.gamma) * _entropy_term(cp, rho, S, A) + w_e @ cp.abs(f)
     prob = cp.Problem(cp.Minimize(objective), [div, M @ rho == b])
-    _solve_cvxpy(prob, solver, "wasserstein_apprenticeship_graph")
+    _solve_cvxpy(
+        prob, solver, "wasserstein_apprenticeship_graph", lam=lam, gamma=mdp.gamma,
+        scale=float(w_e.max()) if m else 0.0, scale_what="the longest edge",
+    )
     policy = policy_from_occupancy(np.maximum(np.asarray(rho.value), 0.0).reshape(S, A))
     occ = occupancy_measure(mdp, policy)
     r = -np.asarray(div.dual_value, dtype=float).ravel()
@@ -600,6 +652,7 @@ def adversarial_apprenticeship(
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
+    solver = check_cvxpy_solver(solver)
     q = _measure(rho_E, mdp, "rho_E")
     D = _cost(cost, mdp)
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
@@ -615,7 +668,10 @@ def adversarial_apprenticeship(
     ]
     obj = r @ q - (1.0 - mdp.gamma) * (np.asarray(mdp.mu0) @ V)
     prob = cp.Problem(cp.Maximize(obj), cons)
-    _solve_cvxpy(prob, solver, "adversarial_apprenticeship")
+    _solve_cvxpy(
+        prob, solver, "adversarial_apprenticeship", lam=lam, gamma=mdp.gamma,
+        scale=float(D.max()), scale_what="the largest cost",
+    )
     r_val = np.asarray(r.value, dtype=float).reshape(S, A)
     pol = soft_value_iteration(mdp, r_val, alpha).policy
     occ = occupancy_measure(mdp, pol)
@@ -716,6 +772,7 @@ def irl_psi(
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
+    solver = check_cvxpy_solver(solver)
     q = _measure(rho_E, mdp, "rho_E")
     D = _cost(cost, mdp)
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
@@ -734,7 +791,10 @@ def irl_psi(
     ]
     obj = -(v @ q[J]) - w @ b - (1.0 - mdp.gamma) * (np.asarray(mdp.mu0) @ V)
     prob = cp.Problem(cp.Maximize(obj), cons)
-    _solve_cvxpy(prob, solver, "irl_psi")
+    _solve_cvxpy(
+        prob, solver, "irl_psi", lam=lam, gamma=mdp.gamma, scale=float(D.max()),
+        scale_what="the largest cost",
+    )
     c_val = np.asarray(c.value, dtype=float).reshape(S, A)
     pol = soft_value_iteration(mdp, -c_val, alpha).policy
     return IRLResult(
@@ -868,6 +928,7 @@ def gail_apprenticeship(
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
+    solver = check_cvxpy_solver(solver)
     q = _measure(rho_E, mdp, "rho_E")
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
     M, b = flow_constraints(mdp)
@@ -875,7 +936,10 @@ def gail_apprenticeship(
     js = cp.sum(cp.rel_entr(q, rho + q)) + cp.sum(cp.rel_entr(rho, rho + q))
     obj = lam / (1.0 - mdp.gamma) * _entropy_term(cp, rho, S, A) + js
     prob = cp.Problem(cp.Minimize(obj), [M @ rho == b])
-    _solve_cvxpy(prob, solver, "gail_apprenticeship")
+    _solve_cvxpy(
+        prob, solver, "gail_apprenticeship", lam=lam, gamma=mdp.gamma, scale=math.log(2.0),
+        scale_what="the largest Jensen-Shannon divergence, log 2",
+    )
     rho_star = np.maximum(np.asarray(rho.value), 0.0).reshape(S, A)
     pol = policy_from_occupancy(rho_star)
     occ = occupancy_measure(mdp, pol)

@@ -58,6 +58,7 @@ from wail_ref._validation import (
     as_finite_array,
     as_policy,
     as_probability_array,
+    check_cvxpy_solver,
     check_int,
     check_positive,
     readonly,
@@ -609,6 +610,7 @@ def regularized_apprenticeship(
     D = as_cost_matrix(cost, n, "cost")
     lam = check_positive(entropy_weight, "entropy_weight")
     eps = check_positive(epsilon, "epsilon")
+    solver = check_cvxpy_solver(solver)
     J = np.flatnonzero(q > 0)
     if rho is None:
         x = cp.Variable(n, nonneg=True)
@@ -632,6 +634,9 @@ def regularized_apprenticeship(
     if rho is None:
         obj = obj + lam / (1.0 - mdp.gamma) * _entropy_term(cp, x, S, A)
     prob = cp.Problem(cp.Minimize(obj), cons)
-    _solve_cvxpy(prob, solver, "regularized_apprenticeship")
+    _solve_cvxpy(
+        prob, solver, "regularized_apprenticeship", lam=lam if rho is None else 0.0,
+        gamma=mdp.gamma, scale=float(D.max()), scale_what="the largest cost",
+    )
     rho_val = np.maximum(np.asarray(x.value if rho is None else x, dtype=float), 0.0)
     return float(prob.value), rho_val.reshape(S, A)

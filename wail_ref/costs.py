@@ -25,7 +25,14 @@ import scipy.sparse as sp
 from scipy.sparse import csgraph
 from scipy.spatial.distance import cdist
 
-from wail_ref._validation import as_finite_array, check_int, check_nonnegative, readonly
+from wail_ref._validation import (
+    _to_array,
+    as_finite_array,
+    check_int,
+    check_memory,
+    check_nonnegative,
+    readonly,
+)
 
 #: Grid moves (up, right, down, left) used by :func:`wail_ref.mdp.gridworld` as action features.
 _GRID_MOVES = np.array([[-1, 0], [0, 1], [1, 0], [0, -1]], dtype=float)
@@ -64,10 +71,7 @@ def _check_metric_basics(cost: object, name: str, atol: float | None) -> tuple[n
     Fast path (this runs before every exact OT solve): min and max detect NaN/inf and negative
     entries in one pass each, and exact symmetry is tested before the tolerance check.
     """
-    try:
-        arr = np.asarray(cost, dtype=np.float64)
-    except (TypeError, ValueError):
-        arr = as_finite_array(cost, name)  # raises with the standard message
+    arr = _to_array(cost, name, np.float64)  # refuses complex and string input
     if arr.ndim != 2 or arr.shape[0] != arr.shape[1] or arr.shape[0] == 0:
         raise ValueError(
             f"{name}: expected a non-empty square (n, n) matrix, got shape {arr.shape}"
@@ -176,6 +180,9 @@ def euclidean_cost(features: object) -> np.ndarray:
     For a :class:`~wail_ref.mdp.FiniteMDP` pass ``mdp.sa_features()``, whose rows are the
     concatenated state and action features in the flat order ``s * A + a``.
 
+    The result takes :math:`8n^2` bytes: above the memory limit (half the RAM, or
+    ``WAIL_REF_MEMORY_LIMIT`` bytes) a ``ValueError`` says so before anything is allocated.
+
     Parameters
     ----------
     features : (n, k) array-like, finite (a 1-D array is read as (n, 1)).
@@ -189,6 +196,8 @@ def euclidean_cost(features: object) -> np.ndarray:
         x = x[:, None]
     if x.shape[0] == 0:
         raise ValueError("features: is empty (expected at least one row)")
+    n = x.shape[0]
+    check_memory(8 * n * n, "features", f"the cost between its {n} rows is an (n, n) matrix")
     c = cdist(x, x, metric="euclidean")
     np.fill_diagonal(c, 0.0)
     return c
@@ -311,9 +320,17 @@ def graph_shortest_path_cost(
 
     Returns
     -------
-    (n, n) float64 ndarray.
+    (n, n) float64 ndarray (about :math:`24n^2` bytes at the peak, checked first against the
+    memory limit: half the RAM, or ``WAIL_REF_MEMORY_LIMIT`` bytes).
     """
     g = as_graph(graph, weights=weights, n_nodes=n_nodes)
+    n = g.n_nodes
+    check_memory(
+        24 * n * n,
+        "graph",
+        f"the all-pairs distances of its {n} nodes form an (n, n) matrix (wasserstein_graph "
+        "works on the edges instead)",
+    )
     dist = csgraph.shortest_path(g.adjacency(), method="D", directed=False)
     if not np.all(np.isfinite(dist)):
         i, j = np.argwhere(~np.isfinite(dist))[0]

@@ -23,7 +23,10 @@ from wail_ref._validation import (
     as_probability_array,
     check_gamma,
     check_int,
+    check_memory,
+    check_real,
     check_rows_stochastic,
+    check_seed,
     readonly,
 )
 
@@ -83,6 +86,11 @@ class FiniteMDP:
 
     def __post_init__(self) -> None:
         if sp.issparse(self.P):
+            if self.P.dtype.kind not in "biuf":
+                raise ValueError(
+                    f"P: expected a real sparse matrix, got dtype {self.P.dtype} (complex values "
+                    "are not allowed)"
+                )
             T = sp.csr_array(self.P, dtype=np.float64)
             nrows, S = T.shape
             if S == 0 or nrows == 0 or nrows % S != 0:
@@ -154,15 +162,20 @@ class FiniteMDP:
         return sp.issparse(self.P)
 
     def dense_P(self) -> np.ndarray:
-        """``P`` as a dense (S, A, S) array (raises for very large sparse MDPs)."""
+        """``P`` as a dense (S, A, S) array.
+
+        Raises ``ValueError`` when the dense copy of a sparse ``P`` (8 S^2 A bytes) exceeds the
+        memory limit (half the RAM, or ``WAIL_REF_MEMORY_LIMIT`` bytes).
+        """
         if not self.is_sparse:
             return self.P
         S, A = self.n_states, self.n_actions
-        if S * A * S > 50_000_000:
-            raise ValueError(
-                f"P: a dense (S, A, S) copy would have {S * A * S} entries; use "
-                "transition_matrix (sparse) instead"
-            )
+        check_memory(
+            8 * S * A * S,
+            "P",
+            f"a dense (S, A, S) copy of this sparse P (S={S}, A={A}) has {S * A * S} entries "
+            "(use transition_matrix, which is sparse, instead)",
+        )
         return self._T.toarray().reshape(S, A, S)
 
     @property
@@ -217,7 +230,7 @@ def garnet(
     branching: int,
     *,
     gamma: float = 0.9,
-    seed: int = 0,
+    seed: int | np.random.Generator | None = 0,
     feature_dim: int = 2,
     sparse: bool | None = None,
 ) -> FiniteMDP:
@@ -230,13 +243,27 @@ def garnet(
     random Gaussian features (dimension ``feature_dim``) and actions one-hot features, so that
     ``sa_features`` and Euclidean ground costs are defined.
 
-    ``sparse`` stores ``P`` as a sparse (S * A, S) matrix (default: when S > 3000).
+    ``sparse`` stores ``P`` as a sparse (S * A, S) matrix (default: when S > 3000). ``seed``:
+    a non-negative int, ``None`` or a ``numpy.random.Generator``.
+
+    Memory: about 64 bytes per drawn transition (S A ``branching``, measured peak 59) plus, for
+    a dense ``P``, 16 S^2 A bytes; above the memory limit (half the RAM, or
+    ``WAIL_REF_MEMORY_LIMIT`` bytes) it raises ``ValueError`` before allocating.
     """
     S = check_int(n_states, "n_states", minimum=1)
     A = check_int(n_actions, "n_actions", minimum=1)
     b = check_int(branching, "branching", minimum=1)
     if b > S:
         raise ValueError(f"branching: must be <= n_states={S}, got {b}")
+    seed = check_seed(seed)
+    feature_dim = check_int(feature_dim, "feature_dim", minimum=1)
+    use_sparse = S > 3000 if sparse is None else bool(sparse)
+    dense = "" if use_sparse else f" into a dense P of {S * A * S} entries (sparse=True avoids it)"
+    check_memory(
+        64 * S * A * b + (0 if use_sparse else 16 * S * A * S),
+        "n_states, n_actions, branching",
+        f"garnet({S}, {A}, {b}) draws {S * A * b} transitions{dense}",
+    )
     rng = np.random.default_rng(seed)
     nxt = rng.integers(0, S, size=(S * A, b))
     cuts = np.sort(rng.uniform(size=(S * A, b - 1)), axis=1)
@@ -245,7 +272,6 @@ def garnet(
     T = sp.coo_array((probs.ravel(), (rows, nxt.ravel())), shape=(S * A, S)).tocsr()
     T.sum_duplicates()
     T.data /= np.repeat(np.asarray(T.sum(axis=1)).ravel(), np.diff(T.indptr))  # rounding only
-    use_sparse = S > 3000 if sparse is None else bool(sparse)
     P = T if use_sparse else T.toarray().reshape(S, A, S)
     reward = rng.uniform(size=(S, A))
     return FiniteMDP(
@@ -290,10 +316,14 @@ def gridworld(
     State features are (row, col); action features are the unit move vectors, so
     :math:`d([s, a], [s', a'])` mixes distance on the grid and difference of headings.
     ``sparse`` stores ``P`` as a sparse (S * A, S) matrix (default: when S > 3000).
+
+    Memory: about 56 bytes per stored transition (16 per state, measured peak 51) plus, for a
+    dense ``P``, 64 S^2 bytes; above the memory limit (half the RAM, or
+    ``WAIL_REF_MEMORY_LIMIT`` bytes) it raises ``ValueError`` before allocating.
     """
     H = check_int(height, "height", minimum=1)
     W = check_int(width, "width", minimum=1)
-    slip = float(slip)
+    slip = check_real(slip, "slip")
     if not 0.0 <= slip <= 1.0:
         raise ValueError(f"slip: must lie in [0, 1], got {slip}")
     free = np.ones((H, W), dtype=bool)
@@ -304,9 +334,16 @@ def gridworld(
         free[i, j] = False
     if not free.any():
         raise ValueError("walls: every cell is a wall")
+    S, A = int(free.sum()), 4
+    use_sparse = S > 3000 if sparse is None else bool(sparse)
+    dense = "" if use_sparse else f" in a dense P of {S * A * S} entries (sparse=True avoids it)"
+    check_memory(
+        56 * S * A * A + (0 if use_sparse else 16 * S * A * S),
+        "height, width",
+        f"gridworld({H}, {W}) has {S} states and {S * A * A} stored transitions{dense}",
+    )
     index = np.full((H, W), -1, dtype=np.int64)
     cells = np.argwhere(free)  # row-major order
-    S, A = len(cells), 4
     index[cells[:, 0], cells[:, 1]] = np.arange(S)
 
     def state_of(cell: tuple[int, int] | None, what: str) -> int:
@@ -333,10 +370,9 @@ def gridworld(
     T = sp.coo_array((vals, (rows, cols)), shape=(S * A, S)).tocsr()
     T.sum_duplicates()
     T.eliminate_zeros()
-    use_sparse = S > 3000 if sparse is None else bool(sparse)
     P = T if use_sparse else T.toarray().reshape(S, A, S)
-    reward = np.full((S, A), float(step_reward))
-    reward[goal_state, :] += float(goal_reward)
+    reward = np.full((S, A), check_real(step_reward, "step_reward"))
+    reward[goal_state, :] += check_real(goal_reward, "goal_reward")
     if start is not None:
         mu0 = np.zeros(S)
         mu0[state_of(start, "start")] = 1.0
@@ -372,13 +408,21 @@ def chain(
     The intended move succeeds with probability ``1 - slip`` and goes the other way otherwise;
     the ends reflect. Reward 1 for any action at the right end. ``mu0`` is a point mass on
     ``start``. Features: state position and action direction (-1, +1).
+
+    ``P`` is dense: 32 S^2 bytes at the peak (the array and the validated copy); above the
+    memory limit (half the RAM, or ``WAIL_REF_MEMORY_LIMIT`` bytes) it raises ``ValueError``
+    before allocating.
     """
     S = check_int(n_states, "n_states", minimum=1)
-    slip = float(slip)
+    slip = check_real(slip, "slip")
     if not 0.0 <= slip <= 1.0:
         raise ValueError(f"slip: must lie in [0, 1], got {slip}")
-    if not 0 <= int(start) < S:
+    start = check_int(start, "start")
+    if not start < S:
         raise ValueError(f"start: must be a state index in [0, {S}), got {start}")
+    check_memory(
+        32 * S * S, "n_states", f"chain({S}) stores a dense (S, 2, S) P of {2 * S * S} entries"
+    )
     P = np.zeros((S, 2, S))
     for s in range(S):
         left, right = max(s - 1, 0), min(s + 1, S - 1)

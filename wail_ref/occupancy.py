@@ -32,11 +32,14 @@ import scipy.sparse.linalg as spla
 
 from wail_ref._validation import (
     as_finite_array,
+    as_index_array,
     as_policy,
     as_reward,
     check_gamma,
     check_int,
     check_nonnegative,
+    check_positive,
+    check_seed,
     readonly,
 )
 from wail_ref.mdp import FiniteMDP
@@ -489,12 +492,13 @@ def policy_from_occupancy(rho: np.ndarray, zero_tol: float = 0.0) -> np.ndarray:
     Parameters
     ----------
     rho : (S, A) array, non-negative, positive total mass
-    zero_tol : float, states with mass <= zero_tol count as unvisited
+    zero_tol : float >= 0, states with mass <= zero_tol count as unvisited
 
     Returns
     -------
     policy : (S, A) array, rows summing to 1.
     """
+    zero_tol = check_positive(zero_tol, "zero_tol", allow_zero=True)
     r = as_finite_array(rho, "rho", ndim=2)
     check_nonnegative(r, "rho")
     if r.sum() <= 0:
@@ -580,11 +584,9 @@ class Trajectories:
                 f"states/actions: expected one more state than actions per trajectory: "
                 f"states {s.shape} vs actions {a.shape} (need (N, H + 1) and (N, H))"
             )
-        for name, x in (("states", s), ("actions", a)):
-            if x.size and (not np.issubdtype(x.dtype, np.integer) or x.min() < 0):
-                raise ValueError(f"{name}: expected non-negative integer indices")
-        object.__setattr__(self, "states", readonly(s.astype(np.int64)))
-        object.__setattr__(self, "actions", readonly(a.astype(np.int64)))
+        s, a = as_index_array(s, "states"), as_index_array(a, "actions")
+        object.__setattr__(self, "states", readonly(s))
+        object.__setattr__(self, "actions", readonly(a))
 
     @property
     def n_trajectories(self) -> int:
@@ -625,18 +627,19 @@ def sample_trajectories(
     policy: np.ndarray,
     n_trajectories: int,
     horizon: int,
-    seed: int | np.random.Generator = 0,
+    seed: int | np.random.Generator | None = 0,
 ) -> Trajectories:
     r"""Sample N trajectories of H steps: :math:`s_0\sim\mu_0,\ a_t\sim\pi(\cdot|s_t),\ s_{t+1}\sim p(\cdot|s_t,a_t)`.
 
     These are demonstrations (no restarts). Returns :class:`Trajectories` with states
-    (N, H + 1) and actions (N, H).
+    (N, H + 1) and actions (N, H). ``seed``: a non-negative int, ``None`` or a
+    ``numpy.random.Generator`` (advanced in place).
     """
     mdp = _check_mdp(mdp)
     N = check_int(n_trajectories, "n_trajectories", minimum=1)
     H = check_int(horizon, "horizon", minimum=1)
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     A = mdp.n_actions
     T = mdp.transition_matrix
     states = np.empty((N, H + 1), dtype=np.int64)
@@ -653,7 +656,7 @@ def sample_restart_chain(
     mdp: FiniteMDP,
     policy: np.ndarray,
     n_steps: int,
-    seed: int | np.random.Generator = 0,
+    seed: int | np.random.Generator | None = 0,
     n_chains: int = 1,
 ) -> tuple[np.ndarray, np.ndarray]:
     r"""Run the paper's restart chain :math:`M_\pi` for ``n_steps`` steps.
@@ -664,13 +667,14 @@ def sample_restart_chain(
     frequencies (:func:`visit_frequencies`) converge to :func:`occupancy_measure`.
 
     Returns ``(states, actions)``, int arrays of shape (n_chains, n_steps) (independent chains
-    run side by side; use ``n_chains > 1`` for batched Monte Carlo).
+    run side by side; use ``n_chains > 1`` for batched Monte Carlo). ``seed`` as in
+    :func:`sample_trajectories`.
     """
     mdp = _check_mdp(mdp)
     n = check_int(n_steps, "n_steps", minimum=1)
     C = check_int(n_chains, "n_chains", minimum=1)
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     A = mdp.n_actions
     T = mdp.transition_matrix
     mu = np.asarray(mdp.mu0)[None, :]
@@ -690,13 +694,28 @@ def sample_restart_chain(
 def visit_frequencies(
     states: np.ndarray, actions: np.ndarray, n_states: int, n_actions: int
 ) -> np.ndarray:
-    """Empirical frequencies of (s, a) pairs in arrays of equal shape, as an (S, A) array."""
-    s = np.asarray(states).ravel()
-    a = np.asarray(actions).ravel()
+    r"""Empirical frequencies :math:`\hat\rho(s, a) = \frac1N\sum_k \mathbf 1[s_k = s, a_k = a]`.
+
+    Parameters
+    ----------
+    states, actions : int arrays of equal shape (any, e.g. (n_chains, n_steps)), indices in
+        ``[0, n_states)`` and ``[0, n_actions)``
+    n_states, n_actions : int >= 1
+
+    Returns
+    -------
+    (S, A) array summing to 1.
+    """
+    S = check_int(n_states, "n_states", minimum=1)
+    A = check_int(n_actions, "n_actions", minimum=1)
+    s = as_index_array(states, "states", size=S)
+    a = as_index_array(actions, "actions", size=A)
     if s.shape != a.shape or s.size == 0:
-        raise ValueError(f"states/actions: need equal non-empty shapes, got {s.shape}, {a.shape}")
-    counts = np.bincount(s * n_actions + a, minlength=n_states * n_actions)
-    return (counts / s.size).reshape(n_states, n_actions)
+        raise ValueError(
+            f"states/actions: need equal non-empty shapes, got {s.shape} and {a.shape}"
+        )
+    counts = np.bincount((s * A + a).ravel(), minlength=S * A)
+    return (counts / s.size).reshape(S, A)
 
 
 def empirical_occupancy(

@@ -39,8 +39,14 @@ import scipy.sparse as sp
 from scipy.optimize import linprog
 from scipy.sparse import csgraph
 
-from wail_ref._validation import as_probability_array, check_int
-from wail_ref.costs import WeightedGraph, _check_metric_basics, as_graph
+from wail_ref._validation import (
+    as_finite_array,
+    as_index_array,
+    as_probability_array,
+    check_int,
+    check_memory,
+)
+from wail_ref.costs import WeightedGraph, _check_metric_basics, as_cost_matrix, as_graph
 
 #: Methods accepted by :func:`wasserstein`.
 METHODS = ("emd", "highs_primal", "highs_dual", "cvxpy")
@@ -48,6 +54,12 @@ METHODS = ("emd", "highs_primal", "highs_dual", "cvxpy")
 GRAPH_SOLVERS = ("network", "ipm", "simplex")
 
 _BLOCK_ELEMENTS = 1 << 22  # ~32 MiB of float64 per temporary block
+
+#: Peak bytes per transported pair (support of source x support of target) of each method of
+#: :func:`wasserstein`, measured as the growth of peak RSS: POT's network simplex 33 B at
+#: n = 6000 (the plan and LEMON's arcs), HiGHS 1.07 kB (primal) and 1.20 kB (dual, per ordered
+#: pair of the union of the supports) at n = 700, cvxpy/CLARABEL 1.47 kB at n = 200.
+_BYTES_PER_PAIR = {"emd": 32, "highs_primal": 1100, "highs_dual": 1200, "cvxpy": 1500}
 
 
 @dataclass(frozen=True)
@@ -134,15 +146,13 @@ def lipschitz_extension(values: object, support: object, cost: object) -> np.nda
     idx = np.asarray(support)
     if idx.ndim != 1 or idx.size == 0 or not np.issubdtype(idx.dtype, np.integer):
         raise ValueError(f"support: expected a non-empty 1-D integer array, got {idx!r:.60}")
-    if idx.min() < 0 or idx.max() >= n:
-        raise ValueError(f"support: indices must lie in [0, {n}), got [{idx.min()}, {idx.max()}]")
-    v = np.asarray(values, dtype=float)
+    idx = as_index_array(idx, "support", size=n)
+    v = as_finite_array(values, "values")
     if v.shape != idx.shape:
         raise ValueError(
             f"values: expected shape {idx.shape} (one per support point), got {v.shape}"
         )
-    if not np.all(np.isfinite(v)):
-        raise ValueError("values: contains NaN or inf")
+    v = as_finite_array(v, "values")
     return _extend(v, idx, c)
 
 
@@ -164,17 +174,14 @@ def lipschitz_violation(reward: object, cost: object) -> float:
 
     Parameters
     ----------
-    reward : (n,) or (S, A) array (flattened in ``s * A + a`` order).
-    cost : (n, n) array.
+    reward : (n,) or (S, A) array (flattened in ``s * A + a`` order), finite.
+    cost : (n, n) array, finite and :math:`\ge 0` (any ground cost; NaN would hide
+        violations, so it raises).
     """
-    r = np.asarray(reward, dtype=float).ravel()
-    c = np.asarray(cost, dtype=float)
-    if c.shape != (r.size, r.size):
-        raise ValueError(
-            f"cost: expected shape ({r.size}, {r.size}) to match reward, got {c.shape}"
-        )
-    if not np.all(np.isfinite(r)):
-        raise ValueError("reward: contains NaN or inf")
+    r = as_finite_array(reward, "reward", ndim=(1, 2)).ravel()
+    if r.size == 0:
+        raise ValueError("reward: is empty")
+    c = as_cost_matrix(cost, r.size, "cost")
     return _violation(r, c)[0]
 
 
@@ -235,7 +242,10 @@ def wasserstein(
     method : ``"emd"`` (POT network simplex, default), ``"highs_primal"`` (scipy HiGHS on the
         transport LP), ``"highs_dual"`` (scipy HiGHS on the sup over 1-Lipschitz rewards on
         :math:`\mathrm{supp}\,p\cup\mathrm{supp}\,q`) or ``"cvxpy"`` (transport LP, CLARABEL).
-        All solve the problem restricted to the supports.
+        All solve the problem restricted to the supports. Memory: about 32 bytes per pair of
+        support points for ``"emd"`` and 1.1-1.5 kB for the LP routes (``_BYTES_PER_PAIR``);
+        above the memory limit (half the RAM, or ``WAIL_REF_MEMORY_LIMIT`` bytes) a
+        ``ValueError`` says so before anything is allocated.
     max_iter : int, iteration cap for the network simplex (``"emd"``).
 
     Returns
@@ -256,14 +266,22 @@ def wasserstein(
     if method not in METHODS:
         raise ValueError(f"method: expected one of {METHODS}, got {method!r}")
     max_iter = check_int(max_iter, "max_iter", minimum=1)
+    I = np.flatnonzero(p > 0)
+    J = np.flatnonzero(q > 0)
+    full = I.size == n and J.size == n
+    # before touching the (n, n) cost: refuse what cannot fit (estimates: _BYTES_PER_PAIR)
+    pairs = np.union1d(I, J).size ** 2 if method == "highs_dual" else I.size * J.size
+    check_memory(
+        _BYTES_PER_PAIR[method] * pairs + (0 if full or method == "highs_dual" else 16 * n * n),
+        "source, target",
+        f"wasserstein(method={method!r}) transports between supports of {I.size} and {J.size} "
+        f"points (n = {n})",
+    )
     c, tol = _check_metric_basics(cost, "cost", None)
     if c.shape != (n, n):
         raise ValueError(
             f"cost: expected shape ({n}, {n}) to match source/target {shape}, got {c.shape}"
         )
-    I = np.flatnonzero(p > 0)
-    J = np.flatnonzero(q > 0)
-    full = I.size == n and J.size == n
     c_ij = c if full else c[np.ix_(I, J)]
     plan, cost_value = None, None
     if method == "emd":

@@ -22,12 +22,13 @@ the MaxEnt RL problem at **temperature** :math:`\alpha`, solved by the soft Bell
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.special import logsumexp
 
-from wail_ref._validation import as_policy, as_reward, check_int, check_positive
+from wail_ref._validation import as_policy, as_reward, check_gamma, check_int, check_positive
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import _check_mdp, _neg_log_policy, _solve, policy_matrix
 
@@ -69,9 +70,44 @@ def _reward_of(mdp: FiniteMDP, reward: np.ndarray | None) -> np.ndarray:
 
 def temperature_for(entropy_weight: float, gamma: float) -> float:
     r"""Temperature :math:`\alpha = \lambda/(1-\gamma)` of MaxEnt RL that solves the paper's
-    :math:`\min_\pi -\lambda H(\pi) - \langle r, \rho_\pi\rangle` (derivation in the module doc)."""
+    :math:`\min_\pi -\lambda H(\pi) - \langle r, \rho_\pi\rangle` (derivation in the module doc).
+
+    ``entropy_weight`` :math:`\lambda > 0` and ``gamma`` :math:`\in (0, 1)` must be real numbers."""
     lam = check_positive(entropy_weight, "entropy_weight")
-    return lam / (1.0 - float(gamma))
+    return lam / (1.0 - check_gamma(gamma))
+
+
+def _check_finite_values(
+    x: np.ndarray | float, mdp: FiniteMDP, r: np.ndarray, what: str, temperature: float = 0.0
+) -> None:
+    r"""Raise ``ValueError`` naming the reward (and temperature) when values left float64.
+
+    Values are bounded by :math:`(\max|r| + \alpha\log A)/(1-\gamma)`, which the message
+    shows; a finiteness check on the result is what decides (no fixed cap on the reward).
+    """
+    if np.all(np.isfinite(x)):
+        return
+    m = float(np.max(np.abs(r)))
+    g = mdp.gamma
+    with np.errstate(over="ignore", divide="ignore"):
+        bound = (m + temperature * math.log(mdp.n_actions)) / (1.0 - g)
+        ratio = bound / temperature if temperature else 0.0
+
+    def show(x: float) -> str:
+        return f"{x:.3g}" if math.isfinite(x) else "beyond the largest float64 (1.8e308)"
+
+    if not temperature:
+        raise ValueError(
+            f"reward: the {what} are not finite in float64: max |reward| = {m:.3g} and gamma = "
+            f"{g:g} bound them by max |reward| / (1 - gamma) = {show(bound)}, and one "
+            "overflowing step is enough; rescale the reward"
+        )
+    raise ValueError(
+        f"reward, temperature: the {what} are not finite in float64: max |reward| = {m:.3g}, "
+        f"temperature = {temperature:.3g} and gamma = {g:g} bound them by (max |reward| + "
+        f"temperature log A) / (1 - gamma) = {show(bound)}, and the soft-max divides them by "
+        f"the temperature ({show(ratio)}); rescale the reward or the temperature"
+    )
 
 
 def _backup(mdp: FiniteMDP, r: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -92,8 +128,11 @@ def policy_evaluation(
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     Pi = policy_matrix(mdp, pi)
     P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    v = _solve(P_pi, (pi * r).sum(axis=1), mdp.gamma)
-    return v, _backup(mdp, r, v)
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = _solve(P_pi, (pi * r).sum(axis=1), mdp.gamma)
+        q = _backup(mdp, r, v)
+    _check_finite_values(q, mdp, r, "values of the policy")
+    return v, q
 
 
 def soft_policy_evaluation(
@@ -114,8 +153,11 @@ def soft_policy_evaluation(
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     Pi = policy_matrix(mdp, pi)
     P_pi = (Pi @ mdp.transition_matrix).tocsr()
-    v = _solve(P_pi, (pi * (r + alpha * _neg_log_policy(pi))).sum(axis=1), mdp.gamma)
-    return v, _backup(mdp, r, v)
+    with np.errstate(over="ignore", invalid="ignore"):
+        v = _solve(P_pi, (pi * (r + alpha * _neg_log_policy(pi))).sum(axis=1), mdp.gamma)
+        q = _backup(mdp, r, v)
+    _check_finite_values(q, mdp, r, "soft values of the policy", alpha)
+    return v, q
 
 
 def value_iteration(
@@ -129,7 +171,10 @@ def value_iteration(
 
     Stops when :math:`\lVert V_{k+1}-V_k\rVert_\infty < \mathrm{tol}\,(1-\gamma)/\gamma \cdot
     \max(1, \lVert V\rVert_\infty)`, which bounds the error of :math:`V` by ``tol`` (relative
-    for large values, which round-off would otherwise keep from ever converging). The policy is greedy (first maximiser, one-hot).
+    for large values, which round-off would otherwise keep from ever converging). The policy is
+    greedy (first maximiser, one-hot). A reward so large that the values overflow float64
+    (:math:`\max|r|/(1-\gamma)` beyond ~1.8e308) raises ``ValueError`` at the first
+    non-finite sweep.
     """
     mdp = _check_mdp(mdp)
     r = _reward_of(mdp, reward)
@@ -137,14 +182,17 @@ def value_iteration(
     n_max = check_int(max_iterations, "max_iterations", minimum=1)
     v = np.zeros(mdp.n_states)
     threshold = tol * (1.0 - mdp.gamma) / mdp.gamma
-    for k in range(1, n_max + 1):
+    with np.errstate(over="ignore", invalid="ignore"):
+        for k in range(1, n_max + 1):
+            q = _backup(mdp, r, v)
+            v_new = q.max(axis=1)
+            delta = np.max(np.abs(v_new - v))
+            _check_finite_values(delta, mdp, r, f"values after sweep {k}")
+            v = v_new
+            if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
+                break
         q = _backup(mdp, r, v)
-        v_new = q.max(axis=1)
-        delta = np.max(np.abs(v_new - v))
-        v = v_new
-        if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
-            break
-    q = _backup(mdp, r, v)
+    _check_finite_values(q, mdp, r, "action values")
     policy = np.zeros_like(q)
     policy[np.arange(mdp.n_states), q.argmax(axis=1)] = 1.0
     return PlanningResult(policy, q, v, k)
@@ -200,14 +248,17 @@ def soft_value_iteration(
     if method == "value_iteration":
         v = np.zeros(mdp.n_states)
         threshold = tol * (1.0 - mdp.gamma) / mdp.gamma
-        for k in range(1, n_max + 1):
-            pi, v_new = _softmax_policy(_backup(mdp, r, v), alpha)
-            delta = np.max(np.abs(v_new - v))
-            v = v_new
-            if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
-                break
-        q = _backup(mdp, r, v)
-        pi, _ = _softmax_policy(q, alpha)
+        with np.errstate(over="ignore", invalid="ignore"):
+            for k in range(1, n_max + 1):
+                pi, v_new = _softmax_policy(_backup(mdp, r, v), alpha)
+                delta = np.max(np.abs(v_new - v))
+                _check_finite_values(delta, mdp, r, f"soft values after sweep {k}", alpha)
+                v = v_new
+                if delta < threshold * max(1.0, float(np.max(np.abs(v)))):
+                    break
+            q = _backup(mdp, r, v)
+            pi, _ = _softmax_policy(q, alpha)
+        _check_finite_values(q, mdp, r, "soft action values", alpha)
         return PlanningResult(pi, q, v, k)
     if method != "policy_iteration":
         raise ValueError(
@@ -217,7 +268,9 @@ def soft_value_iteration(
     v_old = None
     for k in range(1, n_max + 1):
         v, q = soft_policy_evaluation(mdp, pi, r, alpha)
-        pi, v_greedy = _softmax_policy(q, alpha)
+        with np.errstate(over="ignore", invalid="ignore"):
+            pi, v_greedy = _softmax_policy(q, alpha)
+        _check_finite_values(v_greedy, mdp, r, f"soft values of step {k}", alpha)
         # soft policy improvement is monotone; v_greedy - v >= 0 bounds the remaining gain
         gap = np.max(np.abs(v_greedy - v))
         scale = max(1.0, float(np.max(np.abs(v))))  # relative: |v| ~ 1e6 cannot reach 1e-10
@@ -227,5 +280,7 @@ def soft_value_iteration(
             break
         v_old = v
     v, q = soft_policy_evaluation(mdp, pi, r, alpha)
-    pi, v = _softmax_policy(q, alpha)
+    with np.errstate(over="ignore", invalid="ignore"):
+        pi, v = _softmax_policy(q, alpha)
+    _check_finite_values(v, mdp, r, "soft values", alpha)
     return PlanningResult(pi, q, v, k)

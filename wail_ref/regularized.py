@@ -86,10 +86,9 @@ def _check_reg(regularization: str) -> str:
 
 def _as_tensor(x: object, name: str, ndim: int) -> torch.Tensor:
     if not isinstance(x, torch.Tensor):
-        try:
-            x = torch.as_tensor(np.asarray(x, dtype=np.float64))
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"{name}: cannot be converted to a tensor ({exc})") from None
+        x = torch.as_tensor(as_finite_array(x, name))
+    elif x.is_complex():
+        raise ValueError(f"{name}: complex values are not allowed (a real tensor is required)")
     if x.dim() != ndim:
         raise ValueError(f"{name}: expected a {ndim}-D tensor, got shape {tuple(x.shape)}")
     if not x.is_floating_point():
@@ -244,6 +243,33 @@ class RegularizedOTResult:
     gradient_norm: float
 
 
+#: Entropic penalty: below ``epsilon = ENTROPIC_EPSILON_FLOOR * max C`` the term
+#: :math:`e^{z/\varepsilon}` overflows float64 (:math:`z/\varepsilon > 709`) for a violation
+#: :math:`z` as small as the rounding error of :math:`r(y) - r(x) - d(x, y)`, about
+#: :math:`\epsilon_{\text{mach}} \max C`; :func:`maximize_ot_dual` refuses such epsilon up front.
+ENTROPIC_EPSILON_FLOOR = float(np.finfo(np.float64).eps) / 709.0
+
+
+def _raise_overflow(
+    eps: float, eps_k: float, stage: int, n_stages: int, scale: float, regularization: str
+) -> None:
+    """The ``ValueError`` of :func:`maximize_ot_dual` when the objective left float64."""
+    where = f" (continuation stage {stage} of {n_stages}, at epsilon = {eps_k:.3g})"
+    if regularization == "entropic":
+        why = (
+            "the entropic penalty -epsilon exp(z / epsilon) overflows once a violation z of "
+            "r(y) - r(x) <= d(x, y) exceeds 709 epsilon, which rounding errors alone reach when "
+            f"epsilon / max C is tiny (here max C = {scale:.3g}); use a larger epsilon (L-BFGS "
+            "already loses accuracy below about 1e-3 max C) or regularization='l2'"
+        )
+    else:
+        why = f"use a larger epsilon (max C = {scale:.3g})"
+    raise ValueError(
+        f"epsilon: the regularised dual is not finite in float64 for epsilon = {eps:g}"
+        f"{where if n_stages > 1 else ''}: {why}"
+    )
+
+
 def maximize_ot_dual(
     source: object,
     target: object,
@@ -268,7 +294,10 @@ def maximize_ot_dual(
     violation of :math:`r(y) - r(x) \le d(x, y)` beyond the one reported on the supports.
     A ``RuntimeWarning`` is issued when L-BFGS stops with a max-abs gradient above 1e-6
     (seen for the entropic penalty below :math:`\varepsilon \approx 10^{-3}\max C`, where
-    :math:`e^{z/\varepsilon}` is too stiff for float64 line searches).
+    :math:`e^{z/\varepsilon}` is too stiff for float64 line searches); a ``ValueError`` naming
+    ``epsilon`` when the objective overflows float64 (checked after every continuation stage;
+    for the entropic single potential refused up front below :data:`ENTROPIC_EPSILON_FLOOR`
+    :math:`\times \max C`, about :math:`3\cdot 10^{-19}\max C`).
 
     Parameters
     ----------
@@ -347,11 +376,21 @@ def maximize_ot_dual(
     # entropic: continuation in epsilon (warm starts from max C down to epsilon, factor 4)
     # keeps the first L-BFGS steps of a stiff small-epsilon problem from overflowing exp(z/eps)
     scale = float(c_t.max()) if c_t.numel() else 0.0
+    floor = ENTROPIC_EPSILON_FLOOR * scale
+    # (the entropic two-potential semi-dual is a log-sum-exp: stable at any epsilon)
+    if regularization == "entropic" and potentials == "single" and eps < floor:
+        raise ValueError(
+            f"epsilon: {eps:g} is below the float64 floor of the entropic penalty, "
+            f"eps_machine * max C / 709 = {floor:.3g} (max C = {scale:.3g}): exp(z / epsilon) "
+            "overflows for a violation z = r(y) - r(x) - d(x, y) as small as its own rounding "
+            "error; use a larger epsilon (L-BFGS already loses accuracy below about 1e-3 max C) "
+            "or regularization='l2'"
+        )
     schedule = [eps]
     while regularization == "entropic" and schedule[-1] * 4.0 < scale:
         schedule.append(schedule[-1] * 4.0)
     x, n_iter = x0, 0
-    for eps_k in reversed(schedule):
+    for stage, eps_k in enumerate(reversed(schedule), start=1):
         eps_cur = eps_k
         res = minimize(
             neg_objective,
@@ -366,8 +405,12 @@ def maximize_ot_dual(
                 "maxcor": 30,
             },
         )
+        if not (np.isfinite(res.fun) and np.all(np.isfinite(res.x))):
+            _raise_overflow(eps, eps_k, stage, len(schedule), scale, regularization)
         x, n_iter = res.x, n_iter + int(res.nit)
     value, grad = neg_objective(res.x)
+    if not (np.isfinite(value) and np.all(np.isfinite(grad))):
+        _raise_overflow(eps, eps, len(schedule), len(schedule), scale, regularization)
     xt = torch.from_numpy(res.x)
     f_j, g_i = (t.numpy() for t in split(xt))
     violation = float(np.maximum(f_j[None, :] + g_i[:, None] - c[np.ix_(I, J)], 0.0).max())

@@ -45,7 +45,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from wail_ref._validation import as_probability_array, check_int, check_positive
+from wail_ref._validation import as_probability_array, check_int, check_positive, check_seed
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import (
     Trajectories,
@@ -136,9 +136,7 @@ def check_fit_args(mdp: object, demonstrations: object, seed: object):
     """Shared validation of ``fit(mdp, demonstrations, seed)``."""
     mdp = _check_mdp(mdp)
     demos = check_demonstrations(mdp, demonstrations)
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer):
-        raise ValueError(f"seed: expected an integer, got {seed!r}")
-    return mdp, demos, int(seed)
+    return mdp, demos, check_seed(seed, allow_none=False, allow_generator=False)
 
 
 def _log(pi: np.ndarray) -> np.ndarray:
