@@ -1,13 +1,56 @@
 """Write docs/results.md from benchmarks/results/*.json (numbers only from those files).
 
-Run: ``python -m benchmarks.make_results_md`` after any benchmark.
+Run: ``python -m benchmarks.make_results_md`` after any benchmark (``--check`` only compares,
+``--help`` lists the options).
 """
+import argparse
 import json
-from pathlib import Path
+import sys
+from pathlib import Path, PurePosixPath
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = ROOT / "benchmarks" / "results"
 FIG = ROOT / "docs" / "figures"
+OUTPUT = ROOT / "docs" / "results.md"
+
+
+def parse_args(argv=None):
+    ap = argparse.ArgumentParser(
+        prog="python -m benchmarks.make_results_md",
+        description="Regenerate docs/results.md from the JSON files in benchmarks/results/ "
+                    "(every number on the page comes from those files).")
+    ap.add_argument("--check", action="store_true",
+                    help="write nothing; exit 1 if the page differs from what would be written")
+    ap.add_argument("--output", type=Path, default=OUTPUT,
+                    help="where to write the page (default: docs/results.md of this checkout)")
+    return ap.parse_args(argv)
+
+
+# parse before any work, so that --help and bad options never touch docs/results.md
+ARGS = parse_args() if __name__ == "__main__" else None
+
+
+def repo_path(path):
+    """A path from a result file, shown relative to the repository root.
+
+    New files store it relative already (``continuous/data/hopper/stats.json``); older ones
+    hold the absolute path of the machine they ran on, which is cut to the part from the
+    first top-level directory of this repository on (``.../continuous/data/...``).
+    """
+    if not path:
+        return "?"
+    p = PurePosixPath(str(path))
+    if not p.is_absolute():
+        return str(p)
+    try:
+        return Path(path).relative_to(ROOT).as_posix()
+    except ValueError:
+        pass
+    tops = {d.name for d in ROOT.iterdir() if d.is_dir()}
+    for k, part in enumerate(p.parts):
+        if part in tops:
+            return PurePosixPath(*p.parts[k:]).as_posix()
+    return str(p)
 
 
 def load(name):
@@ -68,7 +111,7 @@ def imitation_section(name, title, intro):
         out.append(machine(d) + (f"; overrides of the defaults: `{json.dumps(d['overrides'])}`" if d.get("overrides") else "") + "\n")
         ref = d.get("reference", {})
         out.append(f"Normalised score = (return − random) / (expert − random) with expert {f(ref.get('expert'), 1)} and "
-                   f"random {f(ref.get('random'), 1)} (50-episode means from `{Path(ref.get('stats_file', '?')).relative_to(ROOT) if ref.get('stats_file', '').startswith(str(ROOT)) else ref.get('stats_file')}`).\n")
+                   f"random {f(ref.get('random'), 1)} (50-episode means from `{repo_path(ref.get('stats_file'))}`).\n")
         out.append("| algo | seeds done | normalised score (mean ± std) | return (mean) | wall time per run (min) |")
         out.append("|---|---|---|---|---|")
         for algo, s in d.get("per_algo", {}).items():
@@ -397,5 +440,15 @@ for name, cap in caps.items():
     if (FIG / name).exists():
         out.append(f"**{cap}**\n\n![{cap}](figures/{name})\n")
 
-(ROOT / "docs" / "results.md").write_text("\n".join(out).rstrip() + "\n")
-print("wrote docs/results.md")
+TEXT = "\n".join(out).rstrip() + "\n"
+
+if __name__ == "__main__":
+    if ARGS.check:
+        current = ARGS.output.read_text() if ARGS.output.exists() else None
+        if current != TEXT:
+            print(f"{ARGS.output} is out of date: run python -m benchmarks.make_results_md")
+            sys.exit(1)
+        print(f"{ARGS.output} is up to date")
+    else:
+        ARGS.output.write_text(TEXT)
+        print(f"wrote {ARGS.output}")

@@ -187,13 +187,24 @@ TASK_DEFAULTS: dict[str, dict] = {
 
 
 def expert_reference(env: str) -> dict | None:
-    """Expert and random returns from the shipped ``stats.json`` (``None`` if not shipped)."""
+    """Expert and random returns from the shipped ``stats.json`` (``None`` if not shipped).
+
+    ``stats_file`` is stored relative to the directory that holds the ``continuous`` package
+    (the repository root, or site-packages when installed), e.g.
+    ``continuous/data/hopper/stats.json``, so that result files do not carry the absolute
+    paths of the machine they ran on.
+    """
     p = shipped_demos_path(env).parent / "stats.json"
     if not p.exists():
         return None
     s = json.loads(p.read_text())
+    root = Path(__file__).resolve().parents[1]
+    try:
+        stats_file = p.resolve().relative_to(root).as_posix()
+    except ValueError:  # a data directory outside the package tree: keep it as it is
+        stats_file = str(p)
     return {"expert": s["expert_return"]["mean"], "random": s["random_return"]["mean"],
-            "expert_training_finished": s.get("training_finished"), "stats_file": str(p)}
+            "expert_training_finished": s.get("training_finished"), "stats_file": stats_file}
 
 
 def normalized_score(ret: float, ref: dict | None) -> float | None:
