@@ -9,7 +9,9 @@ Findings these tests pin down (see docs/propositions.md, "Theorem 4.1"):
   of radius sum_k sqrt(2 delta_k)/(1-gamma) around the start, so the limit is *not* the optimum
   when the start is farther away: the policy freezes (certified, not just observed);
 * with a divergent schedule (harmonic) the iterates approach the optimum up to the bias of
-  the regularised dual.
+  the regularised dual;
+* the weaker reading ("pi_K is the soft best response to the returned r_K") fails too for
+  the summable schedules and holds for the harmonic one.
 """
 
 from __future__ import annotations
@@ -20,7 +22,13 @@ import torch
 from hypothesis import HealthCheck, given, settings
 
 from tests.strategies import mdps, random_stochastic, rngs
-from wail_ref import FiniteMDP, occupancy_measure, soft_policy_evaluation, temperature_for
+from wail_ref import (
+    FiniteMDP,
+    occupancy_measure,
+    soft_policy_evaluation,
+    soft_value_iteration,
+    temperature_for,
+)
 from wail_ref.apprenticeship import wasserstein_apprenticeship
 from wail_ref.convergence import (
     _DenseMDP,
@@ -254,24 +262,42 @@ def test_paper_step_bound_is_false_without_the_horizon_factor():
 # --------------------------------------------------------------------------------------------
 
 
-def test_summable_schedule_freezes_the_policy_far_from_the_optimum(problem):
+#: The Algorithm 1 runs the tests below share (one run each, ~15-25 s on one core):
+#: (schedule kind, delta0, schedule keywords, iterations).
+RUNS = {
+    "power-1e-4": ("power", 1e-4, {"power": 4.0}, 400),  # summable sqrt(delta_k)
+    "power-1e-2": ("power", 1e-2, {"power": 4.0}, 400),  # summable sqrt(delta_k)
+    "harmonic": ("harmonic", 1e-2, {}, 600),  # divergent sum
+}
+
+
+@pytest.fixture(scope="module")
+def algorithm1_runs(problem):
+    mdp, D, rho_E, lam, ref = problem
+    return {
+        name: wail_tabular(
+            mdp, rho_E, D, lam, kl_schedule(kind, K, delta0, **kw),
+            optimum=ref.occupancy, optimal_objective=ref.objective,
+        )
+        for name, (kind, delta0, kw, K) in RUNS.items()
+    }
+
+
+def test_summable_schedule_freezes_the_policy_far_from_the_optimum(problem, algorithm1_runs):
     """Theorem 4.1's hypothesis sum sqrt(delta_k) < inf holds for delta_k = delta0/(k+1)^4, but
     every iterate (and the limit) lies within R = sum_k sqrt(2 delta_k)/(1-gamma) of rho_0 in l1.
     (a) delta0 = 1e-4: ||rho_0 - rho*||_1 = 0.99 > R = 0.23, so the limit cannot be the optimum,
     whatever the rewards do. (b) delta0 = 1e-2 (R = 2.3, vacuous a priori): the run certifies
     the limit's gap, ||rho_inf - rho*|| >= ||rho_K - rho*|| - tail_K > 0.5."""
-    mdp, D, rho_E, lam, ref = problem
-    K = 400
+    mdp, D, rho_E, _, ref = problem
     rho0 = occupancy_measure(mdp, np.full(ref.policy.shape, 1.0 / mdp.n_actions))
     start_gap = np.abs(rho0 - ref.occupancy).sum()
-    for delta0 in (1e-4, 1e-2):
+    for name in ("power-1e-4", "power-1e-2"):
+        _, delta0, _, K = RUNS[name]
+        res = algorithm1_runs[name]
         radius = schedule_ball_radius("power", delta0, mdp.gamma, power=4.0)
         if delta0 == 1e-4:
             assert start_gap > radius + 0.5  # (a): the conclusion is impossible
-        res = wail_tabular(
-            mdp, rho_E, D, lam, kl_schedule("power", K, delta0, power=4.0),
-            optimum=ref.occupancy, optimal_objective=ref.objective,
-        )
         assert np.abs(res.occupancies - res.occupancies[0]).sum(axis=1).max() <= radius
         tail = schedule_ball_radius("power", delta0, mdp.gamma, start=K, power=4.0)
         assert res.distance_to_optimum[-1] - tail > 0.5  # (b): certified gap of the limit
@@ -280,17 +306,46 @@ def test_summable_schedule_freezes_the_policy_far_from_the_optimum(problem):
         assert pc.cauchy_slack.min() >= -ROUNDOFF  # ... while L_w(theta_k) is Cauchy, as claimed
 
 
-def test_divergent_schedule_approaches_the_optimum(problem):
+def test_divergent_schedule_approaches_the_optimum(problem, algorithm1_runs):
     """delta_k = 1e-2/(k+1) violates the hypothesis (sum sqrt(delta_k) = inf) and is the one
     that converges: the distance to rho* falls from ~1 to the regularisation bias (< 0.1)."""
-    mdp, D, rho_E, lam, ref = problem
-    res = wail_tabular(
-        mdp, rho_E, D, lam, kl_schedule("harmonic", 600, 1e-2),
-        optimum=ref.occupancy, optimal_objective=ref.objective,
-    )
+    ref = problem[-1]
+    res = algorithm1_runs["harmonic"]
     assert res.distance_to_optimum[0] > 0.9
     assert res.distance_to_optimum[-1] < 0.1
     assert res.objective[-1] - ref.objective < 5e-3
+
+
+#: ||rho(soft best response to r_K) - rho_K||_1 that counts as "pi_K is the soft best response
+#: to r_K": 3 % of the harmonic run's own distance to the exact optimum (0.036, the epsilon
+#: bias) and 200x the 4.5e-6 measured for it, so that the statement survives round-off in a
+#: 600-step trajectory; the summable runs measure 0.98-1.02, ~1000x beyond it.
+BEST_RESPONSE_TOL = 1e-3
+
+
+def test_summable_schedules_do_not_even_give_a_soft_best_response(problem, algorithm1_runs):
+    """The weaker reading of Theorem 4.1: "Algorithm 1 returns r* and its optimal policy" read as
+    "pi_K is (soft-)optimal for the returned r_K", whatever r_K is. Independent route: soft
+    policy iteration on r_K at alpha = lambda/(1-gamma) (``soft_value_iteration``, the same
+    temperature as the TRPO step), its occupancy by the Bellman flow, compared with rho_K.
+    Summable schedules (the theorem's hypothesis): ~1 of the occupancy mass is misplaced, as
+    much as against rho* (the policy froze while the reward kept learning); the harmonic
+    (divergent) schedule: within BEST_RESPONSE_TOL. So the refutation covers both readings."""
+    mdp, _, _, lam, _ = problem
+    alpha = temperature_for(lam, mdp.gamma)
+    gaps = {}
+    for name, res in algorithm1_runs.items():
+        best = soft_value_iteration(mdp, res.reward, alpha).policy
+        rho_best = occupancy_measure(mdp, best)
+        gaps[name] = float(np.abs(rho_best - res.occupancies[-1].reshape(best.shape)).sum())
+    assert gaps["power-1e-4"] > 0.5, gaps
+    assert gaps["power-1e-2"] > 0.5, gaps
+    assert gaps["harmonic"] < BEST_RESPONSE_TOL, gaps
+    # the policy step itself is a best-response step: at k = 0 (r_0 = 0, pi_0 uniform) the
+    # uniform policy is the soft best response to the zero reward
+    res = algorithm1_runs["power-1e-4"]
+    rho_best0 = occupancy_measure(mdp, soft_value_iteration(mdp, np.zeros_like(best), alpha).policy)
+    assert np.abs(rho_best0.ravel() - res.occupancies[0]).sum() < 1e-12
 
 
 def test_wail_tabular_validates_arguments(problem):
