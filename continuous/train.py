@@ -211,13 +211,20 @@ def expert_reference(env: str) -> dict | None:
     if not p.exists():
         return None
     s = json.loads(p.read_text())
+    return {"expert": s["expert_return"]["mean"], "random": s["random_return"]["mean"],
+            "expert_training_finished": s.get("training_finished"),
+            "stats_file": package_relative(p)}
+
+
+def package_relative(p: str | Path) -> str:
+    """``p`` relative to the directory that holds the ``continuous`` package (e.g.
+    ``continuous/data/hopper/demos.npz``) when it lies inside it, else ``p`` unchanged: result
+    files then carry no absolute paths of the machine they ran on."""
     root = Path(__file__).resolve().parents[1]
     try:
-        stats_file = p.resolve().relative_to(root).as_posix()
-    except ValueError:  # a data directory outside the package tree: keep it as it is
-        stats_file = str(p)
-    return {"expert": s["expert_return"]["mean"], "random": s["random_return"]["mean"],
-            "expert_training_finished": s.get("training_finished"), "stats_file": stats_file}
+        return Path(p).resolve().relative_to(root).as_posix()
+    except ValueError:  # outside the package tree (a user's file): keep it as given
+        return str(p)
 
 
 def normalized_score(ret: float, ref: dict | None) -> float | None:
@@ -585,7 +592,7 @@ class Trainer:
             "eval_length_mean": float(np.mean(ev.lengths)),
             "normalized_score": normalized_score(ev.mean, ref),
             "reference": ref,
-            "demo_file": str(self.demo_file),
+            "demo_file": package_relative(self.demo_file),
             "demo_return_mean": float(np.mean(self.demos.returns)),
         }
         if ref is None:
