@@ -21,7 +21,9 @@ key                      shape / dtype           meaning
 
 :func:`load_demos` checks every key, dtype, shape and finiteness and that the file belongs to
 the environment asked for, and raises ``FileNotFoundError`` / ``ValueError`` naming the
-problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories.
+problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories;
+:func:`subsample_demos` (the CLI's ``--demo-subsample k``) keeps every k-th pair of each, as in
+GAIL's and the WAIL paper's experiments.
 """
 
 from __future__ import annotations
@@ -213,6 +215,85 @@ class Demonstrations:
             np.asarray(finals, dtype=np.float32),
             spec.env_id,
         )
+
+
+#: Mixed into the seed of the subsampling offsets so that they are independent of every other
+#: stream drawn from the run's seed.
+_SUBSAMPLE_STREAM = 0x5AB5
+
+
+@dataclass(frozen=True)
+class DemoSubsample:
+    r"""Every k-th state-action pair of each trajectory, from a random per-trajectory offset.
+
+    GAIL's experiments (Ho & Ermon 2016; ``data_subsamp_freq`` = 20 on 1000-step MuJoCo
+    trajectories), followed by the WAIL paper (Sec. 5, "each expert trajectory contains about 50
+    state-action pairs"), keep from trajectory :math:`j` (length :math:`T_j`, first row
+    :math:`b_j`) the pairs
+
+    .. math::
+        K_j = \{\, b_j + o_j + i k_j \;:\; i \ge 0,\ o_j + i k_j < T_j \,\}, \qquad
+        k_j = \min(k, T_j), \quad o_j \sim \mathcal U\{0, \dots, k_j - 1\}.
+
+    Each step of the trajectory is kept with probability :math:`1/k_j`, so a kept pair stands
+    for :math:`k_j` real steps: the weights :math:`w_t = k_j` make
+    :math:`\sum_{t \in K_j} w_t f(s_t, a_t)` an unbiased (Horvitz-Thompson) estimate of the
+    full trajectory's :math:`\sum_{t < T_j} f(s_t, a_t)`, and its real mass
+    :math:`k_j |K_j|` differs from :math:`T_j` by less than :math:`k_j` (the rounding of
+    :math:`T_j / k_j`). The absorbing-state weight :math:`H - T_j` of a terminated trajectory
+    depends on :math:`T_j` only and is unchanged (:func:`continuous.rewards.demo_samples`).
+    ``k = 1`` keeps every pair with weight 1.
+
+    Attributes
+    ----------
+    k : the subsampling period :math:`k \ge 1`.
+    offsets : (n,) int64, :math:`o_j`.
+    rows : (m,) int64, the kept rows of the demonstration arrays, increasing.
+    weights : (m,) float64, :math:`k_j` of each kept row's trajectory.
+    """
+
+    k: int
+    offsets: np.ndarray
+    rows: np.ndarray
+    weights: np.ndarray
+
+
+def subsample_offsets(lengths: np.ndarray, k: int, seed: int) -> np.ndarray:
+    r"""(n,) offsets :math:`o_j \sim \mathcal U\{0..\min(k, T_j) - 1\}`; trajectory j's draw
+    comes from its own stream ``SeedSequence([stream, seed, j])``, so it does not depend on how
+    many trajectories are used (``--demos N`` keeps the first N, their offsets unchanged)."""
+    k = _check_period(k)
+    return np.array([np.random.default_rng([_SUBSAMPLE_STREAM, int(seed), j]).integers(
+        min(k, int(t))) for j, t in enumerate(np.asarray(lengths))], dtype=np.int64)
+
+
+def _check_period(k) -> int:
+    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+        raise ValueError(f"demo_subsample (the period k) must be an int >= 1, got {k!r}")
+    return int(k)
+
+
+def subsample_demos(demos: Demonstrations, k: int, seed: int = 0,
+                    offsets: np.ndarray | None = None) -> DemoSubsample:
+    r"""The pairs :math:`K_j` of :class:`DemoSubsample` for every trajectory of ``demos``
+    (``offsets``: given :math:`o_j`, each in ``[0, min(k, T_j))``; default: drawn by
+    :func:`subsample_offsets` from ``seed``)."""
+    k = _check_period(k)
+    lengths = demos.lengths
+    if offsets is None:
+        offsets = subsample_offsets(lengths, k, seed)
+    offsets = np.asarray(offsets, dtype=np.int64)
+    k_j = np.minimum(k, lengths)
+    if offsets.shape != lengths.shape or np.any(offsets < 0) or np.any(offsets >= k_j):
+        raise ValueError(f"offsets must be ({lengths.shape[0]},) with 0 <= o_j < min(k, T_j), "
+                         f"got {offsets.tolist()}")
+    rows, weights = [], []
+    for b, t, o, kj in zip(demos.episode_boundaries[:-1], lengths, offsets, k_j, strict=True):
+        r = np.arange(b + o, b + t, kj, dtype=np.int64)
+        rows.append(r)
+        weights.append(np.full(r.shape[0], float(kj)))
+    return DemoSubsample(k, _readonly(offsets), _readonly(np.concatenate(rows)),
+                         _readonly(np.concatenate(weights)))
 
 
 def save_demos(demos: Demonstrations, path: str | os.PathLike) -> None:

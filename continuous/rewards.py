@@ -130,10 +130,32 @@ def rollout_samples(batch, spec: EnvSpec, use_absorbing: bool = True) -> Occupan
     return _with_absorbing(feat, w, abs_w.astype(np.float64))
 
 
-def demo_samples(demos, spec: EnvSpec, use_absorbing: bool = True) -> OccupancySamples:
-    """Expert occupancy samples from :class:`~continuous.demos.Demonstrations` (same scheme)."""
-    feat = sa_features(demos.observations, demos.actions, spec)
-    w = np.ones(feat.shape[0])
+def demo_samples(demos, spec: EnvSpec, use_absorbing: bool = True,
+                 rows: np.ndarray | None = None, weights: np.ndarray | None = None
+                 ) -> OccupancySamples:
+    r"""Expert occupancy samples from :class:`~continuous.demos.Demonstrations` (same scheme).
+
+    Without ``rows`` every pair has weight 1. With ``rows`` (m,) (kept pairs, e.g.
+    :attr:`continuous.demos.DemoSubsample.rows`) and ``weights`` (m,) (the real steps each
+    stands for, :math:`k_j`; default 1) the real samples are the kept pairs with those weights,
+    and a terminated trajectory's absorbing sample keeps its weight :math:`H - T_j` of the full
+    length :math:`T_j`, so real vs absorbing mass stays that of the full trajectories.
+    """
+    if rows is None:
+        if weights is not None:
+            raise ValueError("weights given without rows")
+        feat = sa_features(demos.observations, demos.actions, spec)
+        w = np.ones(feat.shape[0])
+    else:
+        rows = np.asarray(rows)
+        if rows.ndim != 1 or not np.issubdtype(rows.dtype, np.integer) or rows.size == 0:
+            raise ValueError(f"rows must be a non-empty (m,) integer array, got shape "
+                             f"{rows.shape} dtype {rows.dtype}")
+        feat = sa_features(demos.observations[rows], demos.actions[rows], spec)
+        w = np.ones(rows.shape[0]) if weights is None else np.asarray(weights, dtype=np.float64)
+        if w.shape != rows.shape or not np.all(w > 0):
+            raise ValueError(f"weights must be ({rows.shape[0]},) and positive, got shape "
+                             f"{w.shape}")
     abs_w = np.zeros(0)
     if use_absorbing:
         abs_w = np.where(demos.terminated,

@@ -53,7 +53,7 @@ from continuous._io import (
     set_rng_state,
 )
 from continuous.bc import fit_bc
-from continuous.demos import load_demos, shipped_demos_path
+from continuous.demos import load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -169,6 +169,11 @@ class TrainConfig:
     """Iterations between checkpoints."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    demo_subsample: int = 1
+    """Keep every k-th state-action pair of each demonstration, from a random per-trajectory
+    offset drawn from seed; a kept pair stands for k real steps in the expert occupancy (the
+    absorbing weights keep the full lengths) and BC fits the kept pairs only. GAIL and the paper
+    (Sec. 5, about 50 pairs per trajectory) use 20 on 1000-step MuJoCo trajectories; 1 = all."""
 
 
 #: Per-task overrides of the defaults (applied unless given on the command line).
@@ -236,6 +241,8 @@ class Trainer:
                 "--demo-file"
             )
         self.demos = load_demos(demo_file, self.spec, cfg.demos)
+        # the expert pairs the learner sees (k = 1: all of them, weight 1)
+        self.demo_subsample = subsample_demos(self.demos, cfg.demo_subsample, cfg.seed)
         self.demo_file = demo_file
         seed_everything(cfg.seed)
         self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init)
@@ -244,7 +251,8 @@ class Trainer:
         d_feat = self.spec.obs_dim + self.spec.act_dim
         self.reward_net = ScalarNet(d_feat + 1)
         self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr)
-        self.expert = demo_samples(self.demos, self.spec, cfg.absorbing)
+        self.expert = demo_samples(self.demos, self.spec, cfg.absorbing,
+                                   self.demo_subsample.rows, self.demo_subsample.weights)
         self.scaler = (FeatureScaler.from_samples(self.expert) if cfg.standardize
                        else FeatureScaler.identity(d_feat))
         self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0
@@ -259,7 +267,7 @@ class Trainer:
         self.bc_opt = torch.optim.Adam(self.policy.parameters(), lr=cfg.bc_lr)
         if cfg.algo == "bc" or cfg.bc_init_epochs > 0:
             # BC sees only expert states: normalise by their statistics
-            self.obs_rms.update(self.demos.observations)
+            self.obs_rms.update(self.demos.observations[self.demo_subsample.rows])
             self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var,
                                              self.obs_rms.count)
         self.wall_time = 0.0
@@ -392,8 +400,9 @@ class Trainer:
 
     def bc_iteration(self, epochs: int) -> dict:
         """``epochs`` epochs of behaviour cloning."""
-        losses = fit_bc(self.policy, self.bc_opt, self.demos.observations, self.demos.actions,
-                        epochs, self.cfg.bc_minibatch)
+        rows = self.demo_subsample.rows
+        losses = fit_bc(self.policy, self.bc_opt, self.demos.observations[rows],
+                        self.demos.actions[rows], epochs, self.cfg.bc_minibatch)
         self.bc_epochs_done += epochs
         return {"bc/loss": losses[-1], "bc/epochs": self.bc_epochs_done}
 

@@ -11,6 +11,8 @@ from continuous.demos import (
     load_demos,
     save_demos,
     shipped_demos_path,
+    subsample_demos,
+    subsample_offsets,
 )
 from continuous.envs import env_spec
 from continuous.networks import make_policy
@@ -195,3 +197,75 @@ def test_shipped_demos_are_the_shipped_experts_actions(env):
     else:
         np.testing.assert_allclose(np.clip(act, spec.action_low, spec.action_high), d.actions,
                                    atol=1e-5)
+
+
+# ------------------------------------------------------------ subsampling (--demo-subsample k)
+def _traj_of_rows(d, rows):
+    return np.searchsorted(d.episode_boundaries, rows, side="right") - 1
+
+
+def test_subsample_k1_keeps_every_pair(cartpole_demos):
+    sub = subsample_demos(cartpole_demos, 1, seed=7)
+    np.testing.assert_array_equal(sub.rows, np.arange(cartpole_demos.observations.shape[0]))
+    np.testing.assert_array_equal(sub.weights, np.ones(sub.rows.shape[0]))
+    assert (sub.offsets == 0).all()
+
+
+@pytest.mark.parametrize("k", [2, 7, 20])
+def test_subsample_is_unbiased_over_the_offsets(cartpole_demos, k):
+    """Horvitz-Thompson fact: averaged over trajectory j's k_j equally likely offsets, the
+    weighted kept pairs give every row of j weight exactly 1 (the full occupancy), also for
+    trajectories shorter than k (k_j = T_j)."""
+    d = cartpole_demos
+    assert (d.lengths < 20).any() and (d.lengths >= 7).any()  # both cases occur
+    for j, t in enumerate(d.lengths):
+        k_j = min(k, int(t))
+        acc = np.zeros(d.observations.shape[0])
+        for o in range(k_j):
+            offsets = np.zeros(d.n_trajectories, dtype=np.int64)
+            offsets[j] = o
+            sub = subsample_demos(d, k, offsets=offsets)
+            mine = _traj_of_rows(d, sub.rows) == j
+            np.add.at(acc, sub.rows[mine], sub.weights[mine])
+        b0, b1 = d.episode_boundaries[j], d.episode_boundaries[j + 1]
+        np.testing.assert_array_equal(acc[b0:b1] / k_j, np.ones(t))
+        assert (acc[:b0] == 0).all() and (acc[b1:] == 0).all()
+
+
+def test_subsample_every_kth_pair_and_real_mass():
+    """1000-step Hopper trajectories with k = 20 give the paper's 50 pairs each; every kept
+    pair is k steps after the previous one; real mass k |K_j| is T_j up to the rounding of
+    T_j / k."""
+    d = load_demos(shipped_demos_path("hopper"), "hopper", n_trajectories=6)
+    k = 20
+    sub = subsample_demos(d, k, seed=3)
+    traj = _traj_of_rows(d, sub.rows)
+    for j, t in enumerate(d.lengths):
+        r = sub.rows[traj == j]
+        assert r[0] == d.episode_boundaries[j] + sub.offsets[j]
+        assert (np.diff(r) == k).all() and r[-1] < d.episode_boundaries[j + 1] <= r[-1] + k
+        assert np.floor(t / k) <= r.size <= np.ceil(t / k)
+        assert abs(sub.weights[traj == j].sum() - t) < k
+        if t == 1000:
+            assert r.size == 50
+
+
+def test_subsample_offsets_reproducible_and_per_trajectory():
+    lengths = np.full(25, 1000)
+    a = subsample_offsets(lengths, 20, seed=0)
+    np.testing.assert_array_equal(a, subsample_offsets(lengths, 20, seed=0))
+    assert len(set(a.tolist())) > 5  # trajectories draw their own offsets
+    assert (a >= 0).all() and (a < 20).all()
+    assert not np.array_equal(a, subsample_offsets(lengths, 20, seed=1))
+    # --demos N keeps the first N trajectories and their offsets
+    np.testing.assert_array_equal(subsample_offsets(lengths[:3], 20, seed=0), a[:3])
+    # a trajectory shorter than k draws its offset inside itself
+    assert (subsample_offsets(np.array([3] * 50), 20, seed=0) < 3).all()
+
+
+def test_subsample_bad_input(cartpole_demos):
+    for k in (0, -2, 1.5, True):
+        with pytest.raises(ValueError, match="demo_subsample"):
+            subsample_demos(cartpole_demos, k)
+    with pytest.raises(ValueError, match="offsets"):
+        subsample_demos(cartpole_demos, 2, offsets=np.full(cartpole_demos.n_trajectories, 2))

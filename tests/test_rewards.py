@@ -9,11 +9,13 @@ import torch
 from scipy.spatial.distance import cdist
 from scipy.special import expit
 
+from continuous.demos import Demonstrations, subsample_demos
 from continuous.envs import EnvSpec
 from continuous.networks import GaussianPolicy, ValueNet
 from continuous.rewards import (
     FeatureScaler,
     OccupancySamples,
+    demo_samples,
     gail_discriminator_loss,
     gail_reward,
     ground_cost,
@@ -273,3 +275,68 @@ def test_feature_scaler_uses_real_expert_samples_only():
     assert float(sc.mean) == pytest.approx(2.0)
     assert float(sc.std) == pytest.approx(1.0)
     _ = copy.deepcopy(sc)
+
+
+# ------------------------------------------------------------ subsampled expert occupancy
+SPEC100 = EnvSpec("Fake-v0", obs_dim=2, discrete=False, act_dim=1, action_low=(-1.0,),
+                  action_high=(1.0,), max_episode_steps=100)
+
+
+def _fake_demos(lengths=(37, 100, 5, 64), terminated=(True, False, True, True)):
+    rng = np.random.default_rng(0)
+    n, length = len(lengths), sum(lengths)
+    return Demonstrations(
+        rng.normal(size=(length, 2)).astype(np.float32),
+        rng.uniform(-1, 1, size=(length, 1)).astype(np.float32),
+        np.ones(length, np.float32), np.concatenate([[0], np.cumsum(lengths)]).astype(np.int64),
+        np.array(terminated), rng.normal(size=(n, 2)).astype(np.float32), "Fake-v0")
+
+
+def test_demo_samples_k1_subsample_is_identical():
+    d = _fake_demos()
+    sub = subsample_demos(d, 1, seed=0)
+    full, same = demo_samples(d, SPEC100), demo_samples(d, SPEC100, True, sub.rows, sub.weights)
+    for name in ("features", "absorbing", "weights"):
+        assert torch.equal(getattr(full, name), getattr(same, name)), name
+
+
+@pytest.mark.parametrize("k", [3, 10, 20])
+def test_subsampled_occupancy_keeps_real_vs_absorbing_mass(k):
+    """Unnormalised, the absorbing samples keep the weights H - T_j of the full trajectories
+    and the real mass of trajectory j is within k_j of T_j (the rounding of T_j / k): so the
+    normalised absorbing mass matches the full occupancy's to that rounding."""
+    d = _fake_demos()
+    sub = subsample_demos(d, k, seed=1)
+    full = demo_samples(d, SPEC100)
+    part = demo_samples(d, SPEC100, True, sub.rows, sub.weights)
+    assert int((~part.absorbing).sum()) == sub.rows.size < int((~full.absorbing).sum())
+    h, t = SPEC100.max_episode_steps, d.lengths
+    abs_w = (h - t)[d.terminated]  # 63, 95, 36
+    real_full, real_part = t.sum(), sub.weights.sum()
+    k_j = np.minimum(k, t)
+    assert abs(real_part - real_full) < k_j.sum()
+    # weights relative to the absorbing samples: real pair k_j, absorbing H - T_j
+    w = part.weights.numpy()
+    scale = (real_part + abs_w.sum())
+    np.testing.assert_allclose(w[part.absorbing.numpy()] * scale, abs_w, rtol=1e-12)
+    np.testing.assert_allclose(w[~part.absorbing.numpy()] * scale, sub.weights, rtol=1e-12)
+    m_full = float(full.weights[full.absorbing].sum())
+    m_part = float(part.weights[part.absorbing].sum())
+    assert m_full == pytest.approx(abs_w.sum() / (real_full + abs_w.sum()), rel=1e-12)
+    lo = abs_w.sum() / (real_full + k_j.sum() + abs_w.sum())
+    hi = abs_w.sum() / (real_full - k_j.sum() + abs_w.sum())
+    assert lo < m_part < hi
+    # the scaler sees the kept pairs only
+    sc = FeatureScaler.from_samples(part)
+    x = d.observations[sub.rows]
+    np.testing.assert_allclose(sc.mean.numpy()[:2], np.average(x, 0, sub.weights), rtol=1e-5)
+
+
+def test_demo_samples_rows_validation():
+    d = _fake_demos()
+    with pytest.raises(ValueError, match="weights given without rows"):
+        demo_samples(d, SPEC100, weights=np.ones(3))
+    with pytest.raises(ValueError, match="weights must be"):
+        demo_samples(d, SPEC100, rows=np.arange(3), weights=np.ones(4))
+    with pytest.raises(ValueError, match="rows must be"):
+        demo_samples(d, SPEC100, rows=np.zeros(0, dtype=np.int64))

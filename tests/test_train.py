@@ -180,3 +180,26 @@ def test_scripted_expert_export_is_labelled_and_loadable(tmp_path):
     assert np.mean(d.returns) == pytest.approx(stats["demos"]["mean_return"])
     # the scripted controller reaches the goal, which a random policy never does in 200 steps
     assert stats["expert_return"]["mean"] > stats["random_return"]["mean"] == -200.0
+
+
+def test_demo_subsample_feeds_the_expert_occupancy_and_bc(tmp_path, demo_files, monkeypatch):
+    """--demo-subsample k: the reward sees and BC fits exactly the kept pairs."""
+    from continuous.demos import subsample_demos
+
+    cfg = _tiny("hopper", "bc", demo_files["hopper"], tmp_path, demos=2, demo_subsample=4)
+    tr = train_mod.Trainer(cfg, tmp_path)
+    sub = subsample_demos(tr.demos, 4, seed=cfg.seed)
+    assert 0 < sub.rows.size < tr.demos.observations.shape[0]
+    assert int((~tr.expert.absorbing).sum()) == sub.rows.size
+    seen = {}
+
+    def fake_fit(policy, opt, obs, act, *a, **k):
+        seen["obs"], seen["act"] = obs, act
+        return [0.0]
+
+    monkeypatch.setattr(train_mod, "fit_bc", fake_fit)
+    tr.bc_iteration(1)
+    np.testing.assert_array_equal(seen["obs"], tr.demos.observations[sub.rows])
+    np.testing.assert_array_equal(seen["act"], tr.demos.actions[sub.rows])
+    with pytest.raises(ValueError, match="demo_subsample"):
+        train_mod.Trainer(dataclasses.replace(cfg, demo_subsample=0), tmp_path)
