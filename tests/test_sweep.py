@@ -1,0 +1,269 @@
+"""Sweep runner: grid parsing and its errors, the shipped configs, and on a local Ray the smoke
+grid, skip-on-rerun, resume of a half-finished sweep and a failing run that does not stop it."""
+
+import json
+import os
+
+import pytest
+import torch
+
+from continuous import sweep as sw
+from continuous import train as train_mod
+from continuous.sweep import GridPoint, SweepConfigError, load_sweep, parse_sweep, run_sweep
+from continuous.train import TASK_DEFAULTS, train
+
+torch.set_num_threads(1)
+SWEEPS = sw.Path(sw.__file__).parent / "sweeps"
+#: a tiny CartPole run (4 iterations of 2 x 32 steps), checkpoint after every iteration
+TINY = dict(steps=256, n_envs=2, steps_per_env=32, eval_episodes=2, bc_init_epochs=0,
+            bc_epochs=5, reward_minibatch=64, vf_epochs=1, checkpoint_every=1)
+
+
+# ---------------------------------------------------------------------------- parsing
+def test_grid_is_the_product_of_the_axes_with_per_task_tables():
+    s = parse_sweep({"tasks": ["cartpole", "hopper"], "algos": ["wail", "bc"], "demos": [1, 4],
+                     "seeds": [0, 1], "epsilon": [0.01, 0.001], "vf_epochs": 3,
+                     "per_task": {"hopper": {"algos": ["wail"], "demos": [1, 4, 10],
+                                             "steps": 1000, "epsilon": 0.1}}})
+    cart = [p for p in s.points if p.task == "cartpole"]
+    hop = [p for p in s.points if p.task == "hopper"]
+    assert len(cart) == 2 * 2 * 2 * 2 and len(hop) == 1 * 3 * 2
+    assert s.axes == ("epsilon",)
+    assert {(p.algo, p.demos, p.seed, dict(p.overrides)["epsilon"]) for p in cart} == {
+        (a, d, r, e) for a in ("wail", "bc") for d in (1, 4) for r in (0, 1)
+        for e in (0.01, 0.001)}
+    assert {p.demos for p in hop} == {1, 4, 10} and {p.algo for p in hop} == {"wail"}
+    c = hop[0].config()
+    assert (c.steps, c.epsilon, c.vf_epochs, c.env) == (1000, 0.1, 3, "hopper")
+    c = cart[0].config()  # TASK_DEFAULTS under the sweep's keys
+    assert c.n_envs == TASK_DEFAULTS["CartPole-v1"]["n_envs"] and c.vf_epochs == 3
+    assert c.steps == TASK_DEFAULTS["CartPole-v1"]["steps"] and not c.progress
+    assert len({p.name for p in s.points}) == len(s.points)  # one directory per point
+
+
+def test_run_names_are_deterministic_and_follow_the_overrides():
+    a = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], "epsilon": 1}).points[0]
+    b = parse_sweep({"tasks": ["CartPole-v1"], "algos": ["wail"], "epsilon": 1.0}).points[0]
+    c = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], "epsilon": 2.0}).points[0]
+    assert a.name == b.name and a.name.startswith("cartpole__wail__d1__s0__")
+    assert c.name != a.name
+
+
+@pytest.mark.parametrize("cfg,msg", [
+    ({"tasks": ["hoper"], "algos": ["wail"]}, r"tasks\[0\]: unknown task 'hoper'"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hoper": {"steps": 1}}},
+     r"per_task\.hoper: unknown task"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "epsilom": 0.1},
+     r"unknown key 'epsilom'.*did you mean 'epsilon'"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hopper": {"stepz": 1}}},
+     r"unknown key per_task\.hopper\.'stepz'"),
+    ({"tasks": [], "algos": ["wail"]}, "empty grid: 'tasks'"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "demos": []}, "empty grid: demos"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hopper": {"seeds": []}}},
+     r"empty grid: per_task\.hopper\.seeds"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "steps": "many"}, "steps: expected int, got str"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "steps": 1.5}, "steps: expected int, got float"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "absorbing": 1}, "absorbing: expected bool"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "epsilon": [0.1, "x"]}, r"epsilon\[1\]: expected"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "env": "walker"}, "'env' is set by the sweep"),
+    ({"tasks": ["hopper"], "algos": ["ppo"]}, r"algos\[0\]: unknown algo 'ppo'"),
+    ({"tasks": ["hopper"]}, "missing key 'algos'"),
+    ({"algos": ["wail"]}, "missing key 'tasks'"),
+    ({"tasks": ["hopper", "Hopper-v5"], "algos": ["wail"]}, "duplicate"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hopper": {"out": "x"}}},
+     "only allowed at the top level"),
+])
+def test_config_errors_name_the_key(cfg, msg):
+    with pytest.raises(SweepConfigError, match=msg):
+        parse_sweep(cfg)
+
+
+def test_toml_errors_name_the_file(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('tasks = ["hopper"]\nalgos = ["wail"]\nstepz = 3\n')
+    with pytest.raises(SweepConfigError, match=r"bad\.toml: unknown key 'stepz'"):
+        load_sweep(p)
+    p.write_text("tasks = [\n")
+    with pytest.raises(SweepConfigError, match="not valid TOML"):
+        load_sweep(p)
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(p), "--dry-run"])
+    assert e.value.code == 2
+
+
+def test_shipped_configs():
+    smoke = load_sweep(SWEEPS / "smoke.toml")
+    assert [(p.task, p.algo) for p in smoke.points] == [("cartpole", "wail"), ("cartpole", "bc")]
+    assert all(p.config().steps <= 4096 for p in smoke.points)
+    paper = load_sweep(SWEEPS / "paper.toml")
+    per = {}
+    for p in paper.points:
+        per.setdefault(p.task, set()).add(p.demos)
+    # dataset sizes of Tables tbl:fullexp and tbl:fullexp_reacher
+    assert per["cartpole"] == per["acrobot"] == per["mountaincar"] == {1, 4, 7, 10}
+    assert per["hopper"] == per["walker"] == per["halfcheetah"] == per["ant"] == {1, 4, 10, 25, 50}
+    assert per["humanoid"] == per["reacher"] == {1, 4, 10, 25, 50, 80, 100}
+    # budgets = batch x iterations of Tables tbl:trpo_parameters / tbl:wail_parameters
+    budget = {"cartpole": 20000 * 200, "hopper": 50000 * 500, "ant": 50000 * 1500,
+              "humanoid": 50000 * 1500, "reacher": 50000 * 200}
+    for p in paper.points:
+        c = p.config()
+        if p.task in budget:
+            assert c.steps == budget[p.task], p.task
+            assert c.n_envs * c.steps_per_env == (20000 if p.task == "cartpole" else 50000)
+        assert c.max_kl == 0.01 and c.damping == 0.01
+    reduced = load_sweep(SWEEPS / "reduced.toml")
+    assert len(reduced.points) == 9 * 3 * 3 + 3 * 3 * 3 * 3
+    assert {p.task for p in reduced.points if p.demos == 25} == {"hopper", "walker",
+                                                                "halfcheetah"}
+    assert {p.config().demo_subsample for p in reduced.points if p.task == "hopper"} == {20}
+
+
+# ---------------------------------------------------------------------------- on Ray
+@pytest.fixture(scope="module")
+def local_ray():
+    """One local Ray for the module (start-up costs seconds), started as the sweep starts it;
+    run_sweep then uses it as it is."""
+    pytest.importorskip("ray")
+    pp = os.environ.get("PYTHONPATH")
+    ray, started = sw._start_ray(None, num_cpus=2)
+    assert started
+    yield ray
+    ray.shutdown()
+    if pp is None:
+        os.environ.pop("PYTHONPATH", None)
+    else:
+        os.environ["PYTHONPATH"] = pp
+
+
+def _rows(out):
+    return json.loads((out / "sweep_results.json").read_text())["rows"]
+
+
+def _metric_lines(run_dir):
+    return (run_dir / "metrics.jsonl").read_text().splitlines()
+
+
+def test_smoke_sweep_then_rerun_skips_everything(local_ray, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "smoke"
+    rows = run_sweep(load_sweep(SWEEPS / "smoke.toml"), out, progress=False)
+    assert [(r["algo"], r["status"]) for r in rows] == [("wail", "ok"), ("bc", "ok")]
+    for r in rows:
+        res = json.loads((out / r["run_dir"] / "results.json").read_text())
+        assert r["return_mean"] == res["eval_return_mean"] and r["steps"] == res["steps"]
+        cfg = json.loads((out / r["run_dir"] / "config.json").read_text())["config"]
+        assert cfg["env"] == "cartpole" and cfg["steps"] == 2048 and cfg["n_envs"] == 2
+    assert rows[0]["steps"] == 2048 and rows[1]["steps"] == 0
+    csv_lines = (out / "sweep_results.csv").read_text().splitlines()
+    assert csv_lines[0].startswith("task,env_id,algo,demos,seed") and len(csv_lines) == 3
+    assert (out / "sweep_normalized_score.png").read_bytes()[:4] == b"\x89PNG"
+    table = (out / "sweep_results.json").read_bytes()
+    stamps = {r["run_dir"]: os.stat(out / r["run_dir"] / "results.json").st_mtime_ns
+              for r in rows}
+
+    # second invocation (the CLI): nothing is submitted, nothing rewritten, same table
+    def no_ray(address):
+        raise AssertionError("a finished sweep must not start runs")
+
+    monkeypatch.setattr(sw, "_start_ray", no_ray)
+    capsys.readouterr()
+    sw.main([str(SWEEPS / "smoke.toml"), "--out", str(out), "--no-progress"])
+    assert "2 of 2 runs already finished (skipped)" in capsys.readouterr().out
+    assert (out / "sweep_results.json").read_bytes() == table
+    assert stamps == {r: os.stat(out / r / "results.json").st_mtime_ns for r in stamps}
+
+
+def test_half_finished_sweep_resumes(local_ray, tmp_path, monkeypatch):
+    """Seed 0 finished by an earlier sweep, seed 1 interrupted (Ctrl-C in its 3rd iteration,
+    checkpoint of iteration 2), seed 2 never started: the full sweep skips seed 0, resumes seed
+    1 from its checkpoint to the same result as an uninterrupted run, runs seed 2."""
+    grid = {"tasks": ["cartpole"], "algos": ["wail"], **TINY}
+    out = tmp_path / "sweep"
+    run_sweep(parse_sweep({**grid, "seeds": [0]}), out, progress=False, plot=False)
+    full = parse_sweep({**grid, "seeds": [0, 1, 2]})
+    p0, p1, p2 = full.points
+    d0, d1, d2 = (out / "runs" / p.name for p in full.points)
+    assert sw.point_status(p0, d0) == "done"
+    before0 = (d0 / "results.json").read_bytes()
+
+    orig = train_mod.Trainer.adversarial_iteration
+    calls = {"n": 0}
+
+    def flaky(self):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return orig(self)
+
+    monkeypatch.setattr(train_mod.Trainer, "adversarial_iteration", flaky)
+    d1.mkdir(parents=True)
+    with pytest.raises(SystemExit):
+        train(p1.config(d1.parent), d1)
+    monkeypatch.setattr(train_mod.Trainer, "adversarial_iteration", orig)
+    assert sw.point_status(p1, d1) == "resume" and sw.point_status(p2, d2) == "new"
+    first_lines = _metric_lines(d1)
+    assert len(first_lines) == 2
+
+    rows = run_sweep(full, out, progress=False, plot=False)
+    assert [r["status"] for r in rows] == ["ok"] * 3
+    assert (d0 / "results.json").read_bytes() == before0  # skipped
+    assert _metric_lines(d1)[:2] == first_lines  # continued, not restarted (timings kept)
+    # the resumed run equals an uninterrupted run of the same configuration
+    ref = train(p1.config(tmp_path / "ref"), tmp_path / "ref" / "r")
+    res1 = json.loads((d1 / "results.json").read_text())
+    assert res1["eval_return_mean"] == ref["eval_return_mean"]
+    assert res1["steps"] == ref["steps"] == 256
+
+    def strip(lines):
+        return [{k: v for k, v in json.loads(ln).items() if not k.startswith("time/")}
+                for ln in lines]
+
+    assert strip(_metric_lines(d1)) == strip(_metric_lines(tmp_path / "ref" / "r"))
+    # a changed configuration is not taken for a finished run; a config.json written before
+    # a TrainConfig field was added still matches (the field compares at its default)
+    cfg_path = d2 / "config.json"
+    stored = json.loads(cfg_path.read_text())
+    del stored["config"]["demo_subsample"]
+    cfg_path.write_text(json.dumps(stored))
+    assert sw.point_status(p2, d2) == "done"
+    stored["config"]["steps"] = 512
+    cfg_path.write_text(json.dumps(stored))
+    assert sw.point_status(p2, d2) == "stale"
+    assert sw.config_difference(p2, d2) == ["steps"]
+
+
+def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_path):
+    toml = tmp_path / "fail.toml"
+    # epsilon = -1 passes the sweep's type check and raises in Trainer; it runs first, and with
+    # one worker the second run starts only after the first has failed
+    toml.write_text('tasks = ["cartpole"]\nalgos = ["wail"]\nepsilon = [-1.0, 0.01]\n'
+                    + "".join(f"{k} = {v}\n" for k, v in TINY.items()))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(toml), "--out", str(out), "--max-workers", "1", "--no-progress"])
+    assert e.value.code == 1
+    bad, good = _rows(out)
+    assert bad["status"] == "failed" and bad["epsilon"] == -1.0
+    assert "epsilon must be > 0" in bad["error"] and bad["return_mean"] is None
+    err = (out / bad["run_dir"] / "error.txt").read_text()
+    assert "epsilon must be > 0" in err and "Traceback" in err
+    assert good["status"] == "ok" and good["epsilon"] == 0.01 and good["steps"] == 256
+    csv_text = (out / "sweep_results.csv").read_text()
+    assert "failed" in csv_text and csv_text.splitlines()[0].count("epsilon") == 1
+    assert (out / "sweep_normalized_score.png").exists()
+
+
+def test_grid_point_cli_args_reproduce_the_config():
+    """The command recorded in config.json gives the same TrainConfig through the CLI parser."""
+    import argparse
+
+    from continuous._io import add_dataclass_arguments, dataclass_from_args
+
+    p = parse_sweep({"tasks": ["cartpole"], "algos": ["gail"], "absorbing": False,
+                     "epsilon": 0.5, "demo_subsample": 3}).points[0]
+    ap = argparse.ArgumentParser()
+    add_dataclass_arguments(ap, train_mod.TrainConfig)
+    args = ap.parse_args(p.cli_args("runs"))
+    over = {k: v for k, v in TASK_DEFAULTS["CartPole-v1"].items() if getattr(args, k) is None}
+    assert dataclass_from_args(train_mod.TrainConfig, args, **over) == p.config("runs")
+    assert isinstance(p, GridPoint)
