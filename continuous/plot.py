@@ -1,19 +1,31 @@
-"""Training curves of runs: ``python -m continuous.plot RUN_DIR... [--out curves.png]``.
+"""Training curves and reward surfaces of runs.
 
-One panel per metric (true episode return during training, monitoring evaluations, the WAIL
-dual objective / GAIL discriminator loss / BC loss, policy entropy), x axis = environment
-steps. BC uses no environment steps: next to other runs its final evaluation is drawn as a
-dashed level, alone its curves are against iterations. Each run is one colour, labelled by
-its directory name.
+``python -m continuous.plot RUN_DIR... [--out curves.png] [--group]``: one panel per metric
+(true episode return during training, monitoring evaluations, the WAIL dual objective / GAIL
+discriminator loss / BC loss, policy entropy), x axis = environment steps. BC uses no
+environment steps: next to other runs its final evaluation is drawn as a dashed level, alone its
+curves are against iterations. Each run is one colour, labelled by its directory name.
+
+``python -m continuous.plot reward-surface RUN_DIR... [--out reward_surface.png]``: the learned
+reward of WAIL / GAIL runs on the 2-D PCA plane of the expert's state-actions (the paper's
+Fig. 3 method, :func:`reward_surface`), each panel with an empirical Lipschitz constant of the
+reward along random expert-to-policy segments (:func:`segment_lipschitz`); the numbers also go to
+a JSON file beside the PNG.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:  # torch is imported where it is used (the curves need only matplotlib)
+    import torch
 
 PANELS = (
     ("train/episode_return", "true episode return (monitoring)"),
@@ -134,6 +146,9 @@ def plot_groups(run_dirs: list[str | Path], out: str | Path,
 
 
 def main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["reward-surface"]:
+        return reward_surface_main(argv[1:])
     p = argparse.ArgumentParser(prog="python -m continuous.plot", description=__doc__)
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", default=None,
@@ -143,6 +158,264 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     out = a.out or Path(a.run_dirs[0]) / "curves.png"
     print((plot_groups if a.group else plot_runs)(a.run_dirs, out))
+
+
+
+# ---------------------------------------------------------------------------- reward surfaces
+@dataclass(frozen=True)
+class PCABoard:
+    r"""A grid on the plane of the first two principal components of expert features.
+
+    With :math:`\mu` the mean and :math:`V` (2, D) the top right singular vectors of the
+    centred expert features :math:`X` (L, D), a plane point :math:`z` maps back to feature space
+    by the inverse PCA :math:`x = z V + \mu`.
+
+    Attributes
+    ----------
+    features : (n*n, D) float32 tensor, the grid points mapped back (row-major over ``g1``).
+    g1, g2 : (n, n) plane coordinates of the grid (``numpy.meshgrid``).
+    projected : (L, 2) the expert features projected, :math:`(X - \mu) V^\top`.
+    mean : (D,) :math:`\mu`.
+    components : (2, D) :math:`V`.
+    """
+
+    features: torch.Tensor
+    g1: np.ndarray
+    g2: np.ndarray
+    projected: np.ndarray
+    mean: np.ndarray
+    components: np.ndarray
+
+
+def pca_board(features, n: int = 80, pad: float = 0.5) -> PCABoard:
+    """The PCA board of expert ``features`` (L, D): an ``n`` x ``n`` grid over the projected
+    points' bounding box widened by ``pad`` times its size on each side (notebook 06's board)."""
+    import torch
+
+    feat = torch.as_tensor(np.asarray(features, dtype=np.float64))
+    if feat.ndim != 2 or feat.shape[0] < 2:
+        raise ValueError(f"features must be (L, D) with L >= 2, got {tuple(feat.shape)}")
+    mu = feat.mean(0)
+    _, _, vt = torch.linalg.svd(feat - mu, full_matrices=False)
+    pcs = vt[:2]
+    if pcs.shape[0] < 2:
+        raise ValueError("features must have at least 2 dimensions for a 2-D board")
+    proj = ((feat - mu) @ pcs.T).numpy()
+    lo, hi = proj.min(0), proj.max(0)
+    span = np.where(hi - lo > 0, hi - lo, 1.0)
+    g1, g2 = np.meshgrid(np.linspace(lo[0] - pad * span[0], hi[0] + pad * span[0], n),
+                         np.linspace(lo[1] - pad * span[1], hi[1] + pad * span[1], n))
+    board = torch.from_numpy(np.stack([g1.ravel(), g2.ravel()], 1)) @ pcs + mu
+    return PCABoard(board.float(), g1, g2, proj, mu.numpy(), pcs.numpy())
+
+
+@dataclass(frozen=True)
+class LearnedReward:
+    r"""The policy reward of a finished WAIL / GAIL run (``final_model.pt``): :math:`r_w(s,a)`
+    for WAIL, :math:`-\log D(s,a)` for GAIL, on real (non-absorbing) state-action features."""
+
+    net: torch.nn.Module
+    scaler: object
+    algo: str
+    env_id: str
+
+    @staticmethod
+    def load(run_dir: str | Path) -> LearnedReward:
+        """Read ``RUN_DIR/final_model.pt``."""
+        import torch
+
+        from continuous.networks import ScalarNet
+        from continuous.rewards import FeatureScaler
+
+        p = Path(run_dir) / "final_model.pt"
+        if not p.exists():
+            raise FileNotFoundError(f"no final_model.pt in {run_dir} (a finished run has one)")
+        final = torch.load(p, weights_only=False)
+        if final["algo"] not in ("wail", "gail"):
+            raise ValueError(f"{run_dir} is a {final['algo']} run: only WAIL and GAIL learn a "
+                             "reward")
+        scaler = FeatureScaler(torch.as_tensor(final["scaler"]["mean"]),
+                               torch.as_tensor(final["scaler"]["std"]))
+        net = ScalarNet(scaler.mean.shape[0] + 1)
+        net.load_state_dict(final["reward_net"])
+        return LearnedReward(net, scaler, final["algo"], final["env_id"])
+
+    def __call__(self, features) -> np.ndarray:
+        """(B,) rewards of real features (B, D)."""
+        import torch
+
+        from continuous.rewards import gail_reward, reward_inputs
+
+        x = torch.as_tensor(np.asarray(features, dtype=np.float32))
+        with torch.no_grad():
+            out = self.net(reward_inputs(x, torch.zeros(x.shape[0], dtype=torch.bool),
+                                         self.scaler))
+            r = out if self.algo == "wail" else gail_reward(out)
+        return r.double().numpy()
+
+    def scaled(self, features) -> np.ndarray:
+        r"""Features in the standardised space of the ground cost, :math:`(x - \mu_E)/\sigma_E`."""
+        import torch
+
+        return self.scaler(torch.as_tensor(np.asarray(features, dtype=np.float32))).double().numpy()
+
+
+def reward_surface(reward: LearnedReward, board: PCABoard) -> tuple[np.ndarray, float, float]:
+    """The reward on the board's grid rescaled to :math:`[0, 1]` (paper Fig. 3), (n, n), with
+    the raw minimum and maximum it was rescaled by."""
+    r = reward(board.features).reshape(board.g1.shape)
+    lo, hi = float(r.min()), float(r.max())
+    return (r - lo) / (hi - lo if hi > lo else 1.0), lo, hi
+
+
+def segment_lipschitz(reward_fn, scale_fn, source: np.ndarray, target: np.ndarray,
+                      n_segments: int = 256, n_points: int = 33, seed: int = 0) -> dict:
+    r"""Empirical Lipschitz constant of a reward along random segments.
+
+    Segment :math:`k` joins a random ``source`` row :math:`x_k` (e.g. an expert state-action) to
+    a random ``target`` row :math:`y_k` (a policy one); at :math:`t_i = i/(n-1)` the points
+    :math:`p_i = (1 - t_i) x_k + t_i y_k` give the slopes
+
+    .. math::
+        L_{k,i} = \frac{|r(p_{i+1}) - r(p_i)|}{\|\phi(p_{i+1}) - \phi(p_i)\|_2},
+
+    :math:`\phi` = ``scale_fn`` (the standardisation of the ground cost, so that WAIL's bound
+    :math:`|r(x) - r(y)| \le d(x, y)` of an unregularised Kantorovich potential reads
+    :math:`L \le 1`). Returns ``max`` (over all :math:`k, i`), ``p95`` and ``median`` of the
+    per-segment maxima :math:`\max_i L_{k,i}`, and the sizes used.
+
+    Parameters
+    ----------
+    reward_fn : (B, D) features -> (B,) rewards.
+    scale_fn : (B, D) features -> (B, D) standardised features.
+    source : (n, D) and target : (m, D) features.
+    """
+    source, target = np.asarray(source, np.float64), np.asarray(target, np.float64)
+    if source.ndim != 2 or target.ndim != 2 or source.shape[1] != target.shape[1]:
+        raise ValueError(f"source and target must be (n, D) and (m, D), got {source.shape} "
+                         f"and {target.shape}")
+    if n_segments < 1 or n_points < 2:
+        raise ValueError(f"need n_segments >= 1 and n_points >= 2, got {n_segments}, {n_points}")
+    rng = np.random.default_rng(seed)
+    x = source[rng.integers(source.shape[0], size=n_segments)]
+    y = target[rng.integers(target.shape[0], size=n_segments)]
+    t = np.linspace(0.0, 1.0, n_points)
+    pts = (1 - t)[None, :, None] * x[:, None, :] + t[None, :, None] * y[:, None, :]
+    flat = pts.reshape(-1, source.shape[1])
+    r = np.asarray(reward_fn(flat), np.float64).reshape(n_segments, n_points)
+    z = np.asarray(scale_fn(flat), np.float64).reshape(n_segments, n_points, -1)
+    dist = np.linalg.norm(np.diff(z, axis=1), axis=2)
+    ok = dist > 1e-12  # segments between identical points carry no slope
+    slope = np.where(ok, np.abs(np.diff(r, axis=1)) / np.where(ok, dist, 1.0), 0.0)
+    per_seg = slope.max(1)
+    return {"max": float(slope.max()), "p95": float(np.percentile(per_seg, 95)),
+            "median": float(np.median(per_seg)), "n_segments": int(n_segments),
+            "n_points": int(n_points)}
+
+
+def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes: int,
+                           seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
+    """The run's expert state-actions (the pairs its reward was trained on) and state-actions
+    of its final (stochastic) policy, as features."""
+    import torch
+
+    from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
+    from continuous.envs import env_spec
+    from continuous.networks import make_policy
+    from continuous.rewards import sa_features
+    from continuous.train import TrainConfig
+
+    cfg = TrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    spec = env_spec(cfg.env)
+    demo_file = Path(cfg.demo_file) if cfg.demo_file else shipped_demos_path(cfg.env)
+    demos = load_demos(demo_file, spec, cfg.demos)
+    rows = subsample_demos(demos, cfg.demo_subsample, cfg.seed).rows
+    expert = sa_features(demos.observations[rows], demos.actions[rows], spec).numpy()
+    policy = make_policy(spec)
+    policy.load_state_dict(torch.load(run_dir / "final_model.pt", weights_only=False)["policy"])
+    rollouts = Demonstrations.from_policy(policy, spec, policy_episodes, seed=seed,
+                                          deterministic=False)
+    pol = sa_features(rollouts.observations, rollouts.actions, spec).numpy()
+    info = {"env_id": spec.env_id, "algo": cfg.algo, "demos": cfg.demos,
+            "demo_subsample": cfg.demo_subsample, "seed": cfg.seed,
+            "expert_pairs": int(expert.shape[0]), "policy_pairs": int(pol.shape[0]),
+            "policy_episodes": policy_episodes}
+    return expert, pol, info
+
+
+def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 80,
+                         n_segments: int = 256, policy_episodes: int = 4,
+                         seed: int = 0) -> tuple[Path, Path]:
+    """One reward-surface panel per WAIL / GAIL run (:func:`pca_board` of the run's expert
+    pairs, :func:`reward_surface`), titled with :func:`segment_lipschitz` of the reward between
+    expert and policy state-actions, raw and on the picture's [0, 1] scale (raw / (max - min) on
+    the board). Writes the PNG ``out`` and ``out`` with suffix ``.json`` (the numbers)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(run_dirs), figsize=(5.5 * len(run_dirs), 4.3),
+                             squeeze=False)
+    report = []
+    for ax, d in zip(axes[0], run_dirs, strict=True):
+        d = Path(d)
+        reward = LearnedReward.load(d)
+        expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
+        board = pca_board(expert, n)
+        z, lo, hi = reward_surface(reward, board)
+        lip = segment_lipschitz(reward, reward.scaled, expert, pol, n_segments, seed=seed)
+        scale = hi - lo if hi > lo else 1.0
+        lip_scaled = {k: lip[k] / scale for k in ("max", "p95", "median")}
+        report.append({"run_dir": str(d), **info, "board_reward_min": lo,
+                       "board_reward_max": hi, "lipschitz": lip,
+                       "lipschitz_scaled": lip_scaled, "grid": n})
+        im = ax.imshow(z, origin="lower", cmap="viridis", aspect="auto",
+                       extent=[board.g1.min(), board.g1.max(), board.g2.min(), board.g2.max()])
+        ax.scatter(board.projected[:, 0], board.projected[:, 1], s=3, c="w", alpha=0.5,
+                   label="expert state-actions")
+        name = "WAIL reward $r_w$" if reward.algo == "wail" else r"GAIL reward $-\log D$"
+        ax.set_title(f"{name}: {info['env_id']}, N={info['demos']}\n"
+                     f"Lipschitz along expert-policy segments: max {lip['max']:.3g}, "
+                     f"median {lip['median']:.3g}\n([0, 1] scale: max {lip_scaled['max']:.3g},"
+                     f" median {lip_scaled['median']:.3g})", fontsize=8)
+        ax.set_xlabel("principal component 1")
+        ax.set_ylabel("principal component 2")
+        ax.legend(fontsize=7, loc="upper right")
+        plt.colorbar(im, ax=ax, label="reward, rescaled to [0, 1]")
+    png = _save(fig, out)
+    js = png.with_suffix(".json")
+    js.write_text(json.dumps({"runs": report}, indent=2) + "\n")
+    return png, js
+
+
+def reward_surface_main(argv=None) -> None:
+    p = argparse.ArgumentParser(
+        prog="python -m continuous.plot reward-surface",
+        description="Reward surfaces of WAIL / GAIL runs on the expert's PCA plane (paper "
+                    "Fig. 3) with an empirical Lipschitz constant of each reward along random "
+                    "expert-to-policy segments (in the standardised [s, a] space of the ground "
+                    "cost).")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", default=None,
+                   help="PNG path (default: RUN_DIR/reward_surface.png of the first run); the "
+                        "numbers go to the same path with .json")
+    p.add_argument("--grid", type=int, default=80, help="grid points per axis (default 80)")
+    p.add_argument("--segments", type=int, default=256,
+                   help="random expert-policy segments for the Lipschitz estimate (default 256)")
+    p.add_argument("--policy-episodes", type=int, default=4,
+                   help="episodes of the run's final stochastic policy giving the policy "
+                        "state-actions (default 4)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the rollouts and segments")
+    a = p.parse_args(argv)
+    out = a.out or Path(a.run_dirs[0]) / "reward_surface.png"
+    try:
+        png, js = plot_reward_surfaces(a.run_dirs, out, a.grid, a.segments, a.policy_episodes,
+                                       a.seed)
+    except (FileNotFoundError, ValueError) as e:
+        p.exit(2, f"error: {e}\n")
+    print(png)
+    print(js)
 
 
 if __name__ == "__main__":

@@ -143,8 +143,10 @@ class GridPoint:
         """``TASK_DEFAULTS`` of the task, then the overrides, then the grid axes."""
         kw = dict(TASK_DEFAULTS.get(self.env_id, {}))
         kw.update(dict(self.overrides))
-        kw.update(env=self.task, algo=self.algo, demos=self.demos, seed=self.seed,
-                  out=str(out), progress=False)
+        env_id = self.env_id  # "cartpole" and "CartPole-v1" give the same stored config
+        env = short_name(env_id) if env_id in ENV_IDS.values() else self.task
+        kw.update(env=env, algo=self.algo, demos=self.demos, seed=self.seed, out=str(out),
+                  progress=False)
         return TrainConfig(**kw)
 
     def cli_args(self, out: str | Path) -> list[str]:

@@ -9,7 +9,7 @@ import torch
 
 from continuous import sweep as sw
 from continuous import train as train_mod
-from continuous.sweep import GridPoint, SweepConfigError, load_sweep, parse_sweep, run_sweep
+from continuous.sweep import SweepConfigError, load_sweep, parse_sweep, run_sweep
 from continuous.train import TASK_DEFAULTS, train
 
 torch.set_num_threads(1)
@@ -46,6 +46,7 @@ def test_run_names_are_deterministic_and_follow_the_overrides():
     b = parse_sweep({"tasks": ["CartPole-v1"], "algos": ["wail"], "epsilon": 1.0}).points[0]
     c = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], "epsilon": 2.0}).points[0]
     assert a.name == b.name and a.name.startswith("cartpole__wail__d1__s0__")
+    assert a.config() == b.config()
     assert c.name != a.name
 
 
@@ -266,4 +267,3 @@ def test_grid_point_cli_args_reproduce_the_config():
     args = ap.parse_args(p.cli_args("runs"))
     over = {k: v for k, v in TASK_DEFAULTS["CartPole-v1"].items() if getattr(args, k) is None}
     assert dataclass_from_args(train_mod.TrainConfig, args, **over) == p.config("runs")
-    assert isinstance(p, GridPoint)

@@ -1,0 +1,110 @@
+"""Reward surfaces (``python -m continuous.plot reward-surface``): the PCA board, the segment
+Lipschitz estimate against closed forms, and the CLI on tiny CartPole runs."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from continuous import plot
+from continuous.demos import Demonstrations, save_demos
+from continuous.envs import env_spec
+from continuous.networks import make_policy
+from continuous.plot import pca_board, segment_lipschitz
+from continuous.train import TrainConfig, train
+
+torch.set_num_threads(1)
+
+
+def _affine(mu, sd):
+    return lambda x: (np.asarray(x) - mu) / sd
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_segment_lipschitz_of_a_linear_reward_is_its_slope_per_segment(seed):
+    """r(x) = a z_0 + b with z = (x - mu) / sd is linear along each segment, with slope
+    a |dz_0| / |dz| fixed by the endpoints: the estimate's max / median are those of the
+    closed form over the same segments (same seed draws the same endpoints)."""
+    rng = np.random.default_rng(seed)
+    src, tgt = rng.normal(size=(40, 3)), rng.normal(2.0, 1.5, size=(30, 3))
+    mu, sd, a = np.array([0.1, -1.0, 2.0]), np.array([0.5, 2.0, 1.0]), 3.0
+    scale = _affine(mu, sd)
+    got = segment_lipschitz(lambda x: a * scale(x)[:, 0] + 7.0, scale, src, tgt,
+                            n_segments=64, n_points=9, seed=seed)
+    g = np.random.default_rng(seed)
+    x = src[g.integers(40, size=64)]
+    y = tgt[g.integers(30, size=64)]
+    dz = scale(y) - scale(x)
+    slopes = a * np.abs(dz[:, 0]) / np.linalg.norm(dz, axis=1)
+    assert got["max"] == pytest.approx(slopes.max(), rel=1e-9)
+    assert got["median"] == pytest.approx(np.median(slopes), rel=1e-9)
+    assert got["max"] <= a * (1 + 1e-12)  # |w| bounds the slope of w . z
+
+
+def test_segment_lipschitz_of_a_distance_is_at_most_one():
+    rng = np.random.default_rng(3)
+    src, tgt = rng.normal(size=(20, 4)), rng.normal(size=(20, 4))
+    c = rng.normal(size=4)
+    ident = _affine(np.zeros(4), np.ones(4))
+    got = segment_lipschitz(lambda x: np.linalg.norm(x - c, axis=1), ident, src, tgt,
+                            n_segments=100, n_points=17)
+    assert 0.0 < got["max"] <= 1.0 + 1e-9
+    with pytest.raises(ValueError, match="n_points"):
+        segment_lipschitz(lambda x: x[:, 0], ident, src, tgt, n_points=1)
+
+
+def test_pca_board_spans_the_top_variance_plane_and_inverts():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=(200, 5)) @ rng.normal(size=(5, 5)) + 3.0
+    b = pca_board(x, n=7)
+    # the projected variance is the sum of the covariance's two largest eigenvalues
+    ev = np.linalg.eigvalsh(np.cov(x.T, bias=True))
+    assert b.projected.var(0).sum() == pytest.approx(ev[-2:].sum(), rel=1e-9)
+    # the grid maps back by the inverse PCA and projects onto its own coordinates
+    z = (b.features.double().numpy() - b.mean) @ b.components.T
+    np.testing.assert_allclose(z, np.stack([b.g1.ravel(), b.g2.ravel()], 1), atol=1e-4)
+    assert b.features.shape == (49, 5)
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    """Tiny WAIL, GAIL and BC CartPole runs from demos of an untrained policy."""
+    d = tmp_path_factory.mktemp("rs")
+    spec = env_spec("cartpole")
+    torch.manual_seed(0)
+    save_demos(Demonstrations.from_policy(make_policy(spec), spec, 2, seed=0), d / "demos.npz")
+    runs = {}
+    for algo in ("wail", "gail", "bc"):
+        train(TrainConfig(env="cartpole", algo=algo, demos=1, steps=64, n_envs=2,
+                          steps_per_env=16, vf_epochs=1, reward_minibatch=32, bc_epochs=2,
+                          bc_init_epochs=0, eval_episodes=1, progress=False,
+                          demo_file=str(d / "demos.npz"), out=str(d / algo)))
+        (runs[algo],) = (d / algo).iterdir()
+    return runs
+
+
+def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
+    out = tmp_path / "rs.png"
+    plot.main(["reward-surface", str(tiny_runs["wail"]), str(tiny_runs["gail"]), "--out",
+               str(out), "--grid", "12", "--segments", "16", "--policy-episodes", "1"])
+    assert out.read_bytes()[:4] == b"\x89PNG"
+    rep = json.loads(out.with_suffix(".json").read_text())["runs"]
+    assert [r["algo"] for r in rep] == ["wail", "gail"]
+    for r in rep:
+        lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+        assert np.isfinite(lip["max"]) and lip["max"] >= lip["p95"] >= lip["median"] >= 0
+        span = r["board_reward_max"] - r["board_reward_min"]
+        assert sc["max"] == pytest.approx(lip["max"] / span)
+        assert r["expert_pairs"] > 0 and r["policy_pairs"] > 0
+    # the surface is the reward on the board, rescaled to [0, 1]
+    rew = plot.LearnedReward.load(tiny_runs["gail"])
+    board = pca_board(np.zeros((3, 6)) + np.eye(3, 6), n=5)
+    z, lo, hi = plot.reward_surface(rew, board)
+    assert z.min() == 0.0 and z.max() == pytest.approx(1.0)
+    np.testing.assert_allclose(z * (hi - lo) + lo, rew(board.features).reshape(5, 5),
+                               rtol=1e-6, atol=1e-6)
+    assert (rew(board.features) > 0).all()  # GAIL's -log D is positive
+    with pytest.raises(SystemExit) as e:
+        plot.main(["reward-surface", str(tiny_runs["bc"]), "--out", str(tmp_path / "b.png")])
+    assert e.value.code == 2 and "only WAIL and GAIL" in capsys.readouterr().err
