@@ -416,7 +416,7 @@ def result_row(point: GridPoint, record: dict, out: Path) -> dict:
     run_dir = out / "runs" / point.name
     row = {"task": short_name(point.env_id), "env_id": point.env_id, "algo": point.algo,
            "demos": point.demos, "seed": point.seed,
-           "demo_subsample": ov.get("demo_subsample", TrainConfig.demo_subsample),
+           "demo_subsample": point.config().demo_subsample,
            "status": record["status"], "error": record.get("error"),
            "run_dir": str(run_dir.relative_to(out))}
     res = record.get("results") or {}
