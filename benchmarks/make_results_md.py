@@ -143,12 +143,16 @@ imitation_section(
     "Command: `OMP_NUM_THREADS=1 nohup nice python -m benchmarks.bench_continuous_imitation` "
     "(each run is `python -m continuous.train --env hopper --algo ALGO --demos 1 --seed S` with "
     "the defaults, whose WAIL and GAIL start from a BC-initialised policy θ⁽⁰⁾, 200 epochs). "
-    "Target (issue 6): WAIL's normalised score ≥ 0.9 within 1M steps, mean over 3 seeds; 1M steps in ≤ 15 min.")
+    "Target (issue 6): WAIL's normalised score ≥ 0.9 within 1M steps, mean over 3 seeds; 1M steps in ≤ 15 min. "
+    "Re-run on 2026-12-16 with the fixes of issue 11 (code at commit 3b60bbc: function-preserving observation-statistics "
+    "updates, feature scale max(expert, random-action std), ground cost truncated at twice the absorbing cost); the "
+    "numbers before the fixes were WAIL 0.952 ± 0.052, GAIL 0.755 ± 0.206, BC 0.902 ± 0.044 (git history of this file).")
 d = load("bench_continuous_imitation_repro.json")
 if d is not None:
     out.append("### Reproduction from the saved configuration\n")
     out.append(f"Command: `python -m benchmarks.check_reproduction` (file `benchmarks/results/bench_continuous_imitation_repro.json`, "
-               f"{machine(d)}). Runs of the benchmark above were started again from scratch with the same code and "
+               f"{machine(d)}). **This check is of the code before issue 11's fixes (commit 85afed7); the runs it compared "
+               f"are no longer committed, and it has not been repeated for the re-run above.** Runs of that benchmark were started again from scratch with the same code and "
                f"seeds, on another day and under a different machine load, and their final evaluations compared with "
                f"the summary (dated {d.get('summary_date')}):\n")
     out.append("| algo | seed | return (re-run) | return (summary) | normalised (re-run) | identical (return mean/std, length, score, steps) | wall time re-run / summary (s) |")
@@ -156,7 +160,7 @@ if d is not None:
     for r in d.get("compared", []):
         out.append(f"| {r['algo'].upper()} | {r['seed']} | {f(r['rerun']['eval_return_mean'], 4)} | {f(r['committed']['eval_return_mean'], 4)} | "
                    f"{f(r['rerun']['normalized_score'], 4)} | {f(r['identical'])} | {f(r['rerun_wall_time_s'], 0)} / {f(r['committed_wall_time_s'], 0)} |")
-    out.append("\nThe re-run's small files (config, `metrics.jsonl`, `results.json`, `final_model.pt`) are committed in "
+    out.append("\nThe small files (config, `metrics.jsonl`, `results.json`, `final_model.pt`) of the current benchmark runs are committed in "
                "`benchmarks/results/bench_continuous_imitation_runs/` (notebook 06 draws their curves and reward surfaces). "
                "Wall times differ with the load of the shared machine; the throughput section below measures speed.\n")
 
@@ -172,9 +176,74 @@ if load("bench_continuous_imitation_walker.json") is not None:
         "bench_continuous_imitation_walker",
         "Neural imitation on Walker2d-v5: WAIL vs GAIL vs BC, 1 demonstration, 1M steps",
         "Command: `OMP_NUM_THREADS=1 nohup nice python -m benchmarks.bench_continuous_imitation --env walker "
-        "--name bench_continuous_imitation_walker --out runs/bench_walker` (defaults as for Hopper). Seed 0 ran "
-        "a few hours before seeds 1 and 2 on 2026-12-15; the code changes in between were refactors checked to be "
-        "numerically neutral (the first iterations of the committed Hopper WAIL run reproduce bit-for-bit).")
+        "--name bench_continuous_imitation_walker --out runs/bench_walker` (defaults as for Hopper). Re-run on "
+        "2026-12-16 with the fixes of issue 11 (commit 3b60bbc), all three seeds with the same code; before the fixes: "
+        "WAIL 0.977 ± 0.015, GAIL 0.841 ± 0.175, BC 0.744 ± 0.139. Run files: "
+        "`benchmarks/results/bench_continuous_imitation_walker_runs/`.")
+
+def issue11_findings():
+    """Headline change, late collapse (stability), CartPole study, Reacher / MountainCar."""
+    out.append("### What the fixes changed, and what the headline now says\n")
+    out.append("With the trust-region-safe normaliser and the metric-preserving feature scaling, WAIL is no longer "
+               "ahead everywhere. Hopper: WAIL and BC are level (a full 1000-pair trajectory is an easy target for BC; "
+               "the paper's 50 subsampled pairs are a different problem, see the sweep configs), GAIL loses one seed. "
+               "Walker2d: GAIL is ahead, because WAIL seed 0 found an expert-level policy (monitored 1.005 at iteration "
+               "160) and lost it by the end (0.697, episodes falling). Which of the fixes moves which number is not "
+               "separated yet: the ablation grid of issue 11 (absorbing cost, absorbing states off, BC init off, "
+               "sampled-action demos) is what attributes it.\n")
+    d = load("stability.json")
+    if d is not None:
+        out.append("### Stability: final score minus best monitored score\n")
+        out.append("Command: `python -m benchmarks.stability` (file `benchmarks/results/stability.json`, "
+                   f"{machine(d)}). For every committed run with monitoring evaluations (5 deterministic episodes "
+                   "every 10 iterations; BC every chunk of epochs): the best monitored normalised score, the final "
+                   "50-episode score, and their difference. The best of ~20 noisy 5-episode evaluations is biased "
+                   "upwards, so differences down to about −0.1 are noise; below that a policy was found and lost.\n")
+        out.append("| task | algo | seed | best monitored (iteration) | final | final − best |")
+        out.append("|---|---|---|---|---|---|")
+        for r in sorted(d["runs"], key=lambda r: (r["env_id"], r["algo"], r["seed"])):
+            out.append(f"| {r['env_id']} | {r['algo'].upper()} | {r['seed']} | {f(r['best_monitored'])} ({r['best_iteration']}) | "
+                       f"{f(r['final'])} | {f(r['final_minus_best'])} |")
+        if (RES / "stability.png").exists():
+            out.append("\n![final minus best monitored score](../benchmarks/results/stability.png)\n")
+    d = load("late_collapse.json")
+    if d is not None:
+        out.append("### Late collapse on CartPole: the reward's learning rate\n")
+        out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.late_collapse` (file "
+                   f"`benchmarks/results/late_collapse.json`, {machine(d)}). WAIL, CartPole, 1 demo, 200k steps, "
+                   "shipped CartPole defaults of 2026-12-16 (reward lr 3e-4) and two remedies, one per suspected cause. "
+                   "'Lost' = final − best < −0.05; 'held' = fraction of monitoring evaluations at the maximum after the first one there.\n")
+        out.append("| config | overrides | seeds | final score (mean) | final − best (mean) | runs lost | held |")
+        out.append("|---|---|---|---|---|---|---|")
+        for name, c in d["configs"].items():
+            out.append(f"| {name} | `{json.dumps(c['overrides'])}` | {c['n']} | {f(c['final_mean'])} | "
+                       f"{f(c['final_minus_best_mean'])} | {c['n_lost']} | {f(c['held_mean'], 2)} |")
+        out.append("\nReading: once the policy matches the expert, the real-state part of the potential has nothing left "
+                   "to measure: `wail/w1_real` sits at its 512-sample noise floor (~1.0 on CartPole) and "
+                   "`wail/potential_gap_real` changes sign from one iteration to the next (−0.24 … 0.89 over iterations "
+                   "181–193 of seed 0), while the survival part (`wail/abs_potential_gap`) stays pinned near the absorbing "
+                   "cost (3.5–4.2 against c = 4.65). Each reward step re-fits that noise, and the policy follows it. A "
+                   "3× smaller reward learning rate follows it less and kept every seed; an entropy bonus did not "
+                   "remove the effect. The CartPole default is now reward lr 1e-4 (`TASK_DEFAULTS`). Walker2d WAIL "
+                   "seed 0 shows the same signature at the MuJoCo default (3e-4); testing the lower rate there is "
+                   "the next experiment, not yet run.\n")
+        if (RES / "late_collapse.png").exists():
+            out.append("![CartPole monitored returns per config](../benchmarks/results/late_collapse.png)\n")
+    d = load("issue11_reacher_mountaincar.json")
+    if d is not None:
+        out.append("### Reacher-v5 and MountainCar-v0 after the scaling fix, 1 demonstration\n")
+        out.append("Command: `python -m continuous.sweep continuous/sweeps/issue11_reacher_mountaincar.toml` (table copied "
+                   "to `benchmarks/results/issue11_reacher_mountaincar.json`). Budgets: the task defaults, MountainCar "
+                   "500k steps, Reacher 1M steps (the paper: 4M / 25M). Before the fix neither task trained (a feature "
+                   "constant in the demos became a coordinate of size 1000).\n")
+        out.append("| task | algo | seed | steps | return | normalised | status |")
+        out.append("|---|---|---|---|---|---|---|")
+        for r in d["rows"]:
+            out.append(f"| {r['task']} | {r['algo'].upper()} | {r['seed']} | {f(r.get('steps'))} | "
+                       f"{f(r.get('return_mean'), 1)} | {f(r.get('normalized_score'))} | {r.get('status')} |")
+
+
+issue11_findings()
 
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")
