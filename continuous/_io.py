@@ -1,13 +1,16 @@
-"""Small shared helpers: atomic file writes, RNG state capture, dataclass -> argparse."""
+"""Small shared helpers: atomic file writes, RNG state capture, dataclass -> argparse, checks of
+user input (field types, seeds, output directories) that name the option at fault."""
 
 from __future__ import annotations
 
 import argparse
 import ast
 import dataclasses
+import hashlib
 import inspect
 import itertools
 import json
+import math
 import os
 import random
 import tempfile
@@ -46,9 +49,31 @@ def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
-def atomic_write_json(obj: Any, path: str | os.PathLike) -> None:
-    """JSON dump through a temporary file and ``os.replace``."""
-    atomic_write_bytes(path, (json.dumps(obj, indent=2, default=_json_default) + "\n").encode())
+def atomic_write_json(obj: Any, path: str | os.PathLike, allow_nan: bool = True) -> None:
+    """JSON dump through a temporary file and ``os.replace`` (``allow_nan=False``: refuse NaN /
+    inf, which are not valid JSON, with ``ValueError``)."""
+    text = json.dumps(obj, indent=2, default=_json_default, allow_nan=allow_nan)
+    atomic_write_bytes(path, (text + "\n").encode())
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """Hex SHA-256 of a file's bytes (the fingerprint of a demonstration file)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def remove_orphan_tmp(directory: str | os.PathLike) -> list[Path]:
+    """Delete ``NAME.*.tmp`` files left in ``directory`` by :func:`atomic_write_bytes` calls that
+    a ``kill -9`` stopped mid-write; returns the removed paths."""
+    removed = []
+    for p in sorted(Path(directory).glob("*.*.tmp")):
+        if p.is_file():
+            p.unlink()
+            removed.append(p)
+    return removed
 
 
 def _json_default(x):
@@ -71,6 +96,19 @@ def set_rng_state(st: dict) -> None:
     """Restore :func:`rng_state`."""
     random.setstate(st["python"])
     torch.set_rng_state(st["torch"])
+
+
+#: Largest accepted seed: numpy's legacy range, so that ``seed + offset`` (per-environment and
+#: evaluation seeds) stays far inside what torch and numpy accept.
+SEED_MAX = 2**32 - 1
+
+
+def check_seed(seed: Any, name: str = "seed") -> None:
+    """Raise ``ValueError`` unless ``seed`` is an int with ``0 <= seed <= SEED_MAX``."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {seed!r}")
+    if not 0 <= seed <= SEED_MAX:
+        raise ValueError(f"{name} must satisfy 0 <= {name} <= 2**32 - 1 = {SEED_MAX}, got {seed}")
 
 
 def seed_everything(seed: int) -> None:
@@ -96,24 +134,89 @@ def field_docs(cls) -> dict[str, str]:
     return docs
 
 
-def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=()) -> None:
-    """One ``--field-name`` option per dataclass field, help = the field's docstring."""
+def _field_type(cls, f: dataclasses.Field):
+    """The annotation of field ``f`` of ``cls`` as an object (annotations may be strings)."""
+    return f.type if not isinstance(f.type, str) else eval(f.type, vars(inspect.getmodule(cls)))
+
+
+def _base_type(typ):
+    """``int`` for ``int | None`` (the one non-None member of an optional), else ``typ``."""
+    if getattr(typ, "__args__", None):
+        return next(t for t in typ.__args__ if t is not type(None))
+    return typ
+
+
+def check_fields(obj, allow_none: bool = False) -> None:
+    """Raise ``ValueError`` naming the first field of the dataclass ``obj`` whose value does not
+    fit its annotation: ``int`` fields take ints (not bools), ``float`` fields finite real
+    numbers (NaN / inf are refused: a silent NaN poisons a run or ``config.json``), ``bool``
+    fields bools, ``str`` fields strings. ``None`` passes only where the annotation allows it
+    and ``allow_none`` is true."""
+    cls = type(obj)
+    for f in dataclasses.fields(cls):
+        typ = _field_type(cls, f)
+        v = getattr(obj, f.name)
+        if v is None:
+            if allow_none and getattr(typ, "__args__", None) and type(None) in typ.__args__:
+                continue
+            raise ValueError(f"{f.name} must be set, got None")
+        base = _base_type(typ)
+        if base is bool:
+            ok = isinstance(v, (bool, np.bool_))
+        elif base is int:
+            ok = isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+        elif base is float:
+            ok = isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            if ok and not math.isfinite(v):
+                raise ValueError(f"{f.name} must be a finite number, got {v}")
+        elif base is str:
+            ok = isinstance(v, str)
+        else:
+            continue
+        if not ok:
+            raise ValueError(f"{f.name} must be {base.__name__}, got {v!r} ({type(v).__name__})")
+
+
+def prepare_dir(path: str | os.PathLike, name: str) -> Path:
+    """Create directory ``path`` (and its parents) or raise ``ValueError`` naming the option
+    ``name``: ``path`` is a file, lies under a file, or cannot be created."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ValueError(f"{name}: {p} is a file, not a directory")
+    for anc in p.parents:
+        if anc.exists():
+            if not anc.is_dir():
+                raise ValueError(f"{name}: {p} lies under {anc}, which is a file")
+            break
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise ValueError(f"{name}: cannot create directory {p}: {e.strerror or e}") from None
+    return p
+
+
+def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=(),
+                            default_help: dict[str, str] | None = None) -> None:
+    """One ``--field-name`` option per dataclass field, help = the field's docstring followed by
+    ``(default: ...)`` (the field default's repr, or ``default_help[name]``; nothing is added
+    when the docstring already says ``(default``)."""
     docs = field_docs(cls)
+    default_help = default_help or {}
     for f in dataclasses.fields(cls):
         if f.name in skip:
             continue
         opt = "--" + f.name.replace("_", "-")
         default = f.default
-        typ = f.type if isinstance(f.type, type) else eval(f.type, vars(inspect.getmodule(cls)))
-        help_ = docs.get(f.name, "") + f" (default: {default!r})"
-        if typ is bool:
+        typ = _field_type(cls, f)
+        help_ = docs.get(f.name, "")
+        if "(default" not in help_:
+            help_ += f" (default: {default_help.get(f.name, repr(default))})"
+        help_ = help_.replace("%", "%%")
+        if _base_type(typ) is bool:
             parser.add_argument(opt, dest=f.name, action=argparse.BooleanOptionalAction,
                                 default=None, help=help_)
         else:
-            base = typ
-            if getattr(typ, "__args__", None):  # Optional[...] / X | None
-                base = next(t for t in typ.__args__ if t is not type(None))
-            parser.add_argument(opt, dest=f.name, type=base, default=None, help=help_)
+            parser.add_argument(opt, dest=f.name, type=_base_type(typ), default=None, help=help_)
 
 
 def dataclass_from_args(cls, args: argparse.Namespace, **overrides):

@@ -18,14 +18,34 @@ One iteration of WAIL (Algorithm 1) / GAIL:
 BC maximises the expert actions' likelihood with Adam and uses no environment steps except
 for evaluation.
 
-Run directory ``{out}/{env}__{algo}__d{demos}__s{seed}__{time}/``: ``config.json``,
-``metrics.jsonl`` (one JSON object per iteration; keys namespaced ``train/``, ``eval/``,
-``trpo/``, ``value/``, ``wail/``, ``gail/``, ``bc/``, ``time/``; documented in docs),
-``checkpoint.pt`` (atomic, every ``checkpoint_every`` iterations and on Ctrl-C),
-``results.json`` (final evaluation: ``eval_episodes`` deterministic episodes, mean, std and
-normalized score (expert = 1, random = 0) against the shipped expert's ``stats.json``).
+Task-dependent options (``--steps``, ``--n-envs``, ``--steps-per-env``, ``--max-kl``,
+``--epsilon``, ``--bc-epochs``, ``--bc-init-epochs``) default to the task's values in
+``TASK_DEFAULTS`` (else ``BASE_DEFAULTS``); ``train(TrainConfig(...))`` resolves them the same
+way (:class:`TrainConfig`) and ``config.json`` holds the values used. ``--steps`` is rounded
+up to whole iterations of ``n_envs * steps_per_env`` steps (the run says so).
+
+Run directory ``{out}/{env}__{algo}__d{demos}__s{seed}__{time}/`` (printed at the start and in
+the final line): ``config.json``, ``metrics.jsonl`` (one JSON object per iteration; keys
+namespaced ``train/``, ``eval/``, ``trpo/``, ``value/``, ``wail/``, ``gail/``, ``bc/``,
+``time/``; documented in docs), ``checkpoint.pt`` (atomic, every ``checkpoint_every``
+iterations and when stopped), ``results.json`` (final evaluation: ``eval_episodes``
+deterministic episodes, mean, std and normalized score (expert = 1, random = 0) against the
+shipped expert's ``stats.json``).
+
+Stopping: Ctrl-C (SIGINT) or SIGTERM, during training or the final evaluation, saves the last
+completed iteration's checkpoint, prints the resume command and exits with 130 (SIGINT) or 143
+(SIGTERM) = 128 + the signal number. The handlers are installed explicitly, so a run started
+in the background by a script (which starts with SIGINT ignored) stops the same way.
 ``--resume RUN_DIR`` continues exactly where the checkpoint stopped (RNG and simulator states
-are saved).
+are saved): it refuses a demonstration file whose SHA-256 differs from the one the run started
+with, warns about options that contradict the checkpoint (only ``--steps``, ``--bc-epochs``
+and ``--progress`` are taken from the command line), drops a torn last line of
+``metrics.jsonl`` and removes temporary files that a kill during a write left behind.
+
+Bad input (an option out of range, NaN / inf, a seed outside ``0 .. 2**32 - 1``, ``--out`` at
+or under a file, a missing or unreadable demo file or checkpoint, a reward minibatch whose
+cost matrix cannot fit in memory) ends with one ``error: ...`` line and exit code 2, before a
+run directory is created.
 """
 
 from __future__ import annotations
@@ -33,12 +53,17 @@ from __future__ import annotations
 import argparse
 import copy
 import dataclasses
+import functools
 import json
+import os
 import shlex
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -46,8 +71,14 @@ import torch
 from continuous._io import (
     add_dataclass_arguments,
     atomic_torch_save,
+    atomic_write_bytes,
     atomic_write_json,
+    check_fields,
+    check_seed,
     dataclass_from_args,
+    file_sha256,
+    prepare_dir,
+    remove_orphan_tmp,
     rng_state,
     seed_everything,
     set_rng_state,
@@ -81,7 +112,15 @@ ALGOS = ("wail", "gail", "bc")
 
 @dataclass
 class TrainConfig:
-    """Settings of an imitation run (per-task defaults in ``TASK_DEFAULTS``)."""
+    """Settings of an imitation run.
+
+    Fields whose default is ``None`` are task-dependent: on construction each one not given
+    is set to the task's value, ``TASK_DEFAULTS[env_id][name]``, else ``BASE_DEFAULTS[name]``.
+    The CLI builds its config the same way, so ``train(TrainConfig(env="mountaincar"))`` is
+    the same run as ``python -m continuous.train --env mountaincar``. (``dataclasses.replace``
+    copies the resolved values: replacing ``env`` keeps the old task's.) :func:`check_config`
+    validates a config.
+    """
 
     env: str = "hopper"
     """Task: short name (hopper, walker, halfcheetah, reacher, cartpole, acrobot, mountaincar,
@@ -90,26 +129,28 @@ class TrainConfig:
     """wail | gail | bc."""
     demos: int = 1
     """Number of expert trajectories used (the first N of the demo file)."""
-    steps: int = 1_000_000
-    """Environment steps of training (WAIL/GAIL); BC uses bc_epochs instead."""
+    steps: int | None = None
+    """Environment steps of training (WAIL/GAIL), rounded up to whole iterations; BC uses
+    bc_epochs instead. Task-dependent."""
     seed: int = 0
     """Seed of environments, networks and minibatches."""
     out: str = "runs"
     """Parent directory of the run directory."""
     demo_file: str = ""
     """Demonstration .npz (default: the file shipped in continuous/data/{env}/)."""
-    n_envs: int = 16
-    """Parallel environments (SyncVectorEnv)."""
-    steps_per_env: int = 320
+    n_envs: int | None = None
+    """Parallel environments (SyncVectorEnv). Task-dependent."""
+    steps_per_env: int | None = None
     """Steps per environment per iteration (batch = n_envs * steps_per_env; the paper's
-    50000 is too large for a 1M-step budget)."""
+    50000 is too large for a 1M-step budget). Task-dependent."""
     gamma: float = 0.99
     """Discount factor (paper's TRPO table: 0.995 for MuJoCo with 2000-step episodes)."""
     lam: float = 0.97
     """GAE lambda (paper's tau)."""
-    max_kl: float = 0.02
+    max_kl: float | None = None
     """TRPO trust region radius (paper: 0.01; 0.02 learns about twice as fast per step on
-    Hopper, measured with the expert training, and still passes the KL check every step)."""
+    Hopper, measured with the expert training, and still passes the KL check every step).
+    Task-dependent."""
     damping: float = 0.1
     """Fisher damping in conjugate gradient (paper lists 0.01; 0.1 is steadier on small
     batches)."""
@@ -129,8 +170,9 @@ class TrainConfig:
     scale_rewards: bool = True
     """Divide learned rewards by the running std of the discounted return (positive scaling:
     the optimal policy is unchanged)."""
-    epsilon: float = 0.01
-    """OT regularisation epsilon (paper's WAIL table: 0.01 for Hopper/Walker/CartPole)."""
+    epsilon: float | None = None
+    """OT regularisation epsilon (paper's WAIL table: 0.01 for Hopper/Walker/CartPole).
+    Task-dependent."""
     regularization: str = "l2"
     """Omega: l2 (paper) or entropic."""
     reward_lr: float = 3e-4
@@ -149,16 +191,17 @@ class TrainConfig:
     absorbing_cost: float = -1.0
     """Ground cost between a real and the absorbing state-action (<0: the expert features'
     diameter)."""
-    bc_epochs: int = 2000
-    """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC)."""
+    bc_epochs: int | None = None
+    """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC).
+    Task-dependent."""
     bc_lr: float = 1e-3
     """BC: Adam learning rate."""
     bc_minibatch: int = 256
     """BC: minibatch size."""
-    bc_init_epochs: int = 200
+    bc_init_epochs: int | None = None
     """WAIL/GAIL: BC pre-training epochs of the initial policy weights theta^(0), an input of
     Algorithm 1 (0 = random initialisation as in the paper's experiments). On Hopper with one
-    demonstration it more than doubles the return reached after 300k steps."""
+    demonstration it more than doubles the return reached after 300k steps. Task-dependent."""
     eval_episodes: int = 50
     """Episodes of the final evaluation (deterministic policy)."""
     monitor_episodes: int = 0
@@ -170,8 +213,20 @@ class TrainConfig:
     progress: bool = True
     """Show a tqdm progress bar."""
 
+    def __post_init__(self):
+        unset = [k for k in BASE_DEFAULTS if getattr(self, k) is None]
+        if unset:
+            task = TASK_DEFAULTS.get(resolve_env_id(self.env), {})
+            for k in unset:
+                setattr(self, k, task.get(k, BASE_DEFAULTS[k]))
 
-#: Per-task overrides of the defaults (applied unless given on the command line).
+
+#: Values of the task-dependent fields (``None`` in :class:`TrainConfig`) for every task that
+#: ``TASK_DEFAULTS`` does not override (the MuJoCo settings).
+BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=320, max_kl=0.02,
+                                     epsilon=0.01, bc_epochs=2000, bc_init_epochs=200)
+
+#: Per-task values of task-dependent fields (used where the field is ``None``: not given).
 TASK_DEFAULTS: dict[str, dict] = {
     # classic control: the paper's max KL 0.01 and random initial policy (measured: CartPole
     # WAIL reaches 500 in ~100k steps this way; with BC init + max KL 0.02 it was slower)
@@ -184,6 +239,97 @@ TASK_DEFAULTS: dict[str, dict] = {
     "HalfCheetah-v5": dict(epsilon=0.001),
     "Reacher-v5": dict(epsilon=0.001),
 }
+
+
+#: Options that ``--resume`` takes from the command line (all others come from the checkpoint).
+RESUME_OPTIONS = ("steps", "bc_epochs", "progress")
+
+#: Bytes per entry of the (n x n) matrices of one WAIL reward step on n + n samples: the
+#: float64 ground cost and the intermediates of the dual objective and its gradient (measured
+#: peak RSS growth: 42 bytes per entry at n = 6000, 47 at n = 4096).
+REWARD_STEP_BYTES_PER_PAIR = 48
+
+
+def _physical_memory_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _format_bytes(n: float) -> str:
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
+        n /= 1024
+    raise AssertionError  # unreachable
+
+
+def check_config(cfg: TrainConfig) -> TrainConfig:
+    """Validate ``cfg`` and return it.
+
+    Raises ``ValueError`` naming the field: a wrong type, a NaN / inf float, a seed outside
+    ``0 <= seed <= 2**32 - 1``, an unknown ``env`` / ``algo`` / ``regularization``, a value
+    out of range, or (WAIL) a ``reward_minibatch`` whose (n x n) cost matrices need more bytes
+    (about ``REWARD_STEP_BYTES_PER_PAIR * n**2``) than the machine's physical memory.
+    """
+    if not isinstance(cfg, TrainConfig):
+        raise TypeError(f"cfg must be a TrainConfig, got {type(cfg).__name__}")
+    check_fields(cfg)
+    resolve_env_id(cfg.env)
+    check_seed(cfg.seed)
+    if cfg.algo not in ALGOS:
+        raise ValueError(f"algo must be one of {', '.join(ALGOS)}; got {cfg.algo!r}")
+    if cfg.regularization not in ("l2", "entropic"):
+        raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
+    for name in ("demos", "n_envs", "steps_per_env", "reward_steps", "reward_minibatch",
+                 "vf_minibatch", "bc_minibatch", "eval_episodes", "checkpoint_every",
+                 "fvp_stride", "monitor_every"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
+                 "entropy_weight"):
+        if getattr(cfg, name) < 0:
+            raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
+    for name in ("epsilon", "reward_lr", "vf_lr", "bc_lr", "max_kl"):
+        if not getattr(cfg, name) > 0:
+            raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
+    if not (0 < cfg.gamma < 1 and 0 <= cfg.lam <= 1):
+        raise ValueError(f"need 0 < gamma < 1 and 0 <= lam <= 1, got {cfg.gamma}, {cfg.lam}")
+    mem = _physical_memory_bytes()
+    need = REWARD_STEP_BYTES_PER_PAIR * float(cfg.reward_minibatch) ** 2
+    if cfg.algo == "wail" and mem is not None and need > mem:
+        raise ValueError(
+            f"reward_minibatch={cfg.reward_minibatch} needs about {_format_bytes(need)} "
+            f"({need:.3g} bytes) for the (n x n) cost matrices of each WAIL reward step, more "
+            f"than this machine's {_format_bytes(mem)} of memory; use a smaller "
+            "--reward-minibatch (default 512)"
+        )
+    return cfg
+
+
+def demo_path(cfg: TrainConfig) -> Path:
+    """The demonstration file of ``cfg``: ``demo_file``, or the shipped one for the task.
+
+    Raises ``FileNotFoundError`` saying which: the given file does not exist, or the task has
+    no shipped demonstrations (with the command that makes them).
+    """
+    if cfg.demo_file:
+        p = Path(cfg.demo_file)
+        if not p.exists():
+            raise FileNotFoundError(f"demo_file: {p} does not exist")
+        if not p.is_file():
+            raise FileNotFoundError(f"demo_file: {p} is not a file")
+        return p
+    p = shipped_demos_path(cfg.env)
+    if not p.exists():
+        env_id = resolve_env_id(cfg.env)
+        raise FileNotFoundError(
+            f"no demonstrations shipped for {env_id} (looked for {p}): train and export an "
+            f"expert first with `python -m continuous.expert --env {cfg.env}`, then pass "
+            f"--demo-file scratch/experts/{short_name(env_id)}/export/demos.npz"
+        )
+    return p
 
 
 def expert_reference(env: str) -> dict | None:
@@ -203,38 +349,51 @@ def normalized_score(ret: float, ref: dict | None) -> float | None:
     return (ret - ref["random"]) / (ref["expert"] - ref["random"])
 
 
+class _Stop(KeyboardInterrupt):
+    """Raised by the SIGINT / SIGTERM handlers of :class:`_StopSignals`."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class _StopSignals:
+    """Context manager: SIGINT and SIGTERM raise :class:`_Stop` inside it (installed
+    explicitly, since a process started in the background with SIGINT ignored gets no Python
+    handler); the previous handlers are restored on exit. A no-op outside the main thread."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __enter__(self) -> _StopSignals:
+        self.previous = {}
+        if threading.current_thread() is threading.main_thread():
+            for s in self.SIGNALS:
+                self.previous[s] = signal.signal(s, self._raise)
+        return self
+
+    @staticmethod
+    def _raise(signum, frame):
+        raise _Stop(signum)
+
+    def ignore(self) -> None:
+        """Ignore further stop signals until exit (while the checkpoint is written)."""
+        for s in self.previous:
+            signal.signal(s, signal.SIG_IGN)
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self.previous.items():
+            signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+
 class Trainer:
     """State of one run; :meth:`run` executes it (see module docstring)."""
 
     def __init__(self, cfg: TrainConfig, run_dir: Path):
-        if cfg.algo not in ALGOS:
-            raise ValueError(f"algo must be one of {ALGOS}, got {cfg.algo!r}")
-        if cfg.regularization not in ("l2", "entropic"):
-            raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
-        for name in ("demos", "n_envs", "steps_per_env", "reward_steps", "reward_minibatch",
-                     "vf_minibatch", "bc_minibatch", "eval_episodes", "checkpoint_every",
-                     "fvp_stride", "monitor_every"):
-            if getattr(cfg, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
-        for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
-                     "entropy_weight"):
-            if getattr(cfg, name) < 0:
-                raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
-        for name in ("epsilon", "reward_lr", "vf_lr", "bc_lr", "max_kl"):
-            if not getattr(cfg, name) > 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
-        if not (0 < cfg.gamma < 1 and 0 <= cfg.lam <= 1):
-            raise ValueError(f"need 0 < gamma < 1 and 0 <= lam <= 1, got {cfg.gamma}, {cfg.lam}")
+        check_config(cfg)
         self.cfg, self.run_dir = cfg, run_dir
         torch.set_num_threads(1)
         self.spec = env_spec(cfg.env)
-        demo_file = Path(cfg.demo_file) if cfg.demo_file else shipped_demos_path(cfg.env)
-        if not demo_file.exists():
-            raise FileNotFoundError(
-                f"no demonstrations for {self.spec.env_id} at {demo_file}: train and export an "
-                f"expert first with `python -m continuous.expert --env {cfg.env}` or pass "
-                "--demo-file"
-            )
+        demo_file = demo_path(cfg)
         self.demos = load_demos(demo_file, self.spec, cfg.demos)
         self.demo_file = demo_file
         seed_everything(cfg.seed)
@@ -284,7 +443,13 @@ class Trainer:
             "wall_time": self.wall_time,
             "rng": rng_state(),
             "config": dataclasses.asdict(self.cfg),
+            "demo_sha256": self.demo_sha256,
         })
+
+    @functools.cached_property
+    def demo_sha256(self) -> str:
+        """SHA-256 of the demonstration file (stored in checkpoints; resume checks it)."""
+        return file_sha256(self.demo_file)
 
     def load_state_dict(self, st: dict) -> None:
         """Restore :meth:`state_dict`."""
@@ -399,16 +564,52 @@ class Trainer:
 
     # ---------------------------------------------------------------- the loop
     def run(self) -> dict:
-        """Train until the budget is spent, then evaluate and write ``results.json``."""
+        """Train until the budget is spent, then evaluate and write ``results.json``.
+
+        SIGINT (Ctrl-C) or SIGTERM, during training or the final evaluation: the checkpoint of
+        the last completed iteration is saved, the resume command printed to stderr, and
+        ``SystemExit(128 + signal number)`` raised (130 for SIGINT, 143 for SIGTERM). The
+        handlers are installed here (main thread only) and the previous ones restored after.
+        """
         cfg = self.cfg
         metrics_path = self.run_dir / "metrics.jsonl"
         _truncate_metrics(metrics_path, self.iteration)
         is_bc = cfg.algo == "bc"
         bc_chunk = max(1, cfg.bc_epochs // 20)
-        if not is_bc and cfg.bc_init_epochs > 0 and self.iteration == 0:
-            self.bc_iteration(cfg.bc_init_epochs)
         batch = cfg.n_envs * cfg.steps_per_env
         total = cfg.bc_epochs if is_bc else -(-cfg.steps // batch) * batch  # whole iterations
+        if not is_bc and total != cfg.steps:
+            print(f"note: steps={cfg.steps} is rounded up to {total}: training runs whole "
+                  f"iterations of n_envs * steps_per_env = {batch} steps", file=sys.stderr)
+        # what a stop saves: the state after the last whole iteration (before BC init at first)
+        self._snapshot = self.state_dict()
+        phase = "training"
+        with _StopSignals() as stop:
+            try:
+                if not is_bc and cfg.bc_init_epochs > 0 and self.iteration == 0:
+                    self.bc_iteration(cfg.bc_init_epochs)
+                self._train_loop(metrics_path, is_bc, bc_chunk, total)
+                self.save(self._snapshot)
+                phase = "the final evaluation"
+                return self.finish()
+            except KeyboardInterrupt as e:
+                stop.ignore()  # a second signal must not interrupt the checkpoint write
+                snapshot = self._snapshot
+                self.save(snapshot)
+                signum = getattr(e, "signum", signal.SIGINT)
+                done = ("training is complete, the final evaluation did not run"
+                        if phase != "training" else
+                        f"checkpoint saved at iteration {snapshot['iteration']}")
+                print(f"\n{signal.Signals(signum).name} during {phase}: {done}; "
+                      f"run directory {self.run_dir}; continue with\n"
+                      f"  python -m continuous.train --resume {shlex.quote(str(self.run_dir))}",
+                      file=sys.stderr)
+                raise SystemExit(128 + signum) from None
+
+    def _train_loop(self, metrics_path: Path, is_bc: bool, bc_chunk: int, total: int) -> None:
+        """The iterations of :meth:`run`; ``self._snapshot`` is the state after the last
+        completed one (metrics line written)."""
+        cfg = self.cfg
         bar = None
         if cfg.progress:
             from tqdm import tqdm
@@ -416,8 +617,6 @@ class Trainer:
             bar = tqdm(total=total, initial=self.bc_epochs_done if is_bc else self.steps_done,
                        unit="epoch" if is_bc else "step", dynamic_ncols=True,
                        desc=f"{short_name(self.spec.env_id)} {cfg.algo}")
-        snapshot = self.state_dict()
-        interrupted = False
         try:
             with open(metrics_path, "a") as mf:
                 while (self.bc_epochs_done < cfg.bc_epochs) if is_bc else (
@@ -443,6 +642,7 @@ class Trainer:
                     mf.write(json.dumps(rec) + "\n")
                     mf.flush()
                     snapshot = self.state_dict()
+                    self._snapshot = snapshot
                     if self.iteration % cfg.checkpoint_every == 0:
                         self.save(snapshot)
                     if bar is not None:
@@ -461,18 +661,9 @@ class Trainer:
                         if "eval/return_mean" in m:
                             post["eval"] = f"{m['eval/return_mean']:.1f}"
                         bar.set_postfix(post)
-        except KeyboardInterrupt:
-            interrupted = True
         finally:
             if bar is not None:
                 bar.close()
-        self.save(snapshot)
-        if interrupted:
-            print(f"\ninterrupted: checkpoint saved at iteration {snapshot['iteration']}; "
-                  f"continue with\n  python -m continuous.train --resume {self.run_dir}",
-                  file=sys.stderr)
-            raise SystemExit(130)
-        return self.finish()
 
     def finish(self) -> dict:
         """Final evaluation, learned reward saved, ``results.json`` written."""
@@ -510,86 +701,234 @@ class Trainer:
 
 
 def _truncate_metrics(path: Path, iteration: int) -> None:
-    """Drop metric lines written after the checkpoint we resume from."""
+    """Drop metric lines written after the checkpoint we resume from.
+
+    A last line that is not a whole JSON object (a kill while it was written) is dropped with
+    a note; a malformed line elsewhere raises ``ValueError`` naming the file and line.
+    """
     if not path.exists():
         return
-    keep = [ln for ln in path.read_text().splitlines()
-            if ln.strip() and json.loads(ln)["iteration"] <= iteration]
-    path.write_text("".join(ln + "\n" for ln in keep))
+    lines = path.read_text().split("\n")
+    numbered = [(i, ln) for i, ln in enumerate(lines, 1) if ln.strip()]
+    keep = []
+    for k, (i, ln) in enumerate(numbered):
+        try:
+            rec = json.loads(ln)
+        except json.JSONDecodeError as e:
+            rec, err = None, e.msg
+        else:
+            err = None if isinstance(rec, dict) and "iteration" in rec else "no 'iteration' key"
+        if err is not None:
+            if k == len(numbered) - 1:
+                print(f"note: {path}, line {i}: dropped a torn last line ({len(ln)} characters, "
+                      "written when the run was stopped)", file=sys.stderr)
+                continue
+            raise ValueError(f"{path}, line {i}: not a metrics record ({err}); delete or fix "
+                             "that line, then resume again")
+        if rec["iteration"] <= iteration:
+            keep.append(ln)
+    atomic_write_bytes(path, "".join(ln + "\n" for ln in keep).encode())
 
 
 def make_run_dir(cfg: TrainConfig) -> Path:
-    """``{out}/{env}__{algo}__d{demos}__s{seed}__{time}`` (created)."""
+    """Create and return ``{out}/{env}__{algo}__d{demos}__s{seed}__{time}`` (``_1``, ``_2``, ...
+    appended when taken). Race-free: each name is claimed by ``mkdir`` (which fails if it
+    exists), so runs started at the same time never share or fail on a directory. Raises
+    ``ValueError`` if ``out`` is a file, lies under one, or cannot be created."""
+    out = prepare_dir(cfg.out, "out")
     name = short_name(resolve_env_id(cfg.env))
     stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path(cfg.out) / f"{name}__{cfg.algo}__d{cfg.demos}__s{cfg.seed}__{stamp}"
-    d, k = base, 1
-    while d.exists():
-        d = Path(f"{base}_{k}")
-        k += 1
-    d.mkdir(parents=True)
-    return d
+    base = f"{name}__{cfg.algo}__d{cfg.demos}__s{cfg.seed}__{stamp}"
+    for k in range(100_000):
+        d = out / (base if k == 0 else f"{base}_{k}")
+        try:
+            d.mkdir()
+        except FileExistsError:
+            continue
+        return d
+    raise RuntimeError(f"out: no free run directory name {base}_k in {out}")
 
 
 def train(cfg: TrainConfig, run_dir: Path | None = None) -> dict:
-    """Create a run directory (unless given), train, evaluate; returns ``results.json``."""
+    """Validate, create a run directory (unless given), train, evaluate.
+
+    ``cfg`` is checked (:func:`check_config`) before anything is written; ``config.json``
+    holds it with the task-dependent values resolved. Returns the contents of
+    ``results.json`` plus ``"run_dir"``.
+    """
+    cfg = check_config(cfg)
+    load_demos(demo_path(cfg), cfg.env, cfg.demos)  # bad demos fail before a run dir exists
     created = run_dir is None
-    run_dir = run_dir or make_run_dir(cfg)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    run_dir = make_run_dir(cfg) if created else prepare_dir(run_dir, "run_dir")
+    print(f"run directory: {run_dir}", file=sys.stderr)
     try:
         trainer = Trainer(cfg, run_dir)
-    except Exception:
+    except BaseException:
         if created and not any(run_dir.iterdir()):
             run_dir.rmdir()  # leave no empty run directory behind a bad configuration
         raise
-    atomic_write_json({"config": dataclasses.asdict(cfg), "env_id": trainer.spec.env_id,
+    atomic_write_json({"config": dataclasses.asdict(trainer.cfg), "env_id": trainer.spec.env_id,
                        "command": "python -m continuous.train " + shlex.join(sys.argv[1:]),
-                       "absorbing_cost": trainer.absorbing_cost},
-                      run_dir / "config.json")
-    return trainer.run()
+                       "absorbing_cost": trainer.absorbing_cost,
+                       "demo_file": str(trainer.demo_file), "demo_sha256": trainer.demo_sha256},
+                      run_dir / "config.json", allow_nan=False)
+    return {**trainer.run(), "run_dir": str(run_dir)}
+
+
+#: Keys every checkpoint of :meth:`Trainer.state_dict` has (``demo_sha256`` is newer).
+_CHECKPOINT_KEYS = ("policy", "value", "value_optimizer", "reward_net", "reward_optimizer",
+                    "bc_optimizer", "sampler", "obs_rms", "ret_rms", "ret_acc", "iteration",
+                    "bc_epochs_done", "recent_returns", "wall_time", "rng", "config")
+
+
+def load_checkpoint(run_dir: str | Path) -> dict:
+    """Read and check ``run_dir/checkpoint.pt``.
+
+    Raises ``FileNotFoundError`` (no such directory or checkpoint) or ``ValueError`` (empty,
+    truncated or unreadable file; not a :meth:`Trainer.state_dict`), naming the file.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"resume: {run_dir} is not a directory"
+                                if run_dir.exists() else f"resume: {run_dir} does not exist")
+    ck = run_dir / "checkpoint.pt"
+    if not ck.is_file():
+        raise FileNotFoundError(f"resume: no checkpoint.pt in {run_dir} (not a run directory of "
+                                "continuous.train, or stopped before its first checkpoint)")
+    if ck.stat().st_size == 0:
+        raise ValueError(f"resume: {ck} is empty (0 bytes); the run cannot be resumed from it")
+    try:
+        st = torch.load(ck, weights_only=False)
+    except Exception as e:  # truncated zip, random bytes, a pickle of something else
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise ValueError(f"resume: {ck} is not a readable checkpoint ({type(e).__name__}: "
+                         f"{first}); the run cannot be resumed from it") from None
+    if not isinstance(st, dict):
+        raise ValueError(f"resume: {ck} holds a {type(st).__name__}, not a continuous.train "
+                         "checkpoint")
+    missing = [k for k in _CHECKPOINT_KEYS if k not in st]
+    if missing:
+        hint = (" (it is an expert-training checkpoint of continuous.expert)"
+                if "best_eval" in st else "")
+        raise ValueError(f"resume: {ck} is not a continuous.train checkpoint{hint}: missing "
+                         f"keys {missing}")
+    if not isinstance(st["config"], dict):
+        raise ValueError(f"resume: {ck}: 'config' is a {type(st['config']).__name__}, not a dict")
+    return st
 
 
 def resume(run_dir: str | Path, **overrides) -> dict:
-    """Continue the run in ``run_dir`` from its checkpoint (``overrides``: e.g. ``steps``)."""
-    run_dir = Path(run_dir)
-    ck_path = run_dir / "checkpoint.pt"
-    if not ck_path.exists():
-        raise FileNotFoundError(f"no checkpoint.pt in {run_dir}")
-    st = torch.load(ck_path, weights_only=False)
-    cfg = TrainConfig(**(st["config"] | overrides))
+    """Continue the run in ``run_dir`` from its checkpoint (``overrides``: e.g. ``steps``).
+
+    Refuses (``ValueError``) a demonstration file whose SHA-256 differs from the one stored in
+    the checkpoint, removes temporary files left by a kill during a write, and drops a torn
+    last line of ``metrics.jsonl``. Returns the contents of ``results.json`` plus
+    ``"run_dir"``.
+    """
+    return _resume(Path(run_dir), load_checkpoint(run_dir), overrides)
+
+
+def _resume(run_dir: Path, st: dict, overrides: dict) -> dict:
+    ck = run_dir / "checkpoint.pt"
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    bad = sorted(set(overrides) - known)
+    if bad:
+        raise ValueError(f"resume: unknown TrainConfig fields {bad}")
+    unknown = sorted(set(st["config"]) - known)
+    if unknown:
+        print(f"warning: {ck}: ignoring settings this version does not have: {unknown}",
+              file=sys.stderr)
+    cfg = TrainConfig(**({k: v for k, v in st["config"].items() if k in known} | overrides))
+    cfg = check_config(cfg)
+    demo_file = demo_path(cfg)
+    saved = st.get("demo_sha256")
+    if saved is None:
+        print(f"warning: {ck} stores no demonstration fingerprint (an older run): {demo_file} "
+              "is used unchecked", file=sys.stderr)
+    else:
+        now = file_sha256(demo_file)
+        if now != saved:
+            raise ValueError(
+                f"resume: the demonstration file {demo_file} changed since the run started "
+                f"(SHA-256 now {now[:16]}..., checkpoint {saved[:16]}...): restore the file the "
+                "run was trained on, or start a new run")
+    for p in remove_orphan_tmp(run_dir):
+        print(f"note: removed {p.name}, a temporary file left by an interrupted write",
+              file=sys.stderr)
     trainer = Trainer(cfg, run_dir)
-    trainer.load_state_dict(st)
-    return trainer.run()
+    try:
+        trainer.load_state_dict(st)
+    except (KeyError, RuntimeError, ValueError, TypeError, AttributeError) as e:
+        if trainer.sampler is not None:
+            trainer.sampler.close()
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise ValueError(f"resume: {ck} does not fit this run's networks and settings "
+                         f"({type(e).__name__}: {first})") from None
+    print(f"resuming from iteration {trainer.iteration} ({trainer.steps_done} steps) in "
+          f"{run_dir}", file=sys.stderr)
+    return {**trainer.run(), "run_dir": str(run_dir)}
+
+
+def _task_default_help() -> dict[str, str]:
+    """``--help`` text of the task-dependent defaults: the base value and each task's."""
+    out = {}
+    for k, v in BASE_DEFAULTS.items():
+        per = [f"{short_name(env_id)} {d[k]}" for env_id, d in TASK_DEFAULTS.items() if k in d]
+        out[k] = f"{v}" + (f"; {', '.join(per)}" if per else "")
+    return out
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The CLI: one option per :class:`TrainConfig` field, plus ``--resume RUN_DIR``."""
+    p = argparse.ArgumentParser(prog="python -m continuous.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_dataclass_arguments(p, TrainConfig, default_help=_task_default_help())
+    p.add_argument("--resume", metavar="RUN_DIR", default=None,
+                   help="continue the run in RUN_DIR from its checkpoint (options other than "
+                        "--steps, --bc-epochs and --progress are taken from the checkpoint; a "
+                        "contradicting one is named in a warning)")
+    return p
+
+
+def _resume_from_args(args: argparse.Namespace) -> dict:
+    run_dir = Path(args.resume)
+    st = load_checkpoint(run_dir)
+    saved = st["config"]
+    conflicts = []
+    for f in dataclasses.fields(TrainConfig):
+        v = getattr(args, f.name)
+        if v is None or f.name in RESUME_OPTIONS:
+            continue
+        same = (resolve_env_id(v) == resolve_env_id(saved.get("env", v))
+                if f.name == "env" else saved.get(f.name) == v)
+        if not same:
+            conflicts.append(f"--{f.name.replace('_', '-')} {v} (the run has "
+                             f"{saved.get(f.name)!r})")
+    if conflicts:
+        print(f"warning: --resume continues with the checkpoint's settings; ignoring "
+              f"{', '.join(conflicts)}; only --steps, --bc-epochs and --progress apply",
+              file=sys.stderr)
+    over = {k: getattr(args, k) for k in RESUME_OPTIONS if getattr(args, k) is not None}
+    return _resume(run_dir, st, over)
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="python -m continuous.train", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_dataclass_arguments(p, TrainConfig)
-    p.add_argument("--resume", metavar="RUN_DIR", default=None,
-                   help="continue the run in RUN_DIR from its checkpoint (other options but "
-                        "--steps / --progress are taken from the checkpoint)")
+    """``python -m continuous.train``: bad input ends with one ``error:`` line and exit 2."""
+    p = build_parser()
     args = p.parse_args(argv)
     try:
         if args.resume:
-            over = {k: getattr(args, k) for k in ("steps", "progress", "bc_epochs")
-                    if getattr(args, k) is not None}
-            res = resume(args.resume, **over)
+            res = _resume_from_args(args)
         else:
-            env_id = resolve_env_id(args.env or TrainConfig.env)
-            over = {k: v for k, v in TASK_DEFAULTS.get(env_id, {}).items()
-                    if getattr(args, k) is None}
-            cfg = dataclass_from_args(TrainConfig, args, **over)
-            if cfg.algo not in ALGOS:
-                p.error(f"--algo must be one of {ALGOS}")
-            res = train(cfg)
-    except (FileNotFoundError, ValueError) as e:
-        p.exit(2, f"error: {e}\n")
+            res = train(dataclass_from_args(TrainConfig, args))
+    except (ValueError, OSError) as e:
+        p.exit(2, "error: " + " ".join(str(e).split("\n")) + "\n")
     ns = res["normalized_score"]
     print(f"{res['env_id']} {res['algo']} d{res['demos']} s{res['seed']}: "
           f"return {res['eval_return_mean']:.1f} +- {res['eval_return_std']:.1f} over "
           f"{res['eval_episodes']} episodes"
-          + (f", normalized {ns:.3f}" if ns is not None else " (no expert reference)"))
+          + (f", normalized {ns:.3f}" if ns is not None else " (no expert reference)")
+          + f"; run directory {res['run_dir']}")
 
 
 if __name__ == "__main__":

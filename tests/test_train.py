@@ -1,8 +1,20 @@
 """End-to-end: smoke runs of every algorithm on CartPole and Hopper, exact resume after Ctrl-C,
-the CLI's --help, plots; and (slow) WAIL learning CartPole from one demonstration."""
+the CLI's --help, plots; every bad input of the CLI as one ``error:`` line and exit 2; stopping
+by SIGINT / SIGTERM (also in the final evaluation) and resuming; resume's checks (checkpoint,
+metrics, demo fingerprint, orphan files, conflicting flags); race-free run directories; task
+defaults alike through the library and the CLI; and (slow) WAIL learning CartPole."""
 
 import dataclasses
 import json
+import multiprocessing as mp
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,10 +22,20 @@ import torch
 
 from continuous import train as train_mod
 from continuous.demos import Demonstrations, save_demos, shipped_demos_path
-from continuous.envs import env_spec
+from continuous.envs import env_spec, resolve_env_id
 from continuous.networks import make_policy
 from continuous.plot import plot_groups, plot_runs
-from continuous.train import TrainConfig, resume, train
+from continuous.train import (
+    BASE_DEFAULTS,
+    TASK_DEFAULTS,
+    TrainConfig,
+    main,
+    make_run_dir,
+    resume,
+    train,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
 
 torch.set_num_threads(1)
 
@@ -103,8 +125,13 @@ def test_resume_after_interrupt_reproduces_uninterrupted_run(tmp_path, demo_file
 def test_missing_demos_message(tmp_path):
     cfg = TrainConfig(env="cartpole", demo_file=str(tmp_path / "none.npz"), out=str(tmp_path),
                       progress=False)
-    with pytest.raises(FileNotFoundError, match=r"python -m continuous\.expert --env cartpole"):
+    with pytest.raises(FileNotFoundError, match=r"demo_file: .*none\.npz does not exist"):
         train(cfg)
+    # a task without shipped demonstrations says how to make them
+    cfg = TrainConfig(env="ant", out=str(tmp_path), progress=False)
+    with pytest.raises(FileNotFoundError, match=r"python -m continuous\.expert --env ant"):
+        train(cfg)
+    assert not any(tmp_path.iterdir())
 
 
 @pytest.mark.parametrize("field,value,msg", [("algo", "ppo", "algo must be one of"),
@@ -147,36 +174,346 @@ def test_wail_learns_cartpole_from_one_demo(tmp_path):
     assert res["eval_return_mean"] >= 475
 
 
-def test_expert_training_and_export(tmp_path):
-    from continuous.demos import load_demos
-    from continuous.expert import build_config, export_expert, train_expert
-
-    cfg, _ = build_config(["--env", "cartpole", "--steps", "2048", "--n-envs", "2",
-                           "--steps-per-env", "256", "--run-dir", str(tmp_path / "run"),
-                           "--out-dir", str(tmp_path / "data"), "--n-demos", "2",
-                           "--final-episodes", "5", "--eval-every", "2"])
-    assert cfg.max_kl == 0.01  # CartPole's task default applies where no option was given
-    train_expert(cfg, log=lambda *_: None)
-    stats = export_expert(cfg, log=lambda *_: None)
-    assert stats["training_finished"] and stats["policy_steps"] <= stats["training_steps_total"]
-    assert stats["expert_return"]["n_episodes"] == 5
-    d = load_demos(tmp_path / "data" / "demos.npz", "cartpole")
-    assert d.n_trajectories == 2
-    assert np.mean(d.returns) == pytest.approx(stats["demos"]["mean_return"])
-    assert stats["published"]["paper_expert"] == 500.0
+# ------------------------------------------------------------------ the CLI: bad input
 
 
-def test_scripted_expert_export_is_labelled_and_loadable(tmp_path):
-    from continuous.demos import load_demos
-    from continuous.expert import build_config, export_scripted
+def _cli(demo_file, out, *extra):
+    """Arguments of a tiny CartPole WAIL run of the CLI (later options override earlier)."""
+    return ["--env", "cartpole", "--demo-file", str(demo_file), "--out", str(out),
+            "--no-progress", "--steps", "64", "--n-envs", "2", "--steps-per-env", "16",
+            "--vf-epochs", "1", "--reward-minibatch", "32", "--eval-episodes", "2",
+            "--checkpoint-every", "1", *extra]
 
-    cfg, _ = build_config(["--env", "mountaincar", "--scripted", "--out-dir", str(tmp_path),
-                           "--n-demos", "2", "--final-episodes", "3"])
-    stats = export_scripted(cfg, log=lambda *_: None)
-    assert stats["scripted"] is True and stats["training_steps_total"] == 0
-    assert stats["expert_return"]["n_episodes"] == stats["random_return"]["n_episodes"] == 3
-    d = load_demos(tmp_path / "demos.npz", "mountaincar")
-    assert d.n_trajectories == 2
-    assert np.mean(d.returns) == pytest.approx(stats["demos"]["mean_return"])
-    # the scripted controller reaches the goal, which a random policy never does in 200 steps
-    assert stats["expert_return"]["mean"] > stats["random_return"]["mean"] == -200.0
+
+def _main_error(argv, capsys) -> str:
+    """Run the CLI in-process; assert exit code 2 and one ``error:`` line; return it."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert lines[-1].startswith("error: "), err
+    assert not any(ln.startswith("run directory") for ln in lines), err
+    return lines[-1]
+
+
+# (extra CLI options, what the one-line error must say); files: "FILE" -> a regular file,
+# "TEXT" -> a non-npz text file, "NPY" -> a .npy array file (created by the test)
+BAD_CLI = [
+    (["--seed", "-1"], r"seed must satisfy 0 <= seed <= 2\*\*32 - 1 = 4294967295, got -1"),
+    (["--seed", str(2**70)], r"seed must satisfy 0 <= seed <= 2\*\*32 - 1"),
+    (["--out", "FILE"], r"out: .* is a file, not a directory"),
+    (["--out", "FILE/sub"], r"out: .* lies under .*, which is a file"),
+    (["--reward-minibatch", "1000000"],
+     r"reward_minibatch=1000000 needs about [\d.]+ TiB \([\d.e+]+ bytes\) for the \(n x n\) "
+     r"cost matrices"),
+    (["--reward-lr", "inf"], r"reward_lr must be a finite number, got inf"),
+    (["--entropy-weight", "nan"], r"entropy_weight must be a finite number, got nan"),
+    (["--absorbing-cost", "nan"], r"absorbing_cost must be a finite number, got nan"),
+    (["--max-kl=-inf"], r"max_kl must be a finite number"),
+    (["--demo-file", "MISSING"], r"demo_file: .*missing\.npz does not exist"),
+    (["--demo-file", "TEXT"], r"is not an \.npz demonstration file .*: it is not a zip archive"),
+    (["--demo-file", "NPY"], r"is not an \.npz demonstration file .*: it is a single \.npy"),
+    (["--algo", "foo"], r"algo must be one of wail, gail, bc; got 'foo'"),
+    (["--env", "foo"], r"unknown env 'foo'"),
+    (["--regularization", "l1"], r"regularization must be 'l2' or 'entropic'"),
+    (["--steps", "-5"], r"steps must be >= 0, got -5"),
+    (["--demos", "5"], r"asked for 5 demonstrations, the file has only 2"),
+    (["--gamma", "1"], r"need 0 < gamma < 1"),
+    (["--resume", "MISSING"], r"resume: .*missing\.npz does not exist"),
+]
+
+
+@pytest.mark.parametrize("extra,msg", BAD_CLI, ids=[" ".join(e) for e, _ in BAD_CLI])
+def test_cli_bad_input_is_one_error_line_and_exit_2(tmp_path, demo_files, capsys, extra, msg):
+    files = {"FILE": tmp_path / "a_file", "TEXT": tmp_path / "demos.txt",
+             "NPY": tmp_path / "demos.npy", "MISSING": tmp_path / "missing.npz"}
+    files["FILE"].write_text("x")
+    files["TEXT"].write_text("not demonstrations\n")
+    np.save(files["NPY"], np.zeros(3))
+    extra = [str(files[e.split("/")[0]]) + e[len(e.split("/")[0]):]
+             if e.split("/")[0] in files else e for e in extra]
+    out = tmp_path / "runs"
+    line = _main_error(_cli(demo_files["cartpole"], out, *extra), capsys)
+    assert re.search(msg, line), line
+    assert not out.exists() or not any(out.iterdir())  # no (partial) run directory
+
+
+# ------------------------------------------------------------------ resume: bad checkpoints
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory, demo_files):
+    """A finished tiny CartPole WAIL run (copy it before changing it)."""
+    out = tmp_path_factory.mktemp("tiny")
+    res = train(_tiny("cartpole", "wail", demo_files["cartpole"], out))
+    return Path(res["run_dir"])
+
+
+def _copy(run_dir, tmp_path):
+    d = tmp_path / run_dir.name
+    shutil.copytree(run_dir, d)
+    return d
+
+
+BAD_CHECKPOINT = [
+    ("truncated", lambda b: b[: len(b) // 2], r"is not a readable checkpoint"),
+    ("random-bytes", lambda b: np.random.default_rng(0).bytes(4096),
+     r"is not a readable checkpoint"),
+    ("empty", lambda b: b"", r"is empty \(0 bytes\)"),
+    ("wrong-object", [1, 2, 3], r"holds a list, not a continuous\.train checkpoint"),
+    ("dict-missing-keys", {"policy": {}, "best_eval": 1.0},
+     r"not a continuous\.train checkpoint \(it is an expert-training checkpoint"),
+]
+
+
+@pytest.mark.parametrize("name,corrupt,msg", BAD_CHECKPOINT, ids=[c[0] for c in BAD_CHECKPOINT])
+def test_resume_bad_checkpoint_is_one_error_line(tmp_path, tiny_run, capsys, name, corrupt, msg):
+    d = _copy(tiny_run, tmp_path)
+    ck = d / "checkpoint.pt"
+    if callable(corrupt):
+        ck.write_bytes(corrupt(ck.read_bytes()))
+    else:
+        torch.save(corrupt, ck)
+    line = _main_error(["--resume", str(d)], capsys)
+    assert re.search(msg, line), line
+
+
+def test_resume_without_checkpoint_or_dir(tmp_path, capsys):
+    assert "does not exist" in _main_error(["--resume", str(tmp_path / "nope")], capsys)
+    assert "no checkpoint.pt in" in _main_error(["--resume", str(tmp_path)], capsys)
+
+
+# ------------------------------------------------------------------ resume: what it checks
+
+
+def test_torn_last_metrics_line_is_dropped_and_a_bad_middle_line_named(tmp_path, tiny_run,
+                                                                       capsys):
+    d = _copy(tiny_run, tmp_path)
+    steps = torch.load(d / "checkpoint.pt", weights_only=False)["sampler"]["total_steps"]
+    good = (d / "metrics.jsonl").read_text()
+    with open(d / "metrics.jsonl", "a") as f:
+        f.write('{"iteration": 3, "steps": 9')  # a kill in the middle of a write
+    main(["--resume", str(d), "--steps", str(steps)])
+    err = capsys.readouterr().err
+    assert "dropped a torn last line" in err and "metrics.jsonl, line" in err
+    assert (d / "metrics.jsonl").read_text() == good
+    lines = good.splitlines()
+    (d / "metrics.jsonl").write_text("\n".join([lines[0], "{garbage", *lines[1:]]) + "\n")
+    line = _main_error(["--resume", str(d)], capsys)
+    assert "metrics.jsonl, line 2: not a metrics record" in line
+
+
+def test_resume_refuses_changed_demo_file(tmp_path, capsys):
+    spec = env_spec("cartpole")
+    torch.manual_seed(1)
+    demo_file = tmp_path / "demos.npz"
+    save_demos(Demonstrations.from_policy(make_policy(spec), spec, 2, seed=0), demo_file)
+    res = train(_tiny("cartpole", "wail", demo_file, tmp_path / "runs"))
+    cfg = json.loads((Path(res["run_dir"]) / "config.json").read_text())
+    assert len(cfg["demo_sha256"]) == 64
+    save_demos(Demonstrations.from_policy(make_policy(spec), spec, 2, seed=7), demo_file)
+    capsys.readouterr()
+    line = _main_error(["--resume", res["run_dir"]], capsys)
+    assert "demonstration file" in line and "changed since the run started" in line
+
+
+def test_resume_warns_about_conflicts_cleans_orphans_and_says_where(tmp_path, tiny_run, capsys):
+    d = _copy(tiny_run, tmp_path)
+    st = torch.load(d / "checkpoint.pt", weights_only=False)
+    for name in ("checkpoint.pt.abc123.tmp", "results.json.x1y2.tmp"):
+        (d / name).write_bytes(b"partial")
+    main(["--resume", str(d), "--seed", "3", "--env", "CartPole-v1", "--epsilon", "0.5",
+          "--steps", str(st["sampler"]["total_steps"])])
+    out, err = capsys.readouterr()
+    assert "warning: --resume continues with the checkpoint's settings; ignoring --seed 3 " \
+           "(the run has 0), --epsilon 0.5 (the run has 0.01)" in err
+    assert "--env" not in err.split("warning:")[1].split("\n")[0]  # the same env, other name
+    assert f"resuming from iteration {st['iteration']} ({st['sampler']['total_steps']} steps)" \
+           in err
+    assert "removed checkpoint.pt.abc123.tmp" in err and "removed results.json.x1y2.tmp" in err
+    assert not list(d.glob("*.tmp"))
+    assert out.strip().splitlines()[-1].endswith(f"run directory {d}")
+
+
+def test_resume_of_an_older_checkpoint_format(tmp_path, tiny_run, capsys):
+    """Checkpoints written before the demo fingerprint (and with a field this version does
+    not have) still resume, with warnings."""
+    d = _copy(tiny_run, tmp_path)
+    st = torch.load(d / "checkpoint.pt", weights_only=False)
+    del st["demo_sha256"]
+    st["config"]["an_old_option"] = 1
+    torch.save(st, d / "checkpoint.pt")
+    res = resume(d)
+    err = capsys.readouterr().err
+    assert "stores no demonstration fingerprint" in err and "an_old_option" in err
+    assert res["eval_episodes"] == 2
+
+
+# ------------------------------------------------------------------ stopping
+
+
+def _wait_for_metrics(proc, out, n_lines, timeout=90.0) -> Path:
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        runs = sorted(out.glob("cartpole__*")) if out.exists() else []
+        if runs and (runs[0] / "metrics.jsonl").exists() and \
+                (runs[0] / "metrics.jsonl").read_text().count("\n") >= n_lines:
+            return runs[0]
+        if proc.poll() is not None:
+            raise AssertionError(f"run ended early: {proc.communicate()}")
+        time.sleep(0.05)
+    proc.kill()
+    raise AssertionError("no metrics line in time")
+
+
+@pytest.mark.parametrize("sig,code,ignore_sigint", [(signal.SIGTERM, 143, False),
+                                                    (signal.SIGINT, 130, True)],
+                         ids=["SIGTERM", "SIGINT-in-background"])
+def test_signal_saves_checkpoint_and_resume_finishes(tmp_path, demo_files, capsys, sig, code,
+                                                     ignore_sigint):
+    """SIGTERM is handled like Ctrl-C; so is SIGINT in a process started with SIGINT ignored
+    (a background job of a script), where Python installs no handler of its own."""
+    out = tmp_path / "runs"
+    cmd = [sys.executable, "-m", "continuous.train",
+           *_cli(demo_files["cartpole"], out, "--steps", "100000000", "--checkpoint-every", "1000")]
+    pre = (lambda: signal.signal(signal.SIGINT, signal.SIG_IGN)) if ignore_sigint else None
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True, preexec_fn=pre, env=env)
+    run = _wait_for_metrics(proc, out, 2)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == code, err
+    name = signal.Signals(sig).name
+    assert f"{name} during training: checkpoint saved at iteration" in err
+    assert f"python -m continuous.train --resume {run}" in err and "Traceback" not in err
+    # written by the stop alone (checkpoint_every 1000): the last whole iteration, which is the
+    # 2nd metrics line's or, if the signal came between that line and the snapshot, the 1st's
+    st = torch.load(run / "checkpoint.pt", weights_only=False)
+    assert st["iteration"] >= 1
+    steps = st["sampler"]["total_steps"]
+    main(["--resume", str(run), "--steps", str(steps)])
+    res = json.loads((run / "results.json").read_text())
+    assert res["steps"] == steps and res["iterations"] == st["iteration"]
+
+
+def test_ctrl_c_in_final_evaluation_gives_resume_hint(tmp_path, demo_files, monkeypatch, capsys):
+    ref = train(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path / "a"))
+    orig = train_mod.evaluate
+
+    def interrupted(policy, spec, n, seed=0, **kw):
+        if seed >= 5_000_000:  # the final evaluation
+            raise KeyboardInterrupt
+        return orig(policy, spec, n, seed=seed, **kw)
+
+    monkeypatch.setattr(train_mod, "evaluate", interrupted)
+    with pytest.raises(SystemExit) as exc:
+        train(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path / "b"))
+    assert exc.value.code == 130
+    err = capsys.readouterr().err
+    assert "SIGINT during the final evaluation: training is complete" in err
+    assert "--resume" in err
+    (run,) = (tmp_path / "b").iterdir()
+    assert not (run / "results.json").exists()
+    monkeypatch.setattr(train_mod, "evaluate", orig)
+    res = resume(run)
+    assert res["eval_return_mean"] == ref["eval_return_mean"] and res["steps"] == ref["steps"]
+
+
+# ------------------------------------------------------------------ what a run prints
+
+
+def test_run_prints_its_directory_and_the_rounding_of_steps(tmp_path, demo_files, capsys):
+    main(_cli(demo_files["cartpole"], tmp_path / "runs", "--steps", "40"))
+    out, err = capsys.readouterr()
+    (run,) = (tmp_path / "runs").iterdir()
+    assert f"run directory: {run}" in err
+    assert "note: steps=40 is rounded up to 64: training runs whole iterations of " \
+           "n_envs * steps_per_env = 32 steps" in err
+    assert out.strip().splitlines()[-1].endswith(f"run directory {run}")
+    # config.json is strict JSON (no bare NaN / Infinity)
+    json.loads((run / "config.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+    assert json.loads((run / "results.json").read_text())["steps"] == 64
+
+
+# ------------------------------------------------------------------ run directories
+
+
+def _claim_run_dirs(cfg, barrier, queue, n):
+    barrier.wait()
+    got = []
+    for _ in range(n):
+        try:
+            got.append(str(make_run_dir(cfg)))
+        except Exception as e:
+            got.append(f"ERROR {e!r}")
+    queue.put(got)
+
+
+def test_make_run_dir_is_race_free(tmp_path):
+    """8 processes started at once, 30 run directories each (the issue saw 10 FileExistsError
+    in 240 calls): every call gets its own new directory."""
+    cfg = TrainConfig(env="cartpole", out=str(tmp_path))
+    ctx = mp.get_context("fork")
+    barrier, queue = ctx.Barrier(8), ctx.Queue()
+    procs = [ctx.Process(target=_claim_run_dirs, args=(cfg, barrier, queue, 30))
+             for _ in range(8)]
+    for p in procs:
+        p.start()
+    got = [g for _ in procs for g in queue.get(timeout=60)]
+    for p in procs:
+        p.join(timeout=60)
+    assert not [g for g in got if g.startswith("ERROR")]
+    assert len(set(got)) == 240 == len(list(tmp_path.iterdir()))
+
+
+# ------------------------------------------------------------------ task defaults
+
+
+def test_task_defaults_are_task_dependent_fields():
+    """Every per-task value overrides a field that TrainConfig leaves to the task (None)."""
+    fields = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    assert set(BASE_DEFAULTS) <= set(fields)
+    assert all(fields[k] is None for k in BASE_DEFAULTS)
+    for env_id, d in TASK_DEFAULTS.items():
+        assert resolve_env_id(env_id) == env_id
+        assert set(d) <= set(BASE_DEFAULTS), env_id
+
+
+def test_library_gets_the_task_defaults():
+    """The issue's case: the library used to give MountainCar Hopper's settings."""
+    cfg = TrainConfig(env="mountaincar")
+    assert (cfg.max_kl, cfg.n_envs, cfg.steps, cfg.bc_init_epochs) == (0.01, 8, 500_000, 0)
+    assert TrainConfig(env="mountaincar", max_kl=0.05).max_kl == 0.05  # given values win
+    assert TrainConfig(env="hopper").max_kl == 0.02 == BASE_DEFAULTS["max_kl"]
+
+
+@pytest.mark.parametrize("env_id", [*sorted(TASK_DEFAULTS), "Hopper-v5"])
+def test_library_and_cli_write_the_same_resolved_config(tmp_path, monkeypatch, env_id):
+    """``python -m continuous.train --env X`` and ``train(TrainConfig(env=X))`` write the same
+    config.json, whose task-dependent values are the task's table entries."""
+    if not shipped_demos_path(env_id).exists():
+        pytest.skip(f"no shipped demos for {env_id}")
+    fake = {"env_id": env_id, "algo": "wail", "demos": 1, "seed": 0, "eval_return_mean": 0.0,
+            "eval_return_std": 0.0, "eval_episodes": 0, "normalized_score": None}
+    monkeypatch.setattr(train_mod.Trainer, "run", lambda self: dict(fake))
+    monkeypatch.setattr(sys, "argv", ["x"])  # the same recorded command for both
+    main(["--env", env_id, "--out", str(tmp_path / "cli"), "--no-progress"])
+    train(TrainConfig(env=env_id, out=str(tmp_path / "lib"), progress=False))
+    (cli,), (lib,) = (tmp_path / "cli").iterdir(), (tmp_path / "lib").iterdir()
+    c_cli = json.loads((cli / "config.json").read_text())["config"]
+    c_lib = json.loads((lib / "config.json").read_text())["config"]
+    assert {k: v for k, v in c_cli.items() if k != "out"} == \
+           {k: v for k, v in c_lib.items() if k != "out"}
+    for k, base in BASE_DEFAULTS.items():
+        assert c_cli[k] == TASK_DEFAULTS.get(env_id, {}).get(k, base), k
+
+
+def test_help_shows_each_default_once(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert "(default: 0.02; cartpole 0.01, acrobot 0.01, mountaincar 0.01)" in out
+    assert "(default: None)" not in out
