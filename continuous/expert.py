@@ -1,17 +1,27 @@
 """Train an expert with TRPO+GAE on the true reward and write its demonstrations.
 
-``python -m continuous.expert --env hopper`` trains (resuming from ``--run-dir`` when a
-checkpoint is there), then exports into ``continuous/data/{env}/``:
+``python -m continuous.expert --env hopper`` trains (resuming from ``--run-dir``, default
+``scratch/experts/{env}``, when a checkpoint is there), then exports into ``--out-dir``
+(default ``{run_dir}/export``):
 
 * ``expert_policy.pt``: ``{"state_dict", "env_id", "hidden", "discrete"}`` of the chosen
   policy (the observation-normalisation statistics are buffers inside the state_dict);
-* ``demos.npz``: ``n_demos`` trajectories of the deterministic (mean-action) expert, in the
-  format of :mod:`continuous.demos`;
-* ``stats.json``: how it was made (command, seed, steps, iterations, config) and the expert's
-  and a uniform-random policy's returns over 50 episodes beside the published references.
+* ``demos.npz``: ``n_demos`` trajectories of the expert, in the format of
+  :mod:`continuous.demos`, with ``--demo-actions mean`` (default: the deterministic expert's
+  mean / arg-max action) or ``sampled`` (actions drawn from the expert's Gaussian /
+  categorical policy, as the paper samples demonstrations from the expert policy);
+* ``stats.json``: how it was made (command, seed, steps, iterations, config, demo actions)
+  and the expert's and a uniform-random policy's returns over 50 episodes beside the
+  published references.
+
+Train on an export with ``python -m continuous.train --env hopper --demo-file
+scratch/experts/hopper/export/demos.npz``. Only ``--replace-shipped`` writes into the
+package's shipped data ``continuous/data/{env}/`` (how the shipped experts were made).
 
 ``--export-only`` skips training and exports from the checkpoints in ``--run-dir`` (e.g. to
-ship an interim expert while training goes on, labelled with the steps it has had).
+ship an interim expert while training goes on, labelled with the steps it has had). Bad input
+(unknown env, an option out of range, ``--run-dir`` at or under a file or holding a run on
+another env, nothing to export) ends with one ``error: ...`` line and exit code 2.
 
 Expert training differs from the paper's TRPO table where our budget requires it (batch
 8192 instead of 50000 steps, max KL 0.02, gamma 0.99 and 1000-step episodes of the v5 tasks);
@@ -39,7 +49,10 @@ from continuous._io import (
     add_dataclass_arguments,
     atomic_torch_save,
     atomic_write_json,
+    check_fields,
+    check_seed,
     dataclass_from_args,
+    prepare_dir,
     rng_state,
     seed_everything,
     set_rng_state,
@@ -75,24 +88,29 @@ PUBLISHED = {
 
 @dataclass
 class ExpertConfig:
-    """Settings of expert training (per-task defaults in ``TASK_DEFAULTS``)."""
+    """Settings of expert training.
+
+    Fields whose default is ``None`` are task-dependent: on construction each one not given is
+    set to ``TASK_DEFAULTS[env_id][name]``, else ``BASE_DEFAULTS[name]`` (the CLI does the
+    same). :func:`check_expert_config` validates a config.
+    """
 
     env: str = "hopper"
     """Task: short name (hopper, walker, halfcheetah, reacher, cartpole, ...) or gymnasium id."""
-    steps: int = 10_000_000
-    """Total environment steps of TRPO training."""
+    steps: int | None = None
+    """Total environment steps of TRPO training. Task-dependent."""
     seed: int = 0
     """Seed of environments, networks and sampling."""
-    n_envs: int = 16
-    """Parallel environments in the SyncVectorEnv."""
-    steps_per_env: int = 512
-    """Steps per environment per iteration (batch = n_envs * steps_per_env)."""
+    n_envs: int | None = None
+    """Parallel environments in the SyncVectorEnv. Task-dependent."""
+    steps_per_env: int | None = None
+    """Steps per environment per iteration (batch = n_envs * steps_per_env). Task-dependent."""
     gamma: float = 0.99
     """Discount factor."""
-    lam: float = 0.97
-    """GAE lambda (the paper's tau)."""
-    max_kl: float = 0.02
-    """TRPO trust region radius."""
+    lam: float | None = None
+    """GAE lambda (the paper's tau). Task-dependent."""
+    max_kl: float | None = None
+    """TRPO trust region radius. Task-dependent."""
     damping: float = 0.1
     """Damping added to the Fisher matrix in conjugate gradient."""
     vf_lr: float = 1e-3
@@ -103,25 +121,47 @@ class ExpertConfig:
     """Minibatch size of value regression."""
     log_std_init: float = 0.0
     """Initial log standard deviation of the Gaussian policy."""
-    scale_rewards: bool = True
-    """Divide rewards by the running std of the discounted return (VecNormalize-style)."""
-    eval_every: int = 20
-    """Evaluate the deterministic policy every this many iterations (keeps the best)."""
+    scale_rewards: bool | None = None
+    """Divide rewards by the running std of the discounted return (VecNormalize-style).
+    Task-dependent."""
+    eval_every: int | None = None
+    """Evaluate the deterministic policy every this many iterations (keeps the best).
+    Task-dependent."""
     eval_episodes: int = 10
     """Episodes per periodic evaluation."""
     checkpoint_every: int = 5
     """Save a checkpoint every this many iterations."""
-    n_demos: int = 25
-    """Demonstration trajectories to export."""
+    n_demos: int | None = None
+    """Demonstration trajectories to export. Task-dependent."""
+    demo_actions: str = "mean"
+    """Actions of the exported demonstrations: mean (the deterministic expert's mean / arg-max
+    action) or sampled (drawn from the expert's policy distribution, as the paper samples
+    demonstrations from the expert policy)."""
     final_episodes: int = 50
     """Episodes of the final expert and random-policy evaluations."""
     run_dir: str = ""
-    """Checkpoint directory (default scratch/experts/{env}); training resumes from it."""
+    """Checkpoint directory (default: scratch/experts/{env} under the working directory);
+    training resumes from it."""
     out_dir: str = ""
-    """Export directory (default continuous/data/{env})."""
+    """Export directory (default: {run_dir}/export)."""
+    replace_shipped: bool = False
+    """Export into the package's shipped data continuous/data/{env}/, replacing the shipped
+    expert (not with --out-dir)."""
+
+    def __post_init__(self):
+        unset = [k for k in BASE_DEFAULTS if getattr(self, k) is None]
+        if unset:
+            task = TASK_DEFAULTS.get(resolve_env_id(self.env), {})
+            for k in unset:
+                setattr(self, k, task.get(k, BASE_DEFAULTS[k]))
 
 
-#: Per-task overrides of the ``ExpertConfig`` defaults (applied unless given on the CLI).
+#: Values of the task-dependent ``ExpertConfig`` fields (``None`` there) for tasks that
+#: ``TASK_DEFAULTS`` does not override.
+BASE_DEFAULTS: dict = dict(steps=10_000_000, n_envs=16, steps_per_env=512, lam=0.97,
+                           max_kl=0.02, scale_rewards=True, eval_every=20, n_demos=25)
+
+#: Per-task values of task-dependent ``ExpertConfig`` fields (used where not given).
 TASK_DEFAULTS: dict[str, dict] = {
     "CartPole-v1": dict(steps=300_000, n_envs=8, steps_per_env=256, max_kl=0.01, n_demos=10,
                         eval_every=5, scale_rewards=False),
@@ -134,21 +174,80 @@ TASK_DEFAULTS: dict[str, dict] = {
 }
 
 
+def check_expert_config(cfg: ExpertConfig) -> None:
+    """Raise ``ValueError`` naming the field of ``cfg`` that is wrong: a type, NaN / inf, the
+    env, the seed (``0 <= seed <= 2**32 - 1``), a count below 1, a rate or discount out of
+    range, ``demo_actions``, or ``replace_shipped`` together with ``out_dir``."""
+    if not isinstance(cfg, ExpertConfig):
+        raise TypeError(f"cfg must be an ExpertConfig, got {type(cfg).__name__}")
+    check_fields(cfg)
+    resolve_env_id(cfg.env)
+    check_seed(cfg.seed)
+    for name in ("steps", "n_envs", "steps_per_env", "vf_minibatch", "eval_every",
+                 "eval_episodes", "checkpoint_every", "n_demos", "final_episodes"):
+        if getattr(cfg, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
+    if cfg.vf_epochs < 0 or cfg.damping < 0:
+        raise ValueError(f"vf_epochs and damping must be >= 0, got {cfg.vf_epochs}, {cfg.damping}")
+    for name in ("max_kl", "vf_lr"):
+        if not getattr(cfg, name) > 0:
+            raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
+    if not (0 < cfg.gamma < 1 and 0 <= cfg.lam <= 1):
+        raise ValueError(f"need 0 < gamma < 1 and 0 <= lam <= 1, got {cfg.gamma}, {cfg.lam}")
+    if cfg.demo_actions not in ("mean", "sampled"):
+        raise ValueError(f"demo_actions must be 'mean' or 'sampled', got {cfg.demo_actions!r}")
+    if cfg.replace_shipped and cfg.out_dir:
+        raise ValueError("replace_shipped writes into the shipped data directory: do not also "
+                         f"give out_dir ({cfg.out_dir!r})")
+
+
 def _paths(cfg: ExpertConfig) -> tuple[Path, Path]:
-    env_id = resolve_env_id(cfg.env)
-    name = short_name(env_id)
-    root = Path(__file__).resolve().parent.parent
-    run_dir = Path(cfg.run_dir) if cfg.run_dir else root / "scratch" / "experts" / name
-    out_dir = Path(cfg.out_dir) if cfg.out_dir else DATA_DIR / name
+    """(run directory, export directory) of ``cfg`` (defaults in :class:`ExpertConfig`)."""
+    name = short_name(resolve_env_id(cfg.env))
+    run_dir = Path(cfg.run_dir) if cfg.run_dir else Path("scratch") / "experts" / name
+    if cfg.out_dir:
+        out_dir = Path(cfg.out_dir)
+    else:
+        out_dir = DATA_DIR / name if cfg.replace_shipped else run_dir / "export"
     return run_dir, out_dir
+
+
+def _load(path: Path) -> dict:
+    """``torch.load`` of a file of the run directory; ``ValueError`` naming it if unreadable."""
+    try:
+        d = torch.load(path, weights_only=False)
+    except Exception as e:
+        first = (str(e).strip().splitlines() or [""])[0]
+        raise ValueError(f"{path} is not readable ({type(e).__name__}: {first})") from None
+    if not isinstance(d, dict) or "policy" not in d:
+        raise ValueError(f"{path} is not a checkpoint of continuous.expert")
+    return d
+
+
+def _check_run_env(run_dir: Path, spec) -> None:
+    """Refuse a run directory whose ``config.json`` / checkpoint belongs to another env."""
+    env_id = None
+    cfg_path, ck_path = run_dir / "config.json", run_dir / "checkpoint.pt"
+    if cfg_path.is_file():
+        try:
+            env_id = json.loads(cfg_path.read_text()).get("env_id")
+        except (json.JSONDecodeError, AttributeError, UnicodeDecodeError):
+            raise ValueError(f"run_dir: {cfg_path} is not a valid config.json") from None
+    elif ck_path.is_file():
+        env_id = resolve_env_id(_load(ck_path).get("config", {}).get("env", spec.env_id))
+    if env_id is not None and env_id != spec.env_id:
+        raise ValueError(f"run_dir: {run_dir} holds an expert run on {env_id}, not "
+                         f"{spec.env_id}: pass another --run-dir")
 
 
 def train_expert(cfg: ExpertConfig, log=print) -> Path:
     """Run (or resume) TRPO on the true reward; returns the run directory."""
+    check_expert_config(cfg)
     torch.set_num_threads(1)
     spec = env_spec(cfg.env)
     run_dir, _ = _paths(cfg)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    prepare_dir(run_dir, "run_dir")
+    _check_run_env(run_dir, spec)
     ckpt_path = run_dir / "checkpoint.pt"
     seed_everything(cfg.seed)
     policy = make_policy(spec, log_std_init=cfg.log_std_init)
@@ -159,7 +258,7 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
     ret_acc = np.zeros(cfg.n_envs)
     it, best = 0, -np.inf
     if ckpt_path.exists():
-        ck = torch.load(ckpt_path, weights_only=False)
+        ck = _load(ckpt_path)
         policy.load_state_dict(ck["policy"])
         value.load_state_dict(ck["value"])
         vopt.load_state_dict(ck["value_optimizer"])
@@ -258,16 +357,18 @@ def _return_stats(ev) -> dict:
             "deterministic": True}
 
 
-def _reference_stats(ev_rand, demos, spec) -> dict:
+def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean") -> dict:
     """The ``stats.json`` entries shared by trained and scripted experts: the random policy's
-    return, the demos' summary, the published references and the creation time."""
+    return, the demos' summary (``actions``: ``mean`` or ``sampled``), the published
+    references and the creation time."""
     return {
         "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
                           "n_episodes": len(ev_rand.returns),
                           "policy": "uniform random actions"},
         "demos": {"file": "demos.npz", "n_trajectories": demos.n_trajectories,
                   "mean_return": float(np.mean(demos.returns)),
-                  "mean_length": float(np.mean(demos.lengths)), "deterministic": True},
+                  "mean_length": float(np.mean(demos.lengths)),
+                  "deterministic": demo_actions == "mean", "actions": demo_actions},
         "published": PUBLISHED.get(spec.env_id, {}),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
@@ -278,28 +379,40 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
     from continuous.demos import Demonstrations, save_demos
 
+    check_expert_config(cfg)
     torch.set_num_threads(1)
     spec = env_spec(cfg.env)
     run_dir, out_dir = _paths(cfg)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(
+            f"run_dir: {run_dir} " + ("is not a directory" if run_dir.exists() else
+                                      "does not exist") + ": nothing to export; train first "
+            f"with `python -m continuous.expert --env {cfg.env} --run-dir {run_dir}`")
+    _check_run_env(run_dir, spec)
     candidates = {}
     ck = None
     for name in ("final.pt", "best.pt", "checkpoint.pt"):
         p = run_dir / name
         if p.exists():
-            d = torch.load(p, weights_only=False)
+            d = _load(p)
             if name == "checkpoint.pt":
                 ck = d
                 d = {"policy": d["policy"], "iteration": d["iteration"],
                      "steps": d["sampler"]["total_steps"]}
             candidates[name] = d
     if not candidates:
-        raise FileNotFoundError(f"no checkpoint in {run_dir}: train first")
+        raise FileNotFoundError(
+            f"run_dir: no final.pt, best.pt or checkpoint.pt in {run_dir}: nothing to export; "
+            f"train first with `python -m continuous.expert --env {cfg.env} --run-dir {run_dir}`")
     if "final.pt" in candidates:
         candidates.pop("checkpoint.pt", None)
     results = {}
     for name, d in candidates.items():
         pol = make_policy(spec)
-        pol.load_state_dict(d["policy"])
+        try:
+            pol.load_state_dict(d["policy"])
+        except RuntimeError:
+            raise ValueError(f"{run_dir / name}: the policy does not fit {spec.env_id}") from None
         ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
         results[name] = (ev, pol, d)
         log(f"{name}: it {d['iteration']} steps {d['steps']}: {ev.mean:.1f} +- {ev.std:.1f} "
@@ -308,8 +421,9 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     ev, pol, d = results[chosen]
     ev_sto = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000, deterministic=False)
     ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000,
+                                       deterministic=cfg.demo_actions == "mean")
+    prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"state_dict": pol.state_dict(), "env_id": spec.env_id,
                        "hidden": [100, 100], "discrete": spec.discrete},
                       out_dir / "expert_policy.pt")
@@ -320,6 +434,9 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     if (run_dir / "config.json").exists():
         command = json.loads((run_dir / "config.json").read_text()).get("command", command)
     total_steps = ck["sampler"]["total_steps"] if ck is not None else d["steps"]
+    final = candidates.get("final.pt")
+    if final is None and (run_dir / "final.pt").exists():
+        final = _load(run_dir / "final.pt")
     stats = {
         "env_id": spec.env_id,
         "scripted": False,
@@ -331,11 +448,12 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "policy_iteration": d["iteration"],
         "policy_steps": d["steps"],
         "training_steps_total": total_steps,
-        "training_finished": (run_dir / "final.pt").exists(),
+        # finished = the training loop ended having reached the configured budget
+        "training_finished": final is not None and final["steps"] >= cfg.steps,
         "expert_return": _return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        **_reference_stats(ev_rand, demos, spec),
+        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported {chosen} to {out_dir}: expert {ev.mean:.1f} +- {ev.std:.1f}, "
@@ -365,15 +483,19 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     weights: ``expert_policy.pt`` names the controller)."""
     from continuous.demos import Demonstrations, save_demos
 
+    check_expert_config(cfg)
     spec = env_spec(cfg.env)
     if spec.env_id not in SCRIPTED:
         raise ValueError(f"no scripted expert for {spec.env_id} (have {sorted(SCRIPTED)})")
+    if cfg.demo_actions != "mean":
+        raise ValueError("demo_actions: the scripted expert is deterministic; only 'mean' "
+                         "applies")
     _, out_dir = _paths(cfg)
     pol = SCRIPTED[spec.env_id]()
     ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
     ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
     demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"scripted": type(pol).__name__, "env_id": spec.env_id,
                        "discrete": spec.discrete}, out_dir / "expert_policy.pt")
     save_demos(demos, out_dir / "demos.npz")
@@ -382,7 +504,8 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
         "scripted": True,
         "how": f"scripted controller continuous.expert.{type(pol).__name__}: "
                + " ".join((type(pol).__doc__ or "").split()),
-        "command": f"python -m continuous.expert --env {cfg.env} --scripted",
+        "command": f"python -m continuous.expert --env {cfg.env} --scripted"
+                   + (" --replace-shipped" if cfg.replace_shipped else ""),
         "seed": cfg.seed,
         "training_steps_total": 0,
         "training_finished": None,
@@ -395,41 +518,60 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     return stats
 
 
-def build_config(argv=None) -> tuple[ExpertConfig, argparse.Namespace]:
-    """Parse the command line; per-task defaults fill options not given."""
+def build_parser() -> argparse.ArgumentParser:
+    """The CLI: one option per :class:`ExpertConfig` field and the mode flags."""
     p = argparse.ArgumentParser(prog="python -m continuous.expert", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    add_dataclass_arguments(p, ExpertConfig)
+    task_help = {}
+    for k, v in BASE_DEFAULTS.items():
+        per = [f"{short_name(e)} {d[k]}" for e, d in TASK_DEFAULTS.items() if k in d]
+        task_help[k] = f"{v}" + (f"; {', '.join(per)}" if per else "")
+    add_dataclass_arguments(p, ExpertConfig, default_help=task_help)
     p.add_argument("--export-only", action="store_true",
                    help="skip training; export from the checkpoints in --run-dir")
     p.add_argument("--no-export", action="store_true", help="train only")
     p.add_argument("--scripted", action="store_true",
                    help="export the task's scripted expert instead of training (MountainCar)")
-    args = p.parse_args(argv)
-    env_id = resolve_env_id(args.env or ExpertConfig.env)
-    over = {k: v for k, v in TASK_DEFAULTS.get(env_id, {}).items() if getattr(args, k) is None}
-    return dataclass_from_args(ExpertConfig, args, **over), args
+    return p
+
+
+def build_config(argv=None) -> tuple[ExpertConfig, argparse.Namespace]:
+    """Parse the command line into a checked config; task defaults fill options not given
+    (``ValueError`` for bad values)."""
+    args = build_parser().parse_args(argv)
+    cfg = dataclass_from_args(ExpertConfig, args)
+    check_expert_config(cfg)
+    return cfg, args
 
 
 def main(argv=None) -> None:
-    cfg, args = build_config(argv)
-    if args.scripted:
-        export_scripted(cfg)
-        return
-    if not args.export_only:
-        run_dir = train_expert(cfg)
-        print(f"training done: {run_dir}")
-    if not args.no_export:
+    """``python -m continuous.expert``: bad input ends with one ``error:`` line and exit 2."""
+    try:
+        cfg, args = build_config(argv)
+        if args.scripted:
+            export_scripted(cfg)
+            return
+        if not args.export_only:
+            run_dir = train_expert(cfg)
+            print(f"training done: {run_dir}")
+        if args.no_export:
+            return
         if args.export_only:
             export_expert(cfg)
-        else:  # a fresh interpreter, so that a long job exports with the current code
-            cmd = [sys.executable, "-m", "continuous.expert", "--export-only"]
-            for k, v in dataclasses.asdict(cfg).items():
-                if isinstance(v, bool):
-                    cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
-                else:
-                    cmd += [f"--{k.replace('_', '-')}", str(v)]
-            subprocess.run(cmd, check=True, env=os.environ.copy())
+            return
+    except (ValueError, OSError) as e:
+        print("error: " + " ".join(str(e).split("\n")), file=sys.stderr)
+        raise SystemExit(2) from None
+    # a fresh interpreter, so that a long job exports with the current code
+    cmd = [sys.executable, "-m", "continuous.expert", "--export-only"]
+    for k, v in dataclasses.asdict(cfg).items():
+        if isinstance(v, bool):
+            cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
+        else:
+            cmd += [f"--{k.replace('_', '-')}", str(v)]
+    rc = subprocess.run(cmd, env=os.environ.copy()).returncode
+    if rc:
+        raise SystemExit(rc)
 
 
 if __name__ == "__main__":
