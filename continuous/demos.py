@@ -22,11 +22,31 @@ key                      shape / dtype           meaning
 :func:`load_demos` checks every key, dtype, shape and finiteness and that the file belongs to
 the environment asked for, and raises ``FileNotFoundError`` / ``ValueError`` naming the
 problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories.
+
+Minari (Farama's standard for offline datasets of gymnasium tasks; optional, ``pip install
+".[minari]"``): :func:`demos_from_minari` reads a *local* dataset (never downloads) and
+:func:`demos_to_minari` writes one. From the command line::
+
+    python -m continuous.demos from-minari NAME_OR_PATH --out demos.npz [--env hopper]
+    python -m continuous.demos to-minari --env hopper [--dataset-id wail-ref/hopper/expert-v0]
+    python -m continuous.train --env hopper --demo-file demos.npz
+
+A converter rather than a training option: training keeps one validated on-disk format, so
+``--demos N``, the demo file's fingerprint checked on ``--resume`` and ``results.json``'s
+``demo_file`` work the same for every source, and Minari stays out of the training path.
+Minari episode ``k`` (observations ``(T + 1, obs_dim)``, actions, rewards, terminations and
+truncations ``(T,)``) is trajectory ``k``: ``observations[:-1]``, ``final_observations[k] =
+observations[-1]``, ``terminated[k] = terminations[-1]`` (a termination before the last step
+is an error).
 """
 
 from __future__ import annotations
 
+import argparse
 import os
+import sys
+import warnings
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -259,13 +279,35 @@ def load_demos(
     """
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"demonstration file not found: {path}")
+        raise FileNotFoundError(f"demonstration file not found: {path}"
+                                + (" (it is a directory)" if path.is_dir() else ""))
+    if not zipfile.is_zipfile(path):
+        with open(path, "rb") as fh:
+            head = fh.read(6)
+        kind = ("empty" if not head else "a single .npy array" if head == b"\x93NUMPY"
+                else "a pickle" if head[:1] == b"\x80" else "not a zip archive")
+        raise ValueError(f"{path} is not an .npz demonstration file (a numpy.savez zip "
+                         f"archive of the keys {list(_KEYS)}): it is {kind}")
     try:
         with np.load(path, allow_pickle=False) as f:
             files = list(f.files)
-            data = {k: f[k] for k in _KEYS if k in files}
-    except Exception as e:  # not a zip, pickled objects, truncated file
+            data = {}
+            for k in _KEYS:
+                if k in files:
+                    try:
+                        data[k] = f[k]
+                    except ValueError as e:
+                        if "allow_pickle" not in str(e):
+                            raise
+                        raise ValueError(f"{path}: {k} is an array of Python objects; "
+                                         "demonstration files hold numeric arrays only") from None
+    except ValueError as e:
+        if str(e).startswith(str(path)):
+            raise
         raise ValueError(f"{path} is not a readable .npz demonstration file: {e}") from None
+    except Exception as e:  # truncated or corrupt archive
+        raise ValueError(f"{path} is not a readable .npz demonstration file "
+                         f"({type(e).__name__}: {e})") from None
     missing = [k for k in _KEYS if k not in data]
     if missing:
         raise ValueError(f"{path}: missing keys {missing} (has {sorted(files)})")
@@ -283,3 +325,210 @@ def load_demos(
     if n_trajectories is not None:
         demos = demos.first(n_trajectories)
     return demos
+
+
+# ------------------------------------------------------------------------------- Minari
+
+
+def _import_minari():
+    try:
+        import minari
+    except ImportError:
+        raise ImportError("Minari is not installed: pip install \".[minari]\" (or "
+                          "\"minari[hdf5]\")") from None
+    return minari
+
+
+def _minari_data_path(dataset: str | os.PathLike) -> Path:
+    """The ``data/`` directory of a local Minari dataset given by path or by id."""
+    minari = _import_minari()
+    p = Path(dataset)
+    for cand in (p / "data", p):
+        if (cand / "metadata.json").is_file():
+            return cand
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    root = os.environ.get("MINARI_DATASETS_PATH") or str(Path.home() / ".minari" / "datasets")
+    if p.is_absolute() or str(dataset).startswith("."):
+        raise FileNotFoundError(f"no Minari dataset at {p} (no data/metadata.json there)")
+    data = Path(get_dataset_path(str(dataset))) / "data"
+    if not (data / "metadata.json").is_file():
+        local = sorted(minari.list_local_datasets())
+        raise FileNotFoundError(
+            f"no local Minari dataset {str(dataset)!r} under {root} (set MINARI_DATASETS_PATH "
+            f"or give the dataset's directory; nothing is downloaded); local datasets: "
+            f"{local if local else 'none'}")
+    return data
+
+
+def demos_from_minari(dataset: str | os.PathLike, env: str | EnvSpec | None = None,
+                      n_episodes: int | None = None) -> Demonstrations:
+    """Read a local Minari dataset as :class:`Demonstrations` (never downloads).
+
+    Parameters
+    ----------
+    dataset : a dataset id in the local Minari root (``$MINARI_DATASETS_PATH``, default
+        ``~/.minari/datasets``), or the path of a dataset directory (the one holding
+        ``data/``, or ``data/`` itself).
+    env : the task to check against (default: the dataset's ``env_spec``; required when the
+        dataset has none). A dataset recorded on another task is refused.
+    n_episodes : read only the first N episodes (``None``: all).
+
+    Returns
+    -------
+    Demonstrations whose observations, actions and bounds are checked against the task
+    (:meth:`Demonstrations.check_spec`): a dataset of the wrong dimension raises
+    ``ValueError`` naming the mismatch.
+    """
+    minari = _import_minari()
+    data = _minari_data_path(dataset)
+    ds = minari.MinariDataset(data)
+    ds_env = ds.env_spec.id if ds.env_spec is not None else None
+    if env is None:
+        if ds_env is None:
+            raise ValueError(f"Minari dataset {dataset}: records no environment; pass env "
+                             "(--env) to say which task it belongs to")
+        env = ds_env
+    spec = env if isinstance(env, EnvSpec) else env_spec(env)
+    if ds_env is not None and ds_env != spec.env_id:
+        raise ValueError(f"Minari dataset {dataset} was recorded on {ds_env!r}, not "
+                         f"{spec.env_id!r}")
+    if n_episodes is not None and (not isinstance(n_episodes, int) or n_episodes < 1):
+        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    indices = list(ds.episode_indices)[:n_episodes]
+    if not indices:
+        raise ValueError(f"Minari dataset {dataset} has no episodes")
+    obs_l, act_l, rew_l, bounds, term, finals = [], [], [], [0], [], []
+    for ep in ds.iterate_episodes(indices):
+        o, a = ep.observations, ep.actions
+        if not isinstance(o, np.ndarray) or o.ndim != 2:
+            raise ValueError(f"Minari dataset {dataset}, episode {ep.id}: observations must be "
+                             f"a (T + 1, obs_dim) array (flat Box), got "
+                             f"{type(o).__name__} {getattr(o, 'shape', '')}")
+        t = len(ep.rewards)
+        if o.shape[0] != t + 1:
+            raise ValueError(f"Minari dataset {dataset}, episode {ep.id}: {o.shape[0]} "
+                             f"observations for {t} steps (expected {t + 1})")
+        te = np.asarray(ep.terminations, dtype=bool)
+        if te[:-1].any():
+            raise ValueError(f"Minari dataset {dataset}, episode {ep.id}: terminates before "
+                             "its last step")
+        obs_l.append(o[:-1])
+        act_l.append(np.asarray(a))
+        rew_l.append(np.asarray(ep.rewards))
+        finals.append(o[-1])
+        term.append(bool(te[-1]))
+        bounds.append(bounds[-1] + t)
+    actions = np.concatenate(act_l)
+    if spec.discrete:
+        actions = actions.reshape(-1)
+        if not np.all(actions == np.round(actions)):
+            raise ValueError(f"Minari dataset {dataset}: {spec.env_id} has Discrete actions, "
+                             "the dataset's are not integers")
+        actions = actions.astype(np.int64)
+    else:
+        actions = actions.astype(np.float32)
+    try:
+        demos = Demonstrations(
+            np.concatenate(obs_l).astype(np.float32), actions,
+            np.concatenate(rew_l).astype(np.float32), np.asarray(bounds, dtype=np.int64),
+            np.asarray(term, dtype=bool), np.asarray(finals, dtype=np.float32), spec.env_id)
+        demos.check_spec(spec)
+    except ValueError as e:
+        raise ValueError(f"Minari dataset {dataset}: {e}") from None
+    return demos
+
+
+def demos_to_minari(demos: Demonstrations, dataset_id: str, stats: dict | None = None,
+                    description: str | None = None) -> Path:
+    """Write ``demos`` as a new local Minari dataset ``dataset_id`` (HDF5 storage, in the
+    Minari root ``$MINARI_DATASETS_PATH``); returns its directory.
+
+    ``demos`` are checked against their task first (a file of the wrong dimension raises
+    ``ValueError``). ``stats``: a ``stats.json`` dict; its expert and random returns become
+    the dataset's ``ref_max_score`` / ``ref_min_score`` (so that Minari's normalised score is
+    this project's). An existing dataset of that id is never overwritten (``ValueError``).
+    """
+    minari = _import_minari()
+    from minari.data_collector.episode_buffer import EpisodeBuffer
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    spec = env_spec(demos.env_id)
+    demos.check_spec(spec)
+    target = Path(get_dataset_path(dataset_id))
+    if target.exists():
+        raise ValueError(f"a Minari dataset {dataset_id!r} already exists at {target}: choose "
+                         "another --dataset-id or delete it (minari delete)")
+    b = demos.episode_boundaries
+    buffers = []
+    for k in range(demos.n_trajectories):
+        s, e = int(b[k]), int(b[k + 1])
+        term, trunc = np.zeros(e - s, bool), np.zeros(e - s, bool)
+        (term if demos.terminated[k] else trunc)[-1] = True
+        buffers.append(EpisodeBuffer(
+            id=k, observations=np.concatenate([demos.observations[s:e],
+                                               demos.final_observations[k:k + 1]]),
+            actions=np.array(demos.actions[s:e]), rewards=np.array(demos.rewards[s:e]),
+            terminations=term, truncations=trunc))
+    refs = {}
+    if stats is not None and "expert_return" in stats and "random_return" in stats:
+        refs = dict(ref_max_score=float(stats["expert_return"]["mean"]),
+                    ref_min_score=float(stats["random_return"]["mean"]))
+    with warnings.catch_warnings():  # Minari warns about each unset optional metadata field
+        warnings.simplefilter("ignore", UserWarning)
+        minari.create_dataset_from_buffers(
+            dataset_id, buffers, env=spec.env_id, algorithm_name="wail-ref continuous.expert",
+            author="wail-ref", description=description or (
+                f"{demos.n_trajectories} expert demonstrations of {spec.env_id} exported from "
+                "wail-ref's continuous.demos"), data_format="hdf5", **refs)
+    return target
+
+
+def main(argv=None) -> None:
+    """``python -m continuous.demos``: convert demonstrations from and to Minari."""
+    p = argparse.ArgumentParser(prog="python -m continuous.demos",
+                                description="Convert demonstrations between this project's "
+                                            ".npz format and local Minari datasets.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    f = sub.add_parser("from-minari", help="write a local Minari dataset as a demos .npz")
+    f.add_argument("dataset", metavar="NAME_OR_PATH",
+                   help="dataset id in $MINARI_DATASETS_PATH, or a dataset directory")
+    f.add_argument("--out", required=True, help="the .npz file to write")
+    f.add_argument("--env", default=None, help="task to check against (default: the "
+                                               "dataset's environment)")
+    f.add_argument("--episodes", type=int, default=None, help="first N episodes only")
+    t = sub.add_parser("to-minari", help="write demonstrations as a local Minari dataset")
+    t.add_argument("--env", default=None, help="export the shipped demos of this task")
+    t.add_argument("--demo-file", default=None, help="export this .npz instead")
+    t.add_argument("--dataset-id", default=None,
+                   help="Minari id (default wail-ref/{env}/expert-v0)")
+    a = p.parse_args(argv)
+    try:
+        if a.cmd == "from-minari":
+            demos = demos_from_minari(a.dataset, a.env, a.episodes)
+            save_demos(demos, a.out)
+            print(f"wrote {demos.n_trajectories} trajectories ({demos.observations.shape[0]} "
+                  f"steps) of {demos.env_id} to {a.out}")
+        else:
+            if (a.env is None) == (a.demo_file is None):
+                raise ValueError("give exactly one of --env (shipped demos) and --demo-file")
+            path = Path(a.demo_file) if a.demo_file else shipped_demos_path(a.env)
+            demos = load_demos(path, a.env)
+            stats_path = path.parent / "stats.json"
+            stats = None
+            if stats_path.is_file():
+                import json
+
+                s = json.loads(stats_path.read_text())
+                stats = s if s.get("env_id") == demos.env_id else None
+            dataset_id = a.dataset_id or f"wail-ref/{short_name(demos.env_id)}/expert-v0"
+            where = demos_to_minari(demos, dataset_id, stats)
+            print(f"wrote {demos.n_trajectories} trajectories of {demos.env_id} as Minari "
+                  f"dataset {dataset_id} ({where})")
+    except (ValueError, OSError, ImportError) as e:
+        print("error: " + " ".join(str(e).split("\n")), file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+if __name__ == "__main__":
+    main()

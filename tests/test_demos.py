@@ -129,10 +129,16 @@ def test_too_many_demos_requested(tmp_path, cartpole_demos):
         load_demos(p, n_trajectories=0)
 
 
-def test_corrupt_file(tmp_path):
+def test_corrupt_file(tmp_path, cartpole_demos):
     p = tmp_path / "bad.npz"
     p.write_bytes(b"not a zip")
-    with pytest.raises(ValueError, match="not a readable"):
+    with pytest.raises(ValueError, match="not a zip archive"):
+        load_demos(p)
+    save_demos(cartpole_demos, p)  # a zip archive whose compressed data is damaged
+    b = bytearray(p.read_bytes())
+    b[200:400] = bytes(200)
+    p.write_bytes(bytes(b))
+    with pytest.raises(ValueError, match=r"not a readable \.npz demonstration file"):
         load_demos(p)
 
 
@@ -195,3 +201,175 @@ def test_shipped_demos_are_the_shipped_experts_actions(env):
     else:
         np.testing.assert_allclose(np.clip(act, spec.action_low, spec.action_high), d.actions,
                                    atol=1e-5)
+
+
+@pytest.mark.parametrize("content,msg", [
+    (b"", "it is empty"),
+    (b"observations,actions\n1,2\n", "it is not a zip archive"),
+    ("NPY", r"it is a single \.npy array"),
+    ("PICKLE", "it is a pickle"),
+])
+def test_not_an_npz_file_says_so(tmp_path, content, msg):
+    """No numpy ``allow_pickle`` advice passed through: the message says what the file is."""
+    p = tmp_path / "demos.npz"
+    if content == "NPY":
+        with open(p, "wb") as fh:
+            np.save(fh, np.zeros(3))
+    elif content == "PICKLE":
+        import pickle
+
+        p.write_bytes(pickle.dumps({"observations": [1.0]}))
+    else:
+        p.write_bytes(content)
+    with pytest.raises(ValueError, match=f"is not an .npz demonstration file .*{msg}") as e:
+        load_demos(p)
+    assert "allow_pickle" not in str(e.value)
+
+
+def test_object_array_in_npz(tmp_path, cartpole_demos):
+    raw = _raw(cartpole_demos)
+    raw["rewards"] = np.array([{"r": 1}] * len(raw["rewards"]), dtype=object)
+    p = tmp_path / "d.npz"
+    np.savez(p, **raw)
+    with pytest.raises(ValueError, match="rewards is an array of Python objects") as e:
+        load_demos(p)
+    assert "allow_pickle" not in str(e.value)
+
+
+def test_sampled_actions_follow_the_policy_gaussian():
+    """``deterministic=False`` draws a = mu(s) + sigma * z: the standardised residuals of the
+    recorded actions against the policy's own mean and std are N(0, 1) (4-sigma bounds on the
+    sample mean and std); ``deterministic=True`` records mu(s) itself."""
+    spec = env_spec("hopper")
+    torch.manual_seed(0)
+    policy = make_policy(spec, log_std_init=-2.0)  # sigma = 0.135: clipping at +-1 is rare
+    sampled = Demonstrations.from_policy(policy, spec, 8, seed=0, deterministic=False)
+    mean = Demonstrations.from_policy(policy, spec, 1, seed=0, deterministic=True)
+    with torch.no_grad():
+        dd = policy.dist(torch.tensor(sampled.observations)).base_dist
+        z = ((torch.tensor(sampled.actions) - dd.loc) / dd.scale).numpy()
+        mu = dd.loc.numpy()
+        mu_mean = policy.dist(torch.tensor(mean.observations)).base_dist.loc.numpy()
+    z = z[np.abs(mu) < 1 - 5 * np.exp(-2.0)]  # never clipped
+    assert z.size > 300
+    assert abs(z.mean()) < 4 / np.sqrt(z.size)
+    assert abs(z.std() - 1) < 4 / np.sqrt(2 * z.size)
+    np.testing.assert_allclose(mean.actions, np.clip(mu_mean, -1, 1), atol=1e-6)
+
+
+# ------------------------------------------------------------------------------ Minari
+
+
+@pytest.fixture
+def minari_root(tmp_path, monkeypatch):
+    pytest.importorskip("minari")
+    root = tmp_path / "minari"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(root))
+    return root
+
+
+def _assert_same(a, b):
+    for k in ("observations", "actions", "rewards", "episode_boundaries", "terminated",
+              "final_observations"):
+        x, y = getattr(a, k), getattr(b, k)
+        assert x.dtype == y.dtype, k
+        np.testing.assert_array_equal(x, y, err_msg=k)
+    assert a.env_id == b.env_id
+
+
+@pytest.mark.parametrize("env", ["cartpole", "hopper"])
+def test_minari_round_trip(minari_root, env):
+    """demos -> a Minari dataset the test makes -> demos: every array identical (Discrete
+    and Box actions; terminated and time-limit-truncated episodes)."""
+    from continuous.demos import demos_from_minari, demos_to_minari
+
+    spec = env_spec(env)
+    torch.manual_seed(0)
+    demos = Demonstrations.from_policy(make_policy(spec), spec, 3, seed=0)
+    where = demos_to_minari(demos, f"test/{env}/expert-v0")
+    assert where.is_relative_to(minari_root)
+    back = demos_from_minari(f"test/{env}/expert-v0")  # by id, in the local root
+    _assert_same(demos, back)
+    _assert_same(demos, demos_from_minari(where, env))  # by path
+    assert demos_from_minari(where, n_episodes=2).n_trajectories == 2
+    # Minari's own reader sees the same episodes
+    import minari
+
+    ds = minari.load_dataset(f"test/{env}/expert-v0")
+    assert ds.total_episodes == 3 and ds.total_steps == demos.observations.shape[0]
+    ep = next(ds.iterate_episodes([1]))
+    b = demos.episode_boundaries
+    np.testing.assert_array_equal(ep.observations[:-1], demos.observations[b[1]:b[2]])
+    with pytest.raises(ValueError, match="already exists"):
+        demos_to_minari(demos, f"test/{env}/expert-v0")
+
+
+def test_minari_cli_round_trip_of_shipped_demos(minari_root, tmp_path, capsys):
+    from continuous.demos import main
+
+    main(["to-minari", "--env", "cartpole"])
+    assert "wail-ref/cartpole/expert-v0" in capsys.readouterr().out
+    meta = json.loads((minari_root / "wail-ref" / "cartpole" / "expert-v0" / "data" /
+                       "metadata.json").read_text())
+    stats = json.loads((shipped_demos_path("cartpole").parent / "stats.json").read_text())
+    assert meta["ref_max_score"] == stats["expert_return"]["mean"]
+    out = tmp_path / "back.npz"
+    main(["from-minari", "wail-ref/cartpole/expert-v0", "--out", str(out)])
+    _assert_same(load_demos(shipped_demos_path("cartpole")), load_demos(out, "cartpole"))
+
+
+def _foreign_dataset(dataset_id, obs_dim, n_act, env=None):
+    """A Minari dataset made as another tool would: 2 episodes, given spaces."""
+    import gymnasium as gym
+    import minari
+    from minari.data_collector.episode_buffer import EpisodeBuffer
+
+    rng = np.random.default_rng(0)
+    bufs = [EpisodeBuffer(id=k, observations=rng.normal(size=(6, obs_dim)).astype(np.float32),
+                          actions=rng.integers(0, n_act, 5), rewards=np.ones(5),
+                          terminations=np.array([0, 0, 0, 0, 1], bool),
+                          truncations=np.zeros(5, bool)) for k in range(2)]
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return minari.create_dataset_from_buffers(
+            dataset_id, bufs, env=env,
+            observation_space=gym.spaces.Box(-np.inf, np.inf, (obs_dim,), np.float32),
+            action_space=gym.spaces.Discrete(n_act))
+
+
+def test_minari_dataset_checked_against_the_env(minari_root, capsys, tmp_path):
+    from continuous.demos import demos_from_minari, demos_to_minari, main
+
+    _foreign_dataset("other/five-v0", 5, 2)
+    with pytest.raises(ValueError, match="observations have dimension 5, CartPole-v1 has 4"):
+        demos_from_minari("other/five-v0", "cartpole")
+    with pytest.raises(ValueError, match="records no environment; pass env"):
+        demos_from_minari("other/five-v0")
+    _foreign_dataset("other/three-actions-v0", 4, 3)
+    with pytest.raises(ValueError, match=r"actions must lie in \[0, 2\)"):
+        demos_from_minari("other/three-actions-v0", "cartpole")
+    _foreign_dataset("other/four-v0", 4, 2)  # the right dimensions: read, labelled CartPole
+    assert demos_from_minari("other/four-v0", "cartpole").env_id == "CartPole-v1"
+    _foreign_dataset("other/acrobot-v0", 6, 3, env="Acrobot-v1")
+    with pytest.raises(ValueError, match="recorded on 'Acrobot-v1', not 'CartPole-v1'"):
+        demos_from_minari("other/acrobot-v0", "cartpole")
+    with pytest.raises(FileNotFoundError, match=r"no local Minari dataset 'D4RL/door/human-v2'.*"
+                                                r"nothing is downloaded"):
+        demos_from_minari("D4RL/door/human-v2")
+    # a demo file of the wrong dimension is refused before anything is written
+    spec = env_spec("cartpole")
+    d = Demonstrations.from_policy(make_policy(spec), spec, 1, seed=0)
+    bad = Demonstrations(np.zeros((d.observations.shape[0], 5), np.float32), d.actions,
+                         d.rewards, d.episode_boundaries, d.terminated,
+                         np.zeros((1, 5), np.float32), d.env_id)
+    with pytest.raises(ValueError, match="observations have dimension 5, CartPole-v1 has 4"):
+        demos_to_minari(bad, "x/bad-v0")
+    assert not (minari_root / "x").exists()
+    save_demos(bad, tmp_path / "bad.npz")
+    with pytest.raises(SystemExit) as e:
+        main(["to-minari", "--demo-file", str(tmp_path / "bad.npz")])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "dimension 5" in err and "\n" not in err
