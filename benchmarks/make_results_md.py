@@ -137,7 +137,7 @@ if load("bench_continuous_imitation_walker.json") is not None:
 d = load("bench_continuous.json")
 # ---------------------------------------------------------------- shipped experts
 out.append("\n## Shipped experts and demonstrations\n")
-out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK`, "
+out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped`, "
            "which also writes `expert_policy.pt` and `demos.npz`). Returns are over 50 episodes of the "
            "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
            "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
@@ -160,7 +160,7 @@ if rows:
     out.extend(rows)
     out.append("")
 else:
-    out.append(todo("the shipped experts", "python -m continuous.expert --env hopper"))
+    out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
 
 out.append("\n## Training throughput (Hopper-v5)\n")
 out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous --env hopper`. File: "
