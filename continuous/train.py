@@ -92,14 +92,17 @@ from continuous.envs import (
     resolve_env_id,
     short_name,
 )
-from continuous.networks import ScalarNet, ValueNet, make_policy
+from continuous.networks import ScalarNet, ValueNet, input_layer, make_policy
 from continuous.rewards import (
     FeatureScaler,
+    FrozenReward,
     demo_samples,
     expert_diameter,
     gail_discriminator_loss,
     gail_reward,
+    ground_cost,
     policy_rewards,
+    random_reference_features,
     reward_inputs,
     rollout_samples,
     wail_dual_objective,
@@ -107,7 +110,7 @@ from continuous.rewards import (
 from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
 
-ALGOS = ("wail", "gail", "bc")
+ALGOS = ("wail", "gail", "bc", "rl")
 
 
 @dataclass
@@ -126,7 +129,7 @@ class TrainConfig:
     """Task: short name (hopper, walker, halfcheetah, reacher, cartpole, acrobot, mountaincar,
     ...) or a gymnasium id."""
     algo: str = "wail"
-    """wail | gail | bc."""
+    """wail | gail | bc | rl (TRPO on a frozen learned reward, see reward_from)."""
     demos: int = 1
     """Number of expert trajectories used (the first N of the demo file)."""
     steps: int | None = None
@@ -183,14 +186,20 @@ class TrainConfig:
     reward_minibatch: int = 512
     """Policy and expert samples per reward minibatch (the cost matrix is this squared)."""
     standardize: bool = True
-    """Standardise [s, a] by the expert's mean and std before the ground cost and the reward
-    net."""
+    """Standardise [s, a] before the ground cost and the reward net: centre on the expert's
+    mean, divide by max(expert std, random-action std) per feature (continuous.rewards.
+    FeatureScaler)."""
+    reference_steps: int = 2000
+    """Uniform-random-action steps whose per-feature std floors the expert's in the feature
+    scaling (0 = expert std only); preprocessing, not counted in ``steps``."""
     absorbing: bool = True
     """Absorbing states for terminated episodes (DAC), so the reward's constant cannot pay the
     agent to survive or to fall; see continuous.rewards."""
     absorbing_cost: float = -1.0
-    """Ground cost between a real and the absorbing state-action (<0: the expert features'
-    diameter)."""
+    """Ground cost between a real and the absorbing state-action (<0: absorbing_cost_scale
+    times the expert features' diameter)."""
+    absorbing_cost_scale: float = 1.0
+    """Multiple of the expert diameter used as absorbing cost when absorbing_cost < 0."""
     bc_epochs: int | None = None
     """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC).
     Task-dependent."""
@@ -212,6 +221,10 @@ class TrainConfig:
     """Iterations between checkpoints."""
     progress: bool = True
     """Show a tqdm progress bar."""
+    reward_from: str = ""
+    """algo rl: a finished wail/gail RUN_DIR whose final learned reward is frozen and used as
+    the reward of a fresh, randomly initialised policy (no reward updates, no demonstrations),
+    or 'survival' (1 per step alive, 0 absorbed)."""
 
     def __post_init__(self):
         unset = [k for k in BASE_DEFAULTS if getattr(self, k) is None]
@@ -288,7 +301,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
     for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
-                 "entropy_weight"):
+                 "reference_steps", "entropy_weight"):
         if getattr(cfg, name) < 0:
             raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
     for name in ("epsilon", "reward_lr", "vf_lr", "bc_lr", "max_kl"):
@@ -296,6 +309,14 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
             raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
     if not (0 < cfg.gamma < 1 and 0 <= cfg.lam <= 1):
         raise ValueError(f"need 0 < gamma < 1 and 0 <= lam <= 1, got {cfg.gamma}, {cfg.lam}")
+    if cfg.algo == "rl":
+        if not cfg.reward_from:
+            raise ValueError("algo rl needs reward_from (a finished wail/gail run "
+                             "directory, or 'survival')")
+        if cfg.bc_init_epochs:
+            raise ValueError("algo rl trains a fresh policy: bc_init_epochs must be 0")
+    elif cfg.reward_from:
+        raise ValueError(f"reward_from is only used with algo rl, not {cfg.algo!r}")
     mem = _physical_memory_bytes()
     need = REWARD_STEP_BYTES_PER_PAIR * float(cfg.reward_minibatch) ** 2
     if cfg.algo == "wail" and mem is not None and need > mem:
@@ -394,20 +415,35 @@ class Trainer:
         torch.set_num_threads(1)
         self.spec = env_spec(cfg.env)
         demo_file = demo_path(cfg)
+        self.frozen: FrozenReward | None = None
+        if cfg.algo == "rl":
+            self.frozen = (FrozenReward.survival() if cfg.reward_from == "survival"
+                           else FrozenReward.from_run(cfg.reward_from))
+            if self.frozen.absorbing != cfg.absorbing:
+                raise ValueError(f"absorbing={cfg.absorbing} but the reward of "
+                                 f"{cfg.reward_from} was learned with absorbing="
+                                 f"{self.frozen.absorbing}")
         self.demos = load_demos(demo_file, self.spec, cfg.demos)
         self.demo_file = demo_file
         seed_everything(cfg.seed)
-        self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init)
+        # no observation clipping: statistics updates are then exactly function-preserving
+        # (ObsNormalizer.set_stats with preserve; docs/algorithms/trpo.md)
+        self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init, obs_clip=None)
         self.value = ValueNet(self.spec.obs_dim)
-        self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr)
+        # foreach: the same numbers as the default loop, fewer kernel launches
+        self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr, foreach=True)
         d_feat = self.spec.obs_dim + self.spec.act_dim
         self.reward_net = ScalarNet(d_feat + 1)
-        self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr)
+        self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr,
+                                     foreach=True)
         self.expert = demo_samples(self.demos, self.spec, cfg.absorbing)
-        self.scaler = (FeatureScaler.from_samples(self.expert) if cfg.standardize
+        reference = (random_reference_features(self.spec, cfg.reference_steps, cfg.seed)
+                     if cfg.standardize and cfg.reference_steps > 1 else None)
+        self.scaler = (FeatureScaler.from_samples(self.expert, reference) if cfg.standardize
                        else FeatureScaler.identity(d_feat))
-        self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0
-                               else expert_diameter(self.expert, self.scaler))
+        self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0 else
+                               cfg.absorbing_cost_scale * expert_diameter(self.expert,
+                                                                          self.scaler))
         self.obs_rms = RunningMeanStd(self.spec.obs_dim)
         self.ret_rms = RunningMeanStd(1)
         self.ret_acc = np.zeros(cfg.n_envs)
@@ -419,9 +455,15 @@ class Trainer:
         if cfg.algo == "bc" or cfg.bc_init_epochs > 0:
             # BC sees only expert states: normalise by their statistics
             self.obs_rms.update(self.demos.observations)
-            self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var,
-                                             self.obs_rms.count)
+            self._set_obs_stats()
         self.wall_time = 0.0
+
+    def _set_obs_stats(self) -> None:
+        """Copy ``obs_rms`` into the policy, re-parameterising the first layers of the policy
+        and the value net so that neither function changes (the trust region stays intact)."""
+        self.policy.normalizer.set_stats(
+            self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count,
+            preserve=(input_layer(self.policy), input_layer(self.value)))
 
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
@@ -482,6 +524,8 @@ class Trainer:
         return self.sampler.total_steps if self.sampler else 0
 
     def _reward_fn(self):
+        if self.frozen is not None:
+            return self.frozen
         net, scaler, algo = self.reward_net, self.scaler, self.cfg.algo
 
         def fn(feat, absorbing):
@@ -490,10 +534,9 @@ class Trainer:
 
         return fn
 
-    def adversarial_iteration(self) -> dict:
-        """Sample, update the reward, take a TRPO step; returns the iteration's metrics."""
+    def _reward_step(self, batch) -> dict:
+        """``reward_steps`` Adam steps on the reward (WAIL dual ascent / GAIL logistic loss)."""
         cfg, spec = self.cfg, self.spec
-        batch = self.sampler.collect(self.policy, cfg.steps_per_env)
         m: dict = {}
         source = rollout_samples(batch, spec, cfg.absorbing)
         for _ in range(cfg.reward_steps):
@@ -501,7 +544,8 @@ class Trainer:
             ys = self.expert.sample(cfg.reward_minibatch)
             if cfg.algo == "wail":
                 obj = wail_dual_objective(self.reward_net, xs, ys, self.scaler, cfg.epsilon,
-                                          cfg.regularization, self.absorbing_cost)
+                                          cfg.regularization, self.absorbing_cost,
+                                          truncate=cfg.absorbing)
                 loss = -obj
             else:
                 loss = gail_discriminator_loss(self.reward_net, xs, ys, self.scaler)
@@ -514,10 +558,20 @@ class Trainer:
             if cfg.algo == "wail":
                 m["wail/dual_objective"] = float(-loss)
                 m["wail/potential_gap"] = float(r_t.mean() - r_s.mean())
+                m.update(self._wail_split_metrics(xs, ys, r_s, r_t))
             else:
                 m["gail/disc_loss"] = float(loss)
                 m["gail/policy_acc"] = float((r_s > 0).float().mean())
                 m["gail/expert_acc"] = float((r_t < 0).float().mean())
+        return m
+
+    def adversarial_iteration(self) -> dict:
+        """Sample, update the reward, take a TRPO step; returns the iteration's metrics."""
+        cfg, spec = self.cfg, self.spec
+        batch = self.sampler.collect(self.policy, cfg.steps_per_env)
+        m: dict = {}
+        if self.frozen is None:
+            m.update(self._reward_step(batch))
         rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
                                                   cfg.absorbing)
         m["reward/mean"] = float(rewards.mean())
@@ -538,7 +592,7 @@ class Trainer:
             cfg.max_kl, cfg.damping, cfg.vf_epochs, cfg.vf_minibatch, fvp_stride=cfg.fvp_stride,
         )
         self.obs_rms.update(batch.obs.reshape(-1, spec.obs_dim))
-        self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count)
+        self._set_obs_stats()
         self.recent_returns = (self.recent_returns + list(batch.episode_returns))[-20:]
         m.update({
             "train/episode_return": float(np.mean(self.recent_returns))
@@ -554,6 +608,33 @@ class Trainer:
             "value/explained_variance": upd.explained_variance,
         })
         return m
+
+    def _wail_split_metrics(self, xs, ys, r_s, r_t) -> dict:
+        r"""The dual objective's real and absorbing parts, logged apart: absorbing masses of
+        the minibatch, the exact W1 between the *real* policy and expert samples (each
+        renormalised, same ground cost; POT's network simplex), the real-sample potential gap,
+        the gap between real policy samples and the absorbing state, and the fraction of
+        real pairs whose cost is truncated at twice the absorbing cost."""
+        import ot
+
+        out: dict = {"wail/abs_mass_policy": float(xs.absorbing.double().mean()),
+                     "wail/abs_mass_expert": float(ys.absorbing.double().mean())}
+        xr, yr = ~xs.absorbing, ~ys.absorbing
+        if xr.any() and yr.any():
+            sub = ground_cost(xs, ys, self.scaler, self.absorbing_cost,
+                              truncate=self.cfg.absorbing)[xr][:, yr]
+            a = np.full(int(xr.sum()), 1.0 / int(xr.sum()))
+            b = np.full(int(yr.sum()), 1.0 / int(yr.sum()))
+            out["wail/w1_real"] = float(ot.emd2(a, b, sub.numpy()))
+            out["wail/potential_gap_real"] = float(r_t[yr].mean() - r_s[xr].mean())
+            out["wail/cost_truncated_frac"] = (
+                float((sub >= 2.0 * self.absorbing_cost - 1e-12).double().mean())
+                if self.cfg.absorbing else 0.0)
+        if self.cfg.absorbing and xr.any():
+            r_abs = self.reward_net(reward_inputs(xs.features[:1] * 0, torch.ones(1, dtype=torch.bool),
+                                                  self.scaler))
+            out["wail/abs_potential_gap"] = float(r_s[xr].mean() - r_abs[0])
+        return out
 
     def bc_iteration(self, epochs: int) -> dict:
         """``epochs`` epochs of behaviour cloning."""
@@ -689,7 +770,7 @@ class Trainer:
         }
         if ref is None:
             results["note"] = "no shipped stats.json: normalized score unavailable"
-        atomic_torch_save({"policy": self.policy.state_dict(),
+        atomic_torch_save({"policy": self.policy.state_dict(), "obs_clip": None,
                            "reward_net": self.reward_net.state_dict(),
                            "scaler": {"mean": self.scaler.mean, "std": self.scaler.std},
                            "env_id": self.spec.env_id, "algo": cfg.algo},

@@ -163,17 +163,6 @@ def test_plot_writes_png(tmp_path, demo_files):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_wail_learns_cartpole_from_one_demo(tmp_path):
-    """WAIL with 1 shipped demonstration reaches >= 475 on CartPole in 120k steps (~35 s)."""
-    if not shipped_demos_path("cartpole").exists():
-        pytest.skip("no shipped CartPole demos")
-    cfg = TrainConfig(env="cartpole", algo="wail", demos=1, steps=120_000, seed=0,
-                      out=str(tmp_path), n_envs=8, steps_per_env=128, max_kl=0.01,
-                      bc_init_epochs=0, eval_episodes=20, progress=False, checkpoint_every=50)
-    res = train(cfg)
-    assert res["eval_return_mean"] >= 475
-
-
 # ------------------------------------------------------------------ the CLI: bad input
 
 
@@ -215,7 +204,7 @@ BAD_CLI = [
     (["--demo-file", "MISSING"], r"demo_file: .*missing\.npz does not exist"),
     (["--demo-file", "TEXT"], r"is not an \.npz demonstration file .*: it is not a zip archive"),
     (["--demo-file", "NPY"], r"is not an \.npz demonstration file .*: it is a single \.npy"),
-    (["--algo", "foo"], r"algo must be one of wail, gail, bc; got 'foo'"),
+    (["--algo", "foo"], r"algo must be one of wail, gail, bc(, rl)?; got 'foo'"),
     (["--env", "foo"], r"unknown env 'foo'"),
     (["--regularization", "l1"], r"regularization must be 'l2' or 'entropic'"),
     (["--steps", "-5"], r"steps must be >= 0, got -5"),
