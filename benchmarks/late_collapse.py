@@ -10,7 +10,7 @@ then decayed (final normalised score 0.666), while GAIL held 500 on three seeds.
 on CartPole (``TASK_DEFAULTS``, 200k steps, monitoring every 5 iterations with 5 deterministic
 episodes) for several seeds under each candidate cause's remedy:
 
-* ``base``: the defaults;
+* ``base``: the CartPole defaults before this study (reward lr 3e-4; now 1e-4);
 * ``lr1e-4``: reward learning rate 3e-4 → 1e-4 (the potential follows minibatch noise less once
   the measures match);
 * ``ent0.01``: entropy weight λ = 0.01 (Eq. (policy_gradient)'s causal-entropy term, against
@@ -33,7 +33,7 @@ import numpy as np
 from benchmarks._machine import RESULTS_DIR, write_result
 from continuous.train import TASK_DEFAULTS, TrainConfig, train
 
-CONFIGS = {"base": {}, "lr1e-4": {"reward_lr": 1e-4}, "ent0.01": {"entropy_weight": 0.01}}
+CONFIGS = {"base": {"reward_lr": 3e-4}, "lr1e-4": {"reward_lr": 1e-4}, "ent0.01": {"entropy_weight": 0.01}}
 
 
 def _run_dir(out: Path, name: str, seed: int) -> Path | None:

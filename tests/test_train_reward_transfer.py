@@ -109,7 +109,7 @@ def test_wail_imitates_cartpole_beyond_survival(tmp_path):
     reward (measured: WAIL 0.651 / 0.613, survival 0.506 / 0.531 on seeds 0 / 1; GAIL 0.59)."""
     kw = dict(env="cartpole", demos=1, steps=30_000, seed=0, n_envs=8, steps_per_env=128,
               max_kl=0.01, bc_init_epochs=0, eval_episodes=10, progress=False,
-              checkpoint_every=50)
+              checkpoint_every=50, reward_lr=3e-4)  # the rate the numbers were measured at
     res_w = train(TrainConfig(algo="wail", out=str(tmp_path / "w"), **kw))
     train(TrainConfig(algo="rl", reward_from="survival", out=str(tmp_path / "s"), **kw))
     assert res_w["eval_return_mean"] >= 475
