@@ -32,7 +32,15 @@ ENV_IDS: dict[str, str] = {
     "cartpole": "CartPole-v1",
     "acrobot": "Acrobot-v1",
     "mountaincar": "MountainCar-v0",
+    "finite-garnet": "wail_ref/FiniteGarnet-v0",
 }
+
+# A finite MDP of wail_ref as a gymnasium task (continuous.finite_env); registered by name, so
+# that the module is imported only when the env is made. The time limit is
+# finite_env.default_time_limit(0.9): the episode is cut with probability 1 - gamma per step.
+if "wail_ref/FiniteGarnet-v0" not in gym.registry:
+    gym.register("wail_ref/FiniteGarnet-v0", entry_point="continuous.finite_env:finite_garnet_env",
+                 max_episode_steps=175)
 
 #: Tasks whose episodes end early when the agent becomes unhealthy (termination = failure).
 #: Classic-control Acrobot and MountainCar end on success instead; CartPole ends on failure.

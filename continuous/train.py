@@ -125,7 +125,9 @@ class TrainConfig:
     log_std_init: float = -0.5
     """Initial log std of the Gaussian policy."""
     entropy_weight: float = 0.0
-    """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s)."""
+    """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s). Per step, so it
+    is the MaxEnt temperature; wail_ref's entropy_weight lambda corresponds to
+    lambda / (1 - gamma) here (wail_ref.temperature_for; continuous.learners converts)."""
     scale_rewards: bool = True
     """Divide learned rewards by the running std of the discounted return (positive scaling:
     the optimal policy is unchanged)."""
@@ -183,6 +185,11 @@ TASK_DEFAULTS: dict[str, dict] = {
                            max_kl=0.01, bc_init_epochs=0),
     "HalfCheetah-v5": dict(epsilon=0.001),
     "Reacher-v5": dict(epsilon=0.001),
+    # a finite MDP (continuous.finite_env): the MDP's discount, the tabular one-hot metric
+    # (no standardisation), random initial policy
+    "wail_ref/FiniteGarnet-v0": dict(gamma=0.9, standardize=False, bc_init_epochs=0, n_envs=8,
+                                     steps_per_env=128, steps=200_000, max_kl=0.01,
+                                     reward_minibatch=256, entropy_weight=0.1),
 }
 
 
@@ -206,7 +213,11 @@ def normalized_score(ret: float, ref: dict | None) -> float | None:
 class Trainer:
     """State of one run; :meth:`run` executes it (see module docstring)."""
 
-    def __init__(self, cfg: TrainConfig, run_dir: Path):
+    def __init__(self, cfg: TrainConfig, run_dir: Path | None, demos=None, reward_fn=None):
+        """``demos``: in-memory :class:`~continuous.demos.Demonstrations` instead of the file;
+        ``reward_fn``: a fixed reward ``(features, absorbing) -> (B,) array`` for the policy
+        step instead of the learned one (the reward steps still run, unused). Both are hooks
+        of :mod:`continuous.learners`; the CLI passes neither."""
         if cfg.algo not in ALGOS:
             raise ValueError(f"algo must be one of {ALGOS}, got {cfg.algo!r}")
         if cfg.regularization not in ("l2", "entropic"):
@@ -229,13 +240,18 @@ class Trainer:
         torch.set_num_threads(1)
         self.spec = env_spec(cfg.env)
         demo_file = Path(cfg.demo_file) if cfg.demo_file else shipped_demos_path(cfg.env)
-        if not demo_file.exists():
+        if demos is not None:
+            demos.check_spec(self.spec)
+            demo_file = None
+        elif not demo_file.exists():
             raise FileNotFoundError(
                 f"no demonstrations for {self.spec.env_id} at {demo_file}: train and export an "
                 f"expert first with `python -m continuous.expert --env {cfg.env}` or pass "
                 "--demo-file"
             )
-        self.demos = load_demos(demo_file, self.spec, cfg.demos)
+        self.demos = (demos.first(cfg.demos) if demos is not None
+                      else load_demos(demo_file, self.spec, cfg.demos))
+        self.fixed_reward = reward_fn
         self.demo_file = demo_file
         seed_everything(cfg.seed)
         self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init)
@@ -317,6 +333,8 @@ class Trainer:
         return self.sampler.total_steps if self.sampler else 0
 
     def _reward_fn(self):
+        if self.fixed_reward is not None:
+            return self.fixed_reward
         net, scaler, algo = self.reward_net, self.scaler, self.cfg.algo
 
         def fn(feat, absorbing):
