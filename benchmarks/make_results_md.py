@@ -141,12 +141,14 @@ out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m co
            "which also writes `expert_policy.pt` and `demos.npz`). Returns are over 50 episodes of the "
            "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
            "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
-           "(Fujimoto et al. 2018, 1000-step episodes, the horizon used here).\n")
+           "(Fujimoto et al. 2018, 1000-step episodes, the horizon used here); finite-garnet's are over 1000 "
+           "episodes of its stochastic exact expert (its `stats.json` also has the exact returns).\n")
 rows = []
 for sp in sorted((ROOT / "continuous" / "data").glob("*/stats.json")):
     st = json.loads(sp.read_text())
     er, rr, pub = st.get("expert_return", {}), st.get("random_return", {}), st.get("published", {})
     how = ("**scripted** controller, not trained (reason in `stats.json`)") if st.get("scripted") else (
+        "**exact** soft-optimal policy (`wail_ref.soft_value_iteration`), not trained") if st.get("exact") else (
         f"TRPO, {f(st.get('training_steps_total'))} steps"
         + (f" (policy after {f(st.get('policy_steps'))})" if st.get("policy_steps") not in (None, st.get("training_steps_total")) else "")
         + ("" if st.get("training_finished", True) else ", stopped early"))
@@ -372,6 +374,11 @@ for name, cap in (("tabular_scores.png", "normalised score vs N (Fig. 2 analogue
                   ("tabular_rewards.png", "WAIL potential vs GAIL −log D (Fig. 3 analogue)")):
     if (FIG / name).exists():
         out.append(f"\n![{cap}](figures/{name})\n")
+
+# ---------------------------------------------------------------- issue 13: the finite-MDP checks
+from benchmarks.results_finite_mdp import section as finite_mdp_section  # noqa: E402
+
+out.extend(finite_mdp_section(load("bench_finite_mdp.json"), f, machine, todo))
 
 # ---------------------------------------------------------------- notebook figures
 out.append("\n## Figures from the notebooks\n")

@@ -21,10 +21,10 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 DOCS = [*sorted((ROOT / "docs").rglob("*.md")), ROOT / "README.md"]
 
 
-def test_there_are_six_tutorials():
+def test_there_are_seven_tutorials():
     names = [p.stem for p in NOTEBOOKS]
-    assert len(names) == 6, names
-    assert [n[:2] for n in names] == ["01", "02", "03", "04", "05", "06"]
+    assert len(names) == 7, names
+    assert [n[:2] for n in names] == ["01", "02", "03", "04", "05", "06", "07"]
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
