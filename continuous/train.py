@@ -169,7 +169,9 @@ class TrainConfig:
     log_std_init: float = -0.5
     """Initial log std of the Gaussian policy."""
     entropy_weight: float = 0.0
-    """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s)."""
+    """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s). Per step, so it
+    is the MaxEnt temperature; wail_ref's entropy_weight lambda corresponds to
+    lambda / (1 - gamma) here (wail_ref.temperature_for; continuous.learners converts)."""
     scale_rewards: bool = True
     """Divide learned rewards by the running std of the discounted return (positive scaling:
     the optimal policy is unchanged)."""
@@ -260,6 +262,11 @@ TASK_DEFAULTS: dict[str, dict] = {
                            max_kl=0.01, bc_init_epochs=0),
     "HalfCheetah-v5": dict(epsilon=0.001),
     "Reacher-v5": dict(epsilon=0.001),
+    # a finite MDP (continuous.finite_env): the MDP's discount, the tabular one-hot metric
+    # (no standardisation), random initial policy
+    "wail_ref/FiniteGarnet-v0": dict(gamma=0.9, standardize=False, bc_init_epochs=0, n_envs=8,
+                                     steps_per_env=128, steps=200_000, max_kl=0.01,
+                                     reward_minibatch=256, entropy_weight=0.1),
 }
 
 
@@ -436,12 +443,15 @@ class _StopSignals:
 class Trainer:
     """State of one run; :meth:`run` executes it (see module docstring)."""
 
-    def __init__(self, cfg: TrainConfig, run_dir: Path):
+    def __init__(self, cfg: TrainConfig, run_dir: Path | None, demos=None, reward_fn=None):
+        """``demos``: in-memory :class:`~continuous.demos.Demonstrations` instead of the file;
+        ``reward_fn``: a fixed reward ``(features, absorbing) -> (B,) array`` for the policy
+        step instead of the learned one (the reward steps still run, unused). Both are hooks
+        of :mod:`continuous.learners`; the CLI passes neither."""
         check_config(cfg)
         self.cfg, self.run_dir = cfg, run_dir
         torch.set_num_threads(1)
         self.spec = env_spec(cfg.env)
-        demo_file = demo_path(cfg)
         self.frozen: FrozenReward | None = None
         if cfg.algo == "rl":
             self.frozen = (FrozenReward.survival() if cfg.reward_from == "survival"
@@ -450,7 +460,14 @@ class Trainer:
                 raise ValueError(f"absorbing={cfg.absorbing} but the reward of "
                                  f"{cfg.reward_from} was learned with absorbing="
                                  f"{self.frozen.absorbing}")
-        self.demos = load_demos(demo_file, self.spec, cfg.demos)
+        if demos is not None:
+            demos.check_spec(self.spec)
+            demo_file = None
+            self.demos = demos.first(cfg.demos)
+        else:
+            demo_file = demo_path(cfg)
+            self.demos = load_demos(demo_file, self.spec, cfg.demos)
+        self.fixed_reward = reward_fn
         # the expert pairs the learner sees (k = 1: all of them, weight 1)
         self.demo_subsample = subsample_demos(self.demos, cfg.demo_subsample, cfg.seed)
         self.demo_file = demo_file
@@ -520,8 +537,9 @@ class Trainer:
 
     @functools.cached_property
     def demo_sha256(self) -> str:
-        """SHA-256 of the demonstration file (stored in checkpoints; resume checks it)."""
-        return file_sha256(self.demo_file)
+        """SHA-256 of the demonstration file (stored in checkpoints; resume checks it);
+        ``"in-memory"`` for demonstrations passed to the constructor."""
+        return "in-memory" if self.demo_file is None else file_sha256(self.demo_file)
 
     def load_state_dict(self, st: dict) -> None:
         """Restore :meth:`state_dict`."""
@@ -554,6 +572,8 @@ class Trainer:
         return self.sampler.total_steps if self.sampler else 0
 
     def _reward_fn(self):
+        if self.fixed_reward is not None:
+            return self.fixed_reward
         if self.frozen is not None:
             return self.frozen
         net, scaler, algo = self.reward_net, self.scaler, self.cfg.algo
@@ -796,7 +816,7 @@ class Trainer:
             "eval_length_mean": float(np.mean(ev.lengths)),
             "normalized_score": normalized_score(ev.mean, ref),
             "reference": ref,
-            "demo_file": package_relative(self.demo_file),
+            "demo_file": None if self.demo_file is None else package_relative(self.demo_file),
             "demo_return_mean": float(np.mean(self.demos.returns)),
         }
         if ref is None:
