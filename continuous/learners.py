@@ -45,7 +45,7 @@ from continuous.demos import Demonstrations
 from continuous.envs import EnvSpec, resolve_env_id
 from continuous.finite_env import env_id_for, finite_mdp_of, policy_table
 from continuous.rewards import FeatureScaler, reward_inputs, sa_features
-from continuous.train import TASK_DEFAULTS, TrainConfig, Trainer
+from continuous.train import BASE_DEFAULTS, TASK_DEFAULTS, TrainConfig, Trainer
 from wail_ref import FiniteMDP, Trajectories, temperature_for
 
 __all__ = ["BC", "GAIL", "WAIL", "LearnedReward", "NeuralLearnerResult", "fit_potential", "soft_rl"]
@@ -172,7 +172,7 @@ def _config(algo: str, env_id: str, mdp: FiniteMDP | None, demos: Demonstrations
         kw.update(gamma=mdp.gamma, standardize=False, bc_init_epochs=0)
     kw.update(extra)
     kw.update({k: v for k, v in fields.items() if v is not None})
-    gamma = kw.get("gamma", TrainConfig.gamma)
+    gamma = kw.get("gamma", BASE_DEFAULTS["gamma"])
     if entropy_weight is not None:
         if entropy_weight < 0:
             raise ValueError(f"entropy_weight: must be >= 0, got {entropy_weight}")

@@ -94,7 +94,14 @@ COLUMNS = ("task", "env_id", "algo", "demos", "seed", "demo_subsample", "steps",
            "return_mean", "return_std", "episode_length", "normalized_score", "wall_time_s",
            "status", "error", "run_dir")
 
-_FIELD_TYPES: dict[str, type] = typing.get_type_hints(TrainConfig)
+def _base_type(t):
+    """``X`` for ``X | None`` (task-dependent fields default to None: the sweep sets values)."""
+    args = [a for a in typing.get_args(t) if a is not type(None)]
+    return args[0] if len(args) == 1 else t
+
+
+_FIELD_TYPES: dict[str, type] = {k: _base_type(t)
+                                 for k, t in typing.get_type_hints(TrainConfig).items()}
 
 
 class SweepConfigError(ValueError):

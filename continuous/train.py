@@ -146,7 +146,7 @@ class TrainConfig:
     steps_per_env: int | None = None
     """Steps per environment per iteration (batch = n_envs * steps_per_env; the paper's
     50000 is too large for a 1M-step budget). Task-dependent."""
-    gamma: float = 0.99
+    gamma: float | None = None
     """Discount factor (paper's TRPO table: 0.995 for MuJoCo with 2000-step episodes)."""
     lam: float = 0.97
     """GAE lambda (paper's tau)."""
@@ -168,7 +168,7 @@ class TrainConfig:
     """Value regression minibatch size."""
     log_std_init: float = -0.5
     """Initial log std of the Gaussian policy."""
-    entropy_weight: float = 0.0
+    entropy_weight: float | None = None
     """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s). Per step, so it
     is the MaxEnt temperature; wail_ref's entropy_weight lambda corresponds to
     lambda / (1 - gamma) here (wail_ref.temperature_for; continuous.learners converts)."""
@@ -186,9 +186,9 @@ class TrainConfig:
     measures match and 2 of 5 seeds lost a converged policy, benchmarks.late_collapse)."""
     reward_steps: int = 5
     """Reward (or discriminator) Adam steps per iteration (K)."""
-    reward_minibatch: int = 512
+    reward_minibatch: int | None = None
     """Policy and expert samples per reward minibatch (the cost matrix is this squared)."""
-    standardize: bool = True
+    standardize: bool | None = None
     """Standardise [s, a] before the ground cost and the reward net: centre on the expert's
     mean, divide by max(expert std, random-action std) per feature (continuous.rewards.
     FeatureScaler)."""
@@ -246,7 +246,8 @@ class TrainConfig:
 #: ``TASK_DEFAULTS`` does not override (the MuJoCo settings).
 BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=320, max_kl=0.02,
                                      epsilon=0.01, bc_epochs=2000, bc_init_epochs=200,
-                                     reward_lr=3e-4)
+                                     reward_lr=3e-4, gamma=0.99, entropy_weight=0.0,
+                                     reward_minibatch=512, standardize=True)
 
 #: Per-task values of task-dependent fields (used where the field is ``None``: not given).
 TASK_DEFAULTS: dict[str, dict] = {

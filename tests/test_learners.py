@@ -276,4 +276,4 @@ def test_bad_inputs_name_the_argument():
         continuous.WAIL(entropy_weight=-1.0).fit(mdp, demos)
     with pytest.raises(ValueError, match="reward: expected shape"):
         continuous.soft_rl(mdp, np.zeros((2, 2)), 0.1, steps=10)
-    assert dataclasses.is_dataclass(continuous.WAIL) and TrainConfig.gamma == 0.99
+    assert dataclasses.is_dataclass(continuous.WAIL) and TrainConfig(env='hopper').gamma == 0.99

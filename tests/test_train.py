@@ -525,5 +525,5 @@ def test_help_shows_each_default_once(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     out = " ".join(capsys.readouterr().out.split())
-    assert "(default: 0.02; cartpole 0.01, acrobot 0.01, mountaincar 0.01)" in out
+    assert "(default: 0.02; cartpole 0.01, acrobot 0.01, mountaincar 0.01, finite-garnet 0.01)" in out
     assert "(default: None)" not in out
