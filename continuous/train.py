@@ -314,7 +314,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
     for name in ("demos", "n_envs", "steps_per_env", "reward_steps", "reward_minibatch",
                  "vf_minibatch", "bc_minibatch", "eval_episodes", "checkpoint_every",
-                 "fvp_stride", "monitor_every"):
+                 "fvp_stride", "monitor_every", "demo_subsample"):
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
     for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
@@ -903,7 +903,9 @@ def train(cfg: TrainConfig, run_dir: Path | None = None) -> dict:
     atomic_write_json({"config": dataclasses.asdict(trainer.cfg), "env_id": trainer.spec.env_id,
                        "command": "python -m continuous.train " + shlex.join(sys.argv[1:]),
                        "absorbing_cost": trainer.absorbing_cost,
-                       "demo_file": str(trainer.demo_file), "demo_sha256": trainer.demo_sha256},
+                       "demo_file": None if trainer.demo_file is None
+                       else package_relative(trainer.demo_file),
+                       "demo_sha256": trainer.demo_sha256},
                       run_dir / "config.json", allow_nan=False)
     return {**trainer.run(), "run_dir": str(run_dir)}
 

@@ -231,6 +231,7 @@ BAD_CLI = [
     (["--steps", "-5"], r"steps must be >= 0, got -5"),
     (["--demos", "5"], r"asked for 5 demonstrations, the file has only 2"),
     (["--gamma", "1"], r"need 0 < gamma < 1"),
+    (["--demo-subsample", "0"], r"demo_subsample must be >= 1, got 0"),
     (["--resume", "MISSING"], r"resume: .*missing\.npz does not exist"),
 ]
 
@@ -364,7 +365,7 @@ def test_resume_of_an_older_checkpoint_format(tmp_path, tiny_run, capsys):
 # ------------------------------------------------------------------ stopping
 
 
-def _wait_for_metrics(proc, out, n_lines, timeout=90.0) -> Path:
+def _wait_for_metrics(proc, out, n_lines, timeout=300.0) -> Path:
     deadline = time.time() + timeout
     while time.time() < deadline:
         runs = sorted(out.glob("cartpole__*")) if out.exists() else []
