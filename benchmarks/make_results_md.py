@@ -232,8 +232,8 @@ def issue11_findings():
     d = load("issue11_reacher_mountaincar.json")
     if d is not None:
         out.append("### Reacher-v5 and MountainCar-v0 after the scaling fix, 1 demonstration\n")
-        out.append("Command: `python -m continuous.sweep continuous/sweeps/issue11_reacher_mountaincar.toml` (table copied "
-                   "to `benchmarks/results/issue11_reacher_mountaincar.json`). Budgets: the task defaults, MountainCar "
+        out.append("Command: `python -m continuous.sweep continuous/sweeps/issue11_reacher_mountaincar.toml` (its "
+                   "`sweep_results.json` and figure copied to `benchmarks/results/issue11_reacher_mountaincar.*`). Budgets: the task defaults, MountainCar "
                    "500k steps, Reacher 1M steps (the paper: 4M / 25M). Before the fix neither task trained (a feature "
                    "constant in the demos became a coordinate of size 1000).\n")
         out.append("| task | algo | seed | steps | return | normalised | status |")
@@ -241,6 +241,8 @@ def issue11_findings():
         for r in d["rows"]:
             out.append(f"| {r['task']} | {r['algo'].upper()} | {r['seed']} | {f(r.get('steps'))} | "
                        f"{f(r.get('return_mean'), 1)} | {f(r.get('normalized_score'))} | {r.get('status')} |")
+        if (RES / "issue11_reacher_mountaincar.png").exists():
+            out.append("\n![Reacher and MountainCar, normalised score](../benchmarks/results/issue11_reacher_mountaincar.png)\n")
 
 
 issue11_findings()
