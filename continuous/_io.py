@@ -228,3 +228,16 @@ def dataclass_from_args(cls, args: argparse.Namespace, **overrides):
             kw[f.name] = v
     kw.update(overrides)
     return cls(**kw)
+
+
+def fill_task_defaults(cfg, base: dict, per_task: dict) -> None:
+    """Set each task-dependent field of the config dataclass ``cfg`` that is still ``None`` to
+    ``per_task[env_id][name]``, else ``base[name]`` (``env_id`` resolved from ``cfg.env``).
+    The ``__post_init__`` of ``TrainConfig`` and ``ExpertConfig``: library and CLI alike."""
+    from continuous.envs import resolve_env_id
+
+    unset = [k for k in base if getattr(cfg, k) is None]
+    if unset:
+        task = per_task.get(resolve_env_id(cfg.env), {})
+        for k in unset:
+            setattr(cfg, k, task.get(k, base[k]))

@@ -52,6 +52,7 @@ from continuous._io import (
     check_fields,
     check_seed,
     dataclass_from_args,
+    fill_task_defaults,
     prepare_dir,
     rng_state,
     seed_everything,
@@ -149,11 +150,7 @@ class ExpertConfig:
     expert (not with --out-dir)."""
 
     def __post_init__(self):
-        unset = [k for k in BASE_DEFAULTS if getattr(self, k) is None]
-        if unset:
-            task = TASK_DEFAULTS.get(resolve_env_id(self.env), {})
-            for k in unset:
-                setattr(self, k, task.get(k, BASE_DEFAULTS[k]))
+        fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
 
 
 #: Values of the task-dependent ``ExpertConfig`` fields (``None`` there) for tasks that

@@ -77,6 +77,7 @@ from continuous._io import (
     check_seed,
     dataclass_from_args,
     file_sha256,
+    fill_task_defaults,
     prepare_dir,
     remove_orphan_tmp,
     rng_state,
@@ -235,11 +236,7 @@ class TrainConfig:
     (Sec. 5, about 50 pairs per trajectory) use 20 on 1000-step MuJoCo trajectories; 1 = all."""
 
     def __post_init__(self):
-        unset = [k for k in BASE_DEFAULTS if getattr(self, k) is None]
-        if unset:
-            task = TASK_DEFAULTS.get(resolve_env_id(self.env), {})
-            for k in unset:
-                setattr(self, k, task.get(k, BASE_DEFAULTS[k]))
+        fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
 
 
 #: Values of the task-dependent fields (``None`` in :class:`TrainConfig`) for every task that
