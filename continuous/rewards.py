@@ -361,7 +361,8 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
 
 @dataclass(frozen=True)
 class FrozenReward:
-    r"""A learned reward, frozen, for re-training a fresh policy on it (``--algo rl``).
+    r"""A learned reward as the policy step's reward function: the current reward net during
+    WAIL / GAIL training, or a frozen one for re-training a fresh policy on it (``--algo rl``).
 
     ``kind`` is ``"wail"`` (the potential :math:`r_w`), ``"gail"`` (:math:`-\log D =
     \operatorname{softplus}(-f)`) or ``"survival"`` (1 per real step, 0 in the absorbing state:

@@ -100,7 +100,6 @@ from continuous.rewards import (
     demo_samples,
     expert_diameter,
     gail_discriminator_loss,
-    gail_reward,
     ground_cost,
     policy_rewards,
     random_reference_features,
@@ -574,13 +573,8 @@ class Trainer:
             return self.fixed_reward
         if self.frozen is not None:
             return self.frozen
-        net, scaler, algo = self.reward_net, self.scaler, self.cfg.algo
-
-        def fn(feat, absorbing):
-            out = net(reward_inputs(feat, absorbing, scaler))
-            return (out if algo == "wail" else gail_reward(out)).numpy()
-
-        return fn
+        # the current reward net, evaluated the way a frozen one is (one route for both)
+        return FrozenReward(self.cfg.algo, self.reward_net, self.scaler, self.cfg.absorbing)
 
     def _reward_step(self, batch) -> dict:
         """``reward_steps`` Adam steps on the reward (WAIL dual ascent / GAIL logistic loss)."""
