@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks._machine import RESULTS_DIR, write_result
+from benchmarks.stability import monitored_returns, run_stability
 from continuous.train import TASK_DEFAULTS, TrainConfig, train
 
 CONFIGS = {"base": {"reward_lr": 3e-4}, "lr1e-4": {"reward_lr": 1e-4}, "ent0.01": {"entropy_weight": 0.01}}
@@ -43,21 +44,20 @@ def _run_dir(out: Path, name: str, seed: int) -> Path | None:
 
 
 def summarise(run_dir: Path) -> dict:
-    """Final score, best monitored score and how well the maximum is held, for one run."""
-    res = json.loads((run_dir / "results.json").read_text())
+    """Final score, best monitored score and how well the maximum is held, for one run
+    (:func:`benchmarks.stability.run_stability` plus the holding statistics)."""
+    st = run_stability(run_dir)
+    ev = monitored_returns(run_dir)
+    top = max(v for _, _, v in ev)
+    first = next(i for i, (_, _, v) in enumerate(ev) if v == top)
     recs = [json.loads(ln) for ln in (run_dir / "metrics.jsonl").read_text().splitlines()
             if ln.strip()]
-    ev = [(r["iteration"], r["eval/return_mean"]) for r in recs
-          if r.get("eval/return_mean") is not None]
-    ref = res["reference"]
-    top = max(v for _, v in ev)
-    first = next(i for i, (_, v) in enumerate(ev) if v == top)
-    held = float(np.mean([v == top for _, v in ev[first:]]))
-    norm = (top - ref["random"]) / (ref["expert"] - ref["random"])
-    return {"run": run_dir.name, "seed": res["seed"], "final": res["normalized_score"],
-            "best_monitored": norm, "final_minus_best": res["normalized_score"] - norm,
-            "first_best_iteration": ev[first][0], "held_fraction_after_first_best": held,
-            "monitor_returns": [v for _, v in ev],
+    res = json.loads((run_dir / "results.json").read_text())
+    return {"run": st["run"], "seed": st["seed"], "final": st["final"],
+            "best_monitored": st["best_monitored"], "final_minus_best": st["final_minus_best"],
+            "first_best_iteration": st["best_iteration"],
+            "held_fraction_after_first_best": float(np.mean([v == top for _, _, v in ev[first:]])),
+            "monitor_returns": [v for _, _, v in ev],
             "final_entropy": recs[-1]["trpo/entropy"], "iterations": res["iterations"]}
 
 

@@ -24,16 +24,22 @@ from pathlib import Path
 from benchmarks._machine import RESULTS_DIR, write_result
 
 
-def run_stability(run_dir: Path) -> dict | None:
-    """The stability record of one run, or ``None`` when it has no monitoring evaluations."""
-    res = json.loads((run_dir / "results.json").read_text())
-    ref = res.get("reference")
+def monitored_returns(run_dir: Path) -> list[tuple[int, int, float]]:
+    """(iteration, steps, deterministic return) of every monitoring evaluation of a run."""
     evals = []
     for ln in (run_dir / "metrics.jsonl").read_text().splitlines():
         if ln.strip():
             rec = json.loads(ln)
             if rec.get("eval/return_mean") is not None:
                 evals.append((rec["iteration"], rec["steps"], rec["eval/return_mean"]))
+    return evals
+
+
+def run_stability(run_dir: Path) -> dict | None:
+    """The stability record of one run, or ``None`` when it has no monitoring evaluations."""
+    res = json.loads((run_dir / "results.json").read_text())
+    ref = res.get("reference")
+    evals = monitored_returns(run_dir)
     if not evals or ref is None or ref["expert"] == ref["random"]:
         return None
 
