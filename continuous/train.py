@@ -235,6 +235,8 @@ class TrainConfig:
     (Sec. 5, about 50 pairs per trajectory) use 20 on 1000-step MuJoCo trajectories; 1 = all."""
 
     def __post_init__(self):
+        if self.algo == "rl" and self.bc_init_epochs is None:
+            self.bc_init_epochs = 0  # algo rl trains a fresh policy: no BC initialisation
         fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
 
 

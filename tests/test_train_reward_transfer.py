@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from continuous.rewards import FrozenReward, reward_inputs
-from continuous.train import TrainConfig, Trainer, train
+from continuous.train import TrainConfig, Trainer, check_config, train
 
 TINY = dict(env="cartpole", n_envs=2, steps_per_env=64, steps=256, eval_episodes=2,
             bc_init_epochs=0, progress=False, max_kl=0.01)
@@ -63,6 +63,14 @@ def test_survival_reward_is_one_per_real_step():
     fr = FrozenReward.survival()
     r = fr(torch.zeros(3, 4), torch.tensor([False, True, False]))
     np.testing.assert_array_equal(r, [1.0, 0.0, 1.0])
+
+
+def test_rl_defaults_to_no_bc_initialisation_on_every_task():
+    # MuJoCo's task default is 200 BC epochs; a fresh policy must not need --bc-init-epochs 0
+    for env in ("hopper", "walker", "cartpole"):
+        cfg = check_config(TrainConfig(env=env, algo="rl", reward_from="survival"))
+        assert cfg.bc_init_epochs == 0
+    assert TrainConfig(env="hopper", algo="wail").bc_init_epochs == 200
 
 
 @pytest.mark.parametrize("kw,match", [
