@@ -279,7 +279,7 @@ class WAIL:
                 rt[I_t], rt[J_t], c_ij, self.epsilon, self.regularization, a_t, b_t
             )
             (grad,) = torch.autograd.grad(obj, rt)
-            return -float(obj), -grad.numpy()
+            return -float(obj.detach()), -grad.numpy()
 
         res = minimize(
             neg,

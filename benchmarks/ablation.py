@@ -1,0 +1,192 @@
+"""Ablation table (issue 11, section 3): what drives the Hopper / Walker2d imitation result?
+
+Run from the repository root (seconds; reads committed run files only)::
+
+    python -m benchmarks.ablation                       # table + figure from committed runs
+    python -m benchmarks.ablation --collect runs/sweeps  # first copy finished sweep runs in
+
+Cells (1 demonstration with all its pairs, 1M steps, seeds 0-2, ``TASK_DEFAULTS`` otherwise):
+the defaults are the committed benchmark runs (``bench_continuous_imitation*.json``; their
+numerics are those of the ablation runs' code, checked bit-identical on a 2-iteration Hopper
+run), the others come from the sweeps ``continuous/sweeps/issue11_*.toml``: WAIL with the
+real-to-absorbing ground cost at 0.5x / 2x the expert's feature diameter or with absorbing
+states off, GAIL with absorbing states off, WAIL and GAIL without BC initialisation.
+
+``--collect DIR`` copies the small files of every *finished* run of ``DIR/{sweep}/runs/``
+(``config.json``, ``results.json``, ``metrics.jsonl``, ``final_model.pt``) into
+``benchmarks/results/issue11_ablation_runs/{sweep}/``. Per run the table records the final
+50-episode normalised score, the best monitored one, the episode length, and the late-training
+(last 20 iterations) means of the attribution metrics: the survival gap
+``wail/abs_potential_gap`` relative to the absorbing cost (1 = pinned at the Lipschitz bound),
+the policy's absorbing mass in the reward minibatch, and ``wail/w1_real``. Writes
+``benchmarks/results/issue11_ablation.json`` and ``issue11_ablation.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._machine import RESULTS_DIR, write_result
+from benchmarks.stability import run_stability
+
+RUNS = RESULTS_DIR / "issue11_ablation_runs"
+KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
+TAIL = 20  # iterations averaged for the late-training attribution metrics
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One ablation cell: where its runs are and which settings select them."""
+
+    label: str
+    task: str
+    algo: str
+    source: str  # a committed benchmark's name, or a sweep's (its TOML stem)
+    select: dict = field(default_factory=dict)  # config values a sweep run must have
+
+
+BENCH = {"hopper": "bench_continuous_imitation", "walker": "bench_continuous_imitation_walker"}
+CELLS = [
+    Cell("WAIL, absorbing cost 1x (default)", "hopper", "wail", BENCH["hopper"]),
+    Cell("WAIL, absorbing cost 0.5x", "hopper", "wail", "issue11_absorbing_cost",
+         {"absorbing_cost_scale": 0.5}),
+    Cell("WAIL, absorbing cost 2x", "hopper", "wail", "issue11_absorbing_cost",
+         {"absorbing_cost_scale": 2.0}),
+    Cell("WAIL, absorbing off", "hopper", "wail", "issue11_no_absorbing"),
+    Cell("WAIL, no BC init", "hopper", "wail", "issue11_no_bc_init"),
+    Cell("GAIL, absorbing on (default)", "hopper", "gail", BENCH["hopper"]),
+    Cell("GAIL, absorbing off", "hopper", "gail", "issue11_no_absorbing"),
+    Cell("GAIL, no BC init", "hopper", "gail", "issue11_no_bc_init"),
+    Cell("BC", "hopper", "bc", BENCH["hopper"]),
+    Cell("WAIL, absorbing cost 1x (default)", "walker", "wail", BENCH["walker"]),
+    Cell("WAIL, absorbing off", "walker", "wail", "issue11_no_absorbing"),
+    Cell("GAIL, absorbing on (default)", "walker", "gail", BENCH["walker"]),
+    Cell("GAIL, absorbing off", "walker", "gail", "issue11_no_absorbing"),
+    Cell("BC", "walker", "bc", BENCH["walker"]),
+]
+SWEEPS = sorted({c.source for c in CELLS if not c.source.startswith("bench_")})
+
+
+def collect(sweeps_dir: Path) -> list[Path]:
+    """Copy the small files of finished sweep runs into :data:`RUNS`; returns the new ones."""
+    new = []
+    for sweep in SWEEPS:
+        for rd in sorted((sweeps_dir / sweep / "runs").glob("*")):
+            if not (rd / "results.json").exists():
+                continue
+            dst = RUNS / sweep / rd.name
+            if (dst / "results.json").exists():
+                continue
+            dst.mkdir(parents=True, exist_ok=True)
+            for f in KEEP:
+                if (rd / f).exists():
+                    shutil.copy2(rd / f, dst / f)
+            new.append(dst)
+    return new
+
+
+def _cell_runs(cell: Cell) -> list[Path]:
+    if cell.source.startswith("bench_"):
+        data = json.loads((RESULTS_DIR / f"{cell.source}.json").read_text())
+        return [RESULTS_DIR / f"{cell.source}_runs" / Path(r["run_dir"]).name
+                for r in data["runs"] if r["algo"] == cell.algo]
+    out = []
+    for rd in sorted((RUNS / cell.source).glob(f"{cell.task}__{cell.algo}__*")):
+        cfg = json.loads((rd / "config.json").read_text())["config"]
+        if all(cfg.get(k) == v for k, v in cell.select.items()):
+            out.append(rd)
+    return out
+
+
+def summarise(rd: Path) -> dict:
+    """One run's scores and late-training attribution metrics."""
+    res = json.loads((rd / "results.json").read_text())
+    conf = json.loads((rd / "config.json").read_text())
+    recs = [json.loads(ln) for ln in (rd / "metrics.jsonl").read_text().splitlines()
+            if ln.strip()]
+    recs = [r for r in recs if "trpo/kl" in r]  # policy iterations (not BC-only records)
+    tail = recs[-TAIL:]
+
+    def tail_mean(key: str) -> float | None:
+        v = [r[key] for r in tail if r.get(key) is not None]
+        return float(np.mean(v)) if v else None
+
+    st = run_stability(rd) or {}
+    abs_cost = conf.get("absorbing_cost")
+    gap = tail_mean("wail/abs_potential_gap")
+    return {"run": str(rd.relative_to(RESULTS_DIR.parent.parent)), "seed": res["seed"],
+            "final": res["normalized_score"], "best_monitored": st.get("best_monitored"),
+            "return_mean": res["eval_return_mean"], "length_mean": res.get("eval_length_mean"),
+            "absorbing": conf["config"]["absorbing"], "absorbing_cost": abs_cost,
+            "abs_potential_gap_tail": gap,
+            "abs_gap_over_cost_tail": (gap / abs_cost if gap is not None and abs_cost
+                                       and conf["config"]["absorbing"] else None),
+            "abs_mass_policy_tail": tail_mean("wail/abs_mass_policy"),
+            "w1_real_tail": tail_mean("wail/w1_real"),
+            "entropy_final": recs[-1]["trpo/entropy"] if recs else None}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.ablation", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--collect", type=Path, metavar="DIR",
+                   help="sweep output root holding {sweep}/runs/ (e.g. runs/sweeps)")
+    a = p.parse_args(argv)
+    if a.collect is not None:
+        for d in collect(a.collect):
+            print(f"collected {d}")
+    cells = []
+    for c in CELLS:
+        rows = [summarise(rd) for rd in _cell_runs(c)]
+        fin = [r["final"] for r in rows]
+        cells.append({"label": c.label, "task": c.task, "algo": c.algo, "source": c.source,
+                      "select": c.select, "n": len(rows), "runs": rows,
+                      "final_mean": float(np.mean(fin)) if rows else None,
+                      "final_std": float(np.std(fin)) if rows else None})
+    write_result("issue11_ablation", {"demos": 1, "steps": 1_000_000, "tail_iterations": TAIL,
+                                      "cells": cells})
+    plot(cells, RESULTS_DIR / "issue11_ablation.png")
+    for c in cells:
+        s = (f"{c['final_mean']:.3f} +- {c['final_std']:.3f}" if c["n"] else "not run")
+        print(f"{c['task']:>7} {c['label']:<36} n={c['n']} {s}")
+
+
+def plot(cells: list[dict], out: Path) -> Path:
+    """Final normalised score per cell (bar: mean, dots: seeds), one panel per task."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(dict.fromkeys(c["task"] for c in cells))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(6.5 * len(tasks), 3.8), squeeze=False)
+    colors = {"wail": "C0", "gail": "C1", "bc": "C2"}
+    for ax, task in zip(axes[0], tasks, strict=True):
+        cs = [c for c in cells if c["task"] == task]
+        for i, c in enumerate(cs):
+            if not c["n"]:
+                ax.text(i, 0.02, "not run", rotation=90, ha="center", va="bottom", fontsize=7)
+                continue
+            fin = [r["final"] for r in c["runs"]]
+            ax.bar(i, np.mean(fin), color=colors[c["algo"]], alpha=0.6)
+            ax.scatter([i] * len(fin), fin, color="k", s=8, zorder=3)
+        ax.set_xticks(range(len(cs)), [c["label"] for c in cs], rotation=60, ha="right",
+                      fontsize=7)
+        ax.set_title(f"{task}, 1 demo, 1M steps")
+        ax.axhline(1.0, color="k", lw=0.5)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].set_ylabel("final normalised score")
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+if __name__ == "__main__":
+    main()
