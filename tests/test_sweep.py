@@ -267,3 +267,17 @@ def test_grid_point_cli_args_reproduce_the_config():
     args = ap.parse_args(p.cli_args("runs"))
     over = {k: v for k, v in TASK_DEFAULTS["CartPole-v1"].items() if getattr(args, k) is None}
     assert dataclass_from_args(train_mod.TrainConfig, args, **over) == p.config("runs")
+
+
+@pytest.mark.parametrize("toml", sorted(SWEEPS.glob("*.toml")), ids=lambda p: p.name)
+def test_every_shipped_sweep_expands_to_valid_configs(toml):
+    # a typo in a shipped grid (or a demo file that is not there) fails here, not hours into a
+    # sweep; check_config is what train() runs before it writes anything
+    from continuous.train import check_config, demo_path
+
+    sweep = load_sweep(toml)
+    assert sweep.points
+    for pt in sweep.points:
+        cfg = check_config(pt.config())
+        if cfg.demo_file:
+            assert demo_path(cfg).is_file(), f"{toml.name}: {cfg.demo_file} is not there"
