@@ -404,18 +404,26 @@ def loop_section(quick: bool) -> dict:
     def gail_obj(p):
         return _gail_objective(mdp, p, rho_E, lam)
 
-    base = {"reward_lr": 1e-3, "reward_steps": 5, "reward_minibatch": 256, "max_kl": 0.01}
+    # reward_steps: the finite task's default (50) unless a row says otherwise
+    base = {"reward_lr": 1e-3, "reward_minibatch": 256, "max_kl": 0.01}
     wail_runs = {
-        "neural WAIL (defaults of the finite task)": ({}, iters, None, (0, 1)),
+        "neural WAIL (defaults of the finite task, 50 reward steps per iteration)": (
+            {}, iters, None, (0, 1)),
+        "neural WAIL, 5 reward steps per iteration (the MuJoCo default)": (
+            {"reward_steps": 5}, iters, None, (0, 1)),
         "neural WAIL, decaying trust region 0.04/(1+k/10)^2": ({"max_kl": 0.04}, iters,
                                                              _kl_decay(0.04, 10.0), (0,)),
     }
     ablations = {
         "ablation: entropy weight not converted (TrainConfig.entropy_weight = lambda)": {
             "entropy_weight": lam, "_no_convert": True},
-        "ablation: feature standardisation on (std floor 1e-3)": {"standardize": True},
+        "ablation: feature standardisation on (as on MuJoCo: expert-centred, scale max(std_E, std_random))": {"standardize": True},
         "ablation: learner gamma 0.99 (TrainConfig default) on the gamma = 0.9 MDP": {"gamma": 0.99},
         "ablation: reward minibatch 32": {"reward_minibatch": 32},
+        # with 5 reward steps the loop oscillates (the row above): is that the sampling noise of
+        # ~1000-step occupancy estimates, which 8x the policy samples would reduce?
+        "ablation: 5 reward steps and 8192 policy steps per iteration (8x)": {
+            "reward_steps": 5, "steps_per_env": 1024, "_batch": 8192},
     }
     for name, (cfg, n_it, cb, seeds) in wail_runs.items():
         for seed in seeds if not quick else (0,):
@@ -432,10 +440,11 @@ def loop_section(quick: bool) -> dict:
     for name, cfg in list(ablations.items())[: 2 if quick else None]:
         cfg = dict(cfg)
         t1 = time.process_time()
+        batch = cfg.pop("_batch", 1024)  # policy steps per iteration (n_envs * steps_per_env)
         if cfg.pop("_no_convert", False):
-            learner = continuous.WAIL(epsilon=eps, steps=iters_abl * 1024, config={**base, **cfg})
+            learner = continuous.WAIL(epsilon=eps, steps=iters_abl * batch, config={**base, **cfg})
         else:
-            learner = continuous.WAIL(entropy_weight=lam, epsilon=eps, steps=iters_abl * 1024,
+            learner = continuous.WAIL(entropy_weight=lam, epsilon=eps, steps=iters_abl * batch,
                                       config={**base, **cfg})
         res = learner.fit(mdp, demos, seed=0)
         d = curves(res.info["policy_tables"], rho_star, wail_obj, J_star,
@@ -471,15 +480,17 @@ def loop_section(quick: bool) -> dict:
         rr["cpu_s"] = rr.get("cpu_s", 0.0) + time.process_time() - t1
     # GAIL
     g_star = gail_ex.occupancy
-    for seed in (0,):
-        t1 = time.process_time()
-        res = continuous.GAIL(entropy_weight=lam, steps=iters * 1024,
-                              config=base).fit(mdp, demos, seed=seed)
-        d = curves(res.info["policy_tables"], g_star, gail_obj, gail_ex.objective,
-                   (("rho_E", rho_E),))
-        d["cpu_s"] = time.process_time() - t1
-        out["runs"][f"neural GAIL [seed {seed}]"] = d
-        print(f"  loop GAIL seed {seed}: tail avg l1 {d['tail_average_occupancy_l1']:.3f}", flush=True)
+    for label, extra in (("", {}), (", 5 discriminator steps per iteration", {"reward_steps": 5})):
+        for seed in (0,):
+            t1 = time.process_time()
+            res = continuous.GAIL(entropy_weight=lam, steps=iters * 1024,
+                                  config={**base, **extra}).fit(mdp, demos, seed=seed)
+            d = curves(res.info["policy_tables"], g_star, gail_obj, gail_ex.objective,
+                       (("rho_E", rho_E),))
+            d["cpu_s"] = time.process_time() - t1
+            out["runs"][f"neural GAIL{label} [seed {seed}]"] = d
+            print(f"  loop GAIL{label} seed {seed}: tail avg l1 "
+                  f"{d['tail_average_occupancy_l1']:.3f}", flush=True)
     for n_it in sorted({3, 10, 30, iters}):
         r = wail_ref.GAIL(mode="sampled", n_iterations=n_it, entropy_weight=lam, n_rollouts=20,
                           horizon=50, max_kl=0.01).fit(mdp, rho_E, seed=0)

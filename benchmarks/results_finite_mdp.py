@@ -158,20 +158,21 @@ def _loop(lp, out, f):
                f"is what the neural loop samples, is at {f(ex['l1_fixed_point_to_rho_star'])} from ρ* (objective gap "
                f"{f(ex['fixed_point_objective_gap'])}). Exact GAIL optimum (`gail_apprenticeship`): ‖ρ_G − ρ̂_E‖₁ = "
                f"{f(ex['l1_gail_to_rho_E'])}. Neural runs: `continuous.WAIL` / `GAIL` with 1024 steps per iteration, "
-               f"5 Adam reward steps (lr 1e-3, minibatch 256), trust region 0.01 unless said. Tail = last 20 % of "
+               f"50 Adam reward steps per iteration (the finite task's default; lr 1e-3, minibatch 256), trust region 0.01 unless said. Tail = last 20 % of "
                f"the iterations; \"tail-average\" = the occupancy averaged over it (a mixture policy); \"greedy\" = "
                f"the arg-max policy that the CLI's deterministic evaluation runs{_cpu(lp)}.\n")
-    out.append("| run | iterations | ‖ρ − ρ*‖₁ at 10 | at the end | tail mean | tail-average | objective gap, tail-average | tail-average to the fixed point | greedy final | CPU s |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    out.append("| run | iterations | ‖ρ − ρ*‖₁ at 10 | at the end | tail mean | tail-average | objective gap, tail-average | tail-average to ρ_ε | tail-average to the fixed point | greedy final | CPU s |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in lp["runs"].items():
         if "iterations" in r:  # the sampled tabular learners: one fit per iteration count
             for it, l1, g in zip(r["iterations"], r["l1"], r["objective_gap"], strict=True):
-                out.append(f"| {name} | {it} | — | {f(l1)} | — | — | {f(g)} (final) | — | — | — |")
+                out.append(f"| {name} | {it} | — | {f(l1)} | — | — | {f(g)} (final) | — | — | — | — |")
             continue
         l1 = r["l1"]
         out.append(f"| {name} | {len(l1) - (1 if name.startswith('tabular Algorithm') else 0)} | {f(_pick(l1, 9))} | "
                    f"{f(l1[-1])} | {f(r.get('tail_mean_l1'))} | {f(r.get('tail_average_occupancy_l1'))} | "
-                   f"{f(r.get('tail_average_objective_gap'))} | {f(r.get('tail_average_l1_to_fixed_point'))} | "
+                   f"{f(r.get('tail_average_objective_gap'))} | {f(r.get('tail_average_l1_to_rho_reg'))} | "
+                   f"{f(r.get('tail_average_l1_to_fixed_point'))} | "
                    f"{f(r.get('greedy_final_l1'))} | {f(r.get('cpu_s'), 1)} |")
     out.append("\n(GAIL rows: distances to the exact GAIL optimum ρ_G and gaps of −λH + 2 JS − log 4.)\n")
     extra = []
@@ -183,10 +184,72 @@ def _loop(lp, out, f):
                      f"{f(ex['l1_rho_star_of_gamma_0.99_problem_in_the_0.9_mdp'])} from ρ*")
     if extra:
         out.append("For the ablations: " + "; ".join(extra) + ".\n")
-    out.append("*Attribution* (each row against the default row, same seed): the entropy-weight conversion, the "
-               "learner's γ and the ground cost (feature standardisation) each change the problem the neural loop "
-               "solves, and its answer moves towards that problem's exact optimum; the minibatch size and the trust "
-               "region change only the noise around the same point; the absorbing-state machinery is inert here "
-               "because the MDP never terminates (the cut is a truncation, see the environment table); the remaining "
-               "distance of the tail-average to ρ* is of the size of the ε-bias of the potential-as-reward fixed point "
-               "plus the loop's noise. The table gives the numbers.\n")
+    out.append(_attribution(lp, f))
+
+
+def _attribution(lp: dict, f) -> str:
+    """The attribution paragraph, read off the table: each ablation's tail-average distance to
+    ρ* against its reference row of the same seed (the default; for a "5 reward steps" ablation
+    the 5-step row), judged against the spread between the reference's seeds (a difference
+    inside it is not attributed to the change)."""
+    runs, ex = lp["runs"], lp["exact"]
+    key = "tail_average_occupancy_l1"
+
+    def family(prefix: str) -> dict[str, float]:
+        return {k: r[key] for k, r in runs.items() if k.startswith(prefix) and key in r}
+
+    fams = {"default": family("neural WAIL (defaults"),
+            "5 steps": family("neural WAIL, 5 reward steps")}
+    if len(fams["default"]) < 2:
+        return "*Attribution*: needs the default run on two seeds.\n"
+
+    def ref_of(fam: dict[str, float]) -> tuple[float, float, float, float]:
+        s0 = next(v for k, v in fam.items() if k.endswith("[seed 0]"))
+        return s0, min(fam.values()), max(fam.values()), max(fam.values()) - min(fam.values())
+
+    d0, dlo, dhi, dspread = ref_of(fams["default"])
+    parts = [f"*Attribution* (tail-average ‖ρ − ρ*‖₁; seed noise = the spread between a reference "
+             f"row's two seeds). The default (50 reward steps per iteration) ends {f(dlo)}–{f(dhi)} "
+             f"from ρ*."]
+    dflt = [r for k, r in runs.items() if k.startswith("neural WAIL (defaults")]
+    if all("tail_average_l1_to_rho_reg" in r for r in dflt):
+        reg = [r["tail_average_l1_to_rho_reg"] for r in dflt]
+        fp = [r["tail_average_l1_to_fixed_point"] for r in dflt]
+        parts.append(
+            f"It is nearer still to ρ_ε, the optimum of the ε-regularised program ({f(min(reg))}–{f(max(reg))}; "
+            f"ρ_ε is {f(ex['l1_rho_reg_to_rho_star'])} from ρ*), and far from the fixed point of the "
+            f"potential-as-reward loop with a best-response reward ({f(min(fp))}–{f(max(fp))}): with a "
+            f"warm-started reward that takes a few gradient steps per iteration the loop behaves like "
+            f"primal–dual ascent on the regularised program (our reading, as `policy_reward=\"dual_gradient\"` "
+            f"does in the tabular learner), not like the best-response iteration.")
+    if len(fams["5 steps"]) >= 2:
+        f0, flo, fhi, fspread = ref_of(fams["5 steps"])
+        parts.append(f"With 5 reward steps (the MuJoCo default) it ends {f(flo)}–{f(fhi)}: the "
+                     f"potential lags the policy, and the last iterate oscillates instead of settling "
+                     f"(the l1 curves).")
+    else:
+        f0 = fspread = None
+    for name, r in runs.items():
+        if not name.startswith("ablation:") or key not in r:
+            continue
+        five = "5 reward steps" in name and f0 is not None
+        ref, spread = (f0, fspread) if five else (d0, dspread)
+        d = r[key] - ref
+        verdict = ("within seed noise" if abs(d) <= spread else
+                   f"{'worse' if d > 0 else 'better'} by {f(abs(d))}")
+        parts.append(f"{name.removeprefix('ablation: ')}: {f(r[key])} against "
+                     f"{'the 5-step' if five else 'the default'} seed 0 ({f(ref)}), {verdict};")
+    parts.append(
+        "(two seeds give only a rough noise level; the 8x-samples row is worse than its reference and we "
+        "have not found why: more policy samples alone do not remove the oscillation);")
+    parts.append(
+        f"for comparison, the exact optimum moves by {f(ex.get('l1_rho_star_at_lambda_times_1_minus_gamma'))} "
+        f"when λ is not converted (so a change in that row is the loop's dynamics at a 1/(1 − γ) times lower "
+        f"temperature, not a different optimum) and by {f(ex.get('l1_rho_star_of_gamma_0.99_problem_in_the_0.9_mdp'))} "
+        f"when the learner's γ is wrong (a different problem). The idealised fixed point of the "
+        f"potential-as-reward loop (exact measures, best-response reward) is {f(ex['l1_fixed_point_to_rho_star'])} "
+        f"from ρ*, and tabular Algorithm 1 on exact measures ends "
+        f"{f(runs.get('tabular Algorithm 1, exact measures (wail_tabular, delta 0.01)', {}).get(key))} from ρ* "
+        f"(tail-average); the absorbing-state machinery is inert here because the MDP never terminates (the "
+        f"cut is a truncation, see the environment table).")
+    return " ".join(parts) + "\n"

@@ -169,7 +169,10 @@ def _config(algo: str, env_id: str, mdp: FiniteMDP | None, demos: Demonstrations
         raise ValueError(f"config: unknown TrainConfig fields {bad}")
     kw: dict[str, Any] = dict(TASK_DEFAULTS.get(env_id, {}))
     if mdp is not None:
-        kw.update(gamma=mdp.gamma, standardize=False, bc_init_epochs=0)
+        # reward_steps 50: the finite-MDP loop settles at the exact optimum only when the
+        # potential keeps up with the policy (benchmarks/results/bench_finite_mdp.json, loop)
+        kw.update(gamma=mdp.gamma, standardize=False, bc_init_epochs=0,
+                  reward_steps=TASK_DEFAULTS["wail_ref/FiniteGarnet-v0"]["reward_steps"])
     kw.update(extra)
     kw.update({k: v for k, v in fields.items() if v is not None})
     gamma = kw.get("gamma", BASE_DEFAULTS["gamma"])

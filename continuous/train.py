@@ -184,8 +184,10 @@ class TrainConfig:
     """Adam learning rate of the reward / discriminator (paper: 0.01, too large for Adam on
     our batch sizes; CartPole 1e-4: at 3e-4 the potential re-fits minibatch noise once the
     measures match and 2 of 5 seeds lost a converged policy, benchmarks.late_collapse)."""
-    reward_steps: int = 5
-    """Reward (or discriminator) Adam steps per iteration (K)."""
+    reward_steps: int | None = None
+    """Reward (or discriminator) Adam steps per iteration (K; 5, finite-garnet 50: with 5 the
+    potential lags the policy and the finite-MDP loop oscillates 0.2-0.65 away from the exact
+    optimum, with 50 it settles near it, benchmarks/results/bench_finite_mdp.json)."""
     reward_minibatch: int | None = None
     """Policy and expert samples per reward minibatch (the cost matrix is this squared)."""
     standardize: bool | None = None
@@ -245,7 +247,7 @@ class TrainConfig:
 BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=320, max_kl=0.02,
                                      epsilon=0.01, bc_epochs=2000, bc_init_epochs=200,
                                      reward_lr=3e-4, gamma=0.99, entropy_weight=0.0,
-                                     reward_minibatch=512, standardize=True)
+                                     reward_minibatch=512, standardize=True, reward_steps=5)
 
 #: Per-task values of task-dependent fields (used where the field is ``None``: not given).
 TASK_DEFAULTS: dict[str, dict] = {
@@ -265,7 +267,8 @@ TASK_DEFAULTS: dict[str, dict] = {
     # (no standardisation), random initial policy
     "wail_ref/FiniteGarnet-v0": dict(gamma=0.9, standardize=False, bc_init_epochs=0, n_envs=8,
                                      steps_per_env=128, steps=200_000, max_kl=0.01,
-                                     reward_minibatch=256, entropy_weight=0.1),
+                                     reward_minibatch=256, entropy_weight=0.1,
+                                     reward_steps=50),
 }
 
 
