@@ -114,3 +114,22 @@ def test_mce_irl_bad_inputs():
         MCEIRL(l2=-1.0).fit(mdp, rho)
     with pytest.raises(ValueError, match="max_iter"):
         MCEIRL(max_iter=0).fit(mdp, rho)
+
+
+def test_mce_irl_gtol_binds_once_ftol_is_lowered():
+    """L-BFGS-B stops at whichever of ftol / gtol binds first; the default ftol usually does, so a
+    user asking for a tight gtol must lower ftol too, and ``info["stop"]`` says which stopped it."""
+    rng = np.random.default_rng(5)
+    mdp = _random_mdp(rng)
+    pi_e = soft_value_iteration(mdp, rng.normal(size=(4, 3)), 0.5 / (1 - mdp.gamma)).policy
+    rho_e = occupancy_measure(mdp, pi_e)
+    kw = dict(features="one_hot", l2=0.0, entropy_weight=0.5, max_iter=2000)
+    loose = MCEIRL(**kw, gtol=1e-8).fit(mdp, rho_e)
+    tight = MCEIRL(**kw, gtol=1e-8, ftol=1e-30).fit(mdp, rho_e)
+    assert "REDUCTION" in loose.info["stop"].upper()  # scipy's ftol test stopped it
+    assert "PROJECTED GRADIENT" in tight.info["stop"].upper()  # now gtol does
+    # the gradient of the dual is the feature gap: a gtol stop bounds it, an ftol stop need not
+    assert np.abs(tight.info["feature_gap"]).max() <= 1e-8
+    assert np.abs(loose.info["feature_gap"]).max() > 1e-8
+    with pytest.raises(ValueError, match="ftol"):
+        MCEIRL(ftol=0.0).fit(mdp, rho_e)

@@ -71,7 +71,11 @@ class MCEIRL:
     features : ``"sa"``, ``"one_hot"`` or an (S * A, k) array.
     l2 : :math:`\kappa \ge 0`, ridge on :math:`\theta` (keeps it finite when
         :math:`\hat\mu_E` is on the boundary, e.g. a deterministic expert).
-    max_iter, gtol : L-BFGS limits; max_inner : soft policy-iteration sweeps per evaluation.
+    max_iter, gtol, ftol : L-BFGS-B limits (scipy's ``maxiter``, ``gtol``, ``ftol``); the run
+        stops at whichever binds first, and with the default ``ftol`` (scipy's own, a relative
+        decrease of 2.2e-9) that is usually ``ftol``: lower it for a ``gtol``-accurate θ.
+        ``info["stop"]`` says which one stopped it.
+    max_inner : soft policy-iteration sweeps per evaluation.
     """
 
     entropy_weight: float = 0.1
@@ -79,6 +83,7 @@ class MCEIRL:
     l2: float = 1e-2
     max_iter: int = 200
     gtol: float = 1e-8
+    ftol: float = 2.220446049250313e-09
     max_inner: int = 1000
     name: str = "MCE-IRL"
 
@@ -100,6 +105,7 @@ class MCEIRL:
         kappa = check_positive(self.l2, "l2", allow_zero=True)
         check_int(self.max_iter, "max_iter", minimum=1)
         check_positive(self.gtol, "gtol")
+        check_positive(self.ftol, "ftol")
         check_int(self.max_inner, "max_inner", minimum=1)
         alpha = lam / (1.0 - mdp.gamma)
         phi = mce_features(mdp, self.features)
@@ -122,7 +128,7 @@ class MCEIRL:
             np.zeros(phi.shape[1]),
             jac=True,
             method="L-BFGS-B",
-            options={"maxiter": self.max_iter, "gtol": self.gtol},
+            options={"maxiter": self.max_iter, "gtol": self.gtol, "ftol": self.ftol},
         )
         neg_g(res.x)  # make the cache match the returned theta
         info = {
@@ -133,5 +139,6 @@ class MCEIRL:
             "theta": res.x.copy(),
             "feature_gap": cache["gap"],
             "objective": -float(res.fun),
+            "stop": str(res.message),
         }
         return LearnerResult(cache["policy"], cache["reward"], info)
