@@ -10,7 +10,8 @@ the defaults are the committed benchmark runs (``bench_continuous_imitation*.jso
 numerics are those of the ablation runs' code, checked bit-identical on a 2-iteration Hopper
 run), the others come from the sweeps ``continuous/sweeps/issue11_*.toml``: WAIL with the
 real-to-absorbing ground cost at 0.5x / 2x the expert's feature diameter or with absorbing
-states off, GAIL with absorbing states off, WAIL and GAIL without BC initialisation.
+states off, GAIL with absorbing states off, WAIL and GAIL without BC initialisation, WAIL with
+50 reward steps per iteration or reward lr 1e-4, and demonstrations with sampled actions.
 
 ``--collect DIR`` copies the small files of every *finished* run of ``DIR/{sweep}/runs/``
 (``config.json``, ``results.json``, ``metrics.jsonl``, ``final_model.pt``) into
@@ -63,9 +64,16 @@ CELLS = [
     Cell("GAIL, absorbing on (default)", "hopper", "gail", BENCH["hopper"]),
     Cell("GAIL, absorbing off", "hopper", "gail", "issue11_no_absorbing"),
     Cell("GAIL, no BC init", "hopper", "gail", "issue11_no_bc_init"),
+    Cell("WAIL, 50 reward steps per iteration", "hopper", "wail", "issue11_reward_steps"),
+    Cell("WAIL, reward lr 1e-4", "hopper", "wail", "issue11_reward_lr"),
+    Cell("WAIL, sampled-action demos", "hopper", "wail", "issue11_sampled_demos"),
+    Cell("GAIL, sampled-action demos", "hopper", "gail", "issue11_sampled_demos"),
+    Cell("BC, sampled-action demos", "hopper", "bc", "issue11_sampled_demos"),
     Cell("BC", "hopper", "bc", BENCH["hopper"]),
     Cell("WAIL, absorbing cost 1x (default)", "walker", "wail", BENCH["walker"]),
     Cell("WAIL, absorbing off", "walker", "wail", "issue11_no_absorbing"),
+    Cell("WAIL, 50 reward steps per iteration", "walker", "wail", "issue11_reward_steps"),
+    Cell("WAIL, reward lr 1e-4", "walker", "wail", "issue11_reward_lr"),
     Cell("GAIL, absorbing on (default)", "walker", "gail", BENCH["walker"]),
     Cell("GAIL, absorbing off", "walker", "gail", "issue11_no_absorbing"),
     Cell("BC", "walker", "bc", BENCH["walker"]),
