@@ -247,6 +247,16 @@ def issue11_findings():
 
 issue11_findings()
 
+# ---------------------------------------------------------------- issue 11: ablations, transfer
+from benchmarks.results_issue11 import ablation_section, transfer_section  # noqa: E402
+
+out.extend(ablation_section(load("issue11_ablation.json"), f, machine))
+if (RES / "issue11_ablation.png").exists():
+    out.append("![ablation cells, final normalised score](../benchmarks/results/issue11_ablation.png)\n")
+out.extend(transfer_section(load("reward_transfer.json"), f, machine))
+if (RES / "reward_transfer.png").exists():
+    out.append("![TRPO from scratch on frozen rewards](../benchmarks/results/reward_transfer.png)\n")
+
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")
 # ---------------------------------------------------------------- shipped experts

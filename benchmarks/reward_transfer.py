@@ -17,7 +17,8 @@ are read back, interrupted ones resume from their checkpoint)::
     python -m benchmarks.reward_transfer --no-run        # only summarise what has finished
 
 Writes ``benchmarks/results/reward_transfer.json`` (each run: its final 50-episode score, the
-source run's own score, the monitored curve) and ``reward_transfer.png``.
+source run's own score, the monitored curve) and ``reward_transfer.png``; the run directories go
+to ``benchmarks/results/reward_transfer_runs/`` (``--out``), whose small files are committed.
 """
 
 from __future__ import annotations
@@ -66,7 +67,9 @@ def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bo
                               progress=False, out=str(out), monitor_episodes=5,
                               monitor_every=10), run_dir=rd)
     res = json.loads((rd / "results.json").read_text())
-    return {"task": task, "reward": reward, "seed": seed, "run": str(rd),
+    root = RESULTS_DIR.parent.parent.resolve()
+    rel = rd.resolve().relative_to(root) if rd.resolve().is_relative_to(root) else rd
+    return {"task": task, "reward": reward, "seed": seed, "run": str(rel),
             "reward_from": str(src), "source_score": src_score,
             "final": res["normalized_score"], "return_mean": res["eval_return_mean"],
             "length_mean": res.get("eval_length_mean"), "steps": res.get("steps"),
@@ -80,7 +83,8 @@ def main(argv=None) -> None:
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), choices=list(REWARDS))
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     p.add_argument("--steps", type=int, default=1_000_000)
-    p.add_argument("--out", type=Path, default=Path("runs/reward_transfer"))
+    p.add_argument("--out", type=Path, default=RESULTS_DIR / "reward_transfer_runs",
+                   help="run directories (default: committed beside the JSON)")
     p.add_argument("--no-run", action="store_true", help="only summarise finished runs")
     a = p.parse_args(argv)
     path = RESULTS_DIR / "reward_transfer.json"

@@ -1,0 +1,116 @@
+"""docs/results.md sections of issue 11's grid: the ablation table and the reward transfer.
+
+Called by :mod:`benchmarks.make_results_md` with the parsed JSON of
+``benchmarks/results/issue11_ablation.json`` (``python -m benchmarks.ablation``) and
+``reward_transfer.json`` (``python -m benchmarks.reward_transfer``); every number comes from
+those files, and each comparison sentence is computed from them (a difference is called one only
+when it exceeds both cells' seed standard deviations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _verdict(a: list[float], b: list[float], above: str, below: str, same: str) -> str:
+    """Compare two cells' seeds: means further apart than the larger of the two seed standard
+    deviations (3 seeds: a rough screen, not a test) are called different; with fewer than 2
+    seeds in either cell nothing is called."""
+    if min(len(a), len(b)) < 2:
+        return "too few seeds to compare yet"
+    diff = float(np.mean(a) - np.mean(b))
+    if abs(diff) <= max(np.std(a), np.std(b)):
+        return same
+    return f"{above if diff > 0 else below} by {abs(diff):.3f}"
+
+
+def ablation_section(d: dict | None, f, machine) -> list[str]:
+    out = ["### What drives the result: the ablation grid (issue 11)\n"]
+    if d is None:
+        return [*out, "> **TODO** — no `issue11_ablation.json` yet: run the sweeps "
+                "`continuous/sweeps/issue11_*.toml`, then `python -m benchmarks.ablation "
+                "--collect runs/sweeps`.\n"]
+    out.append(
+        "Command: the sweeps `continuous/sweeps/issue11_*.toml`, then `python -m benchmarks.ablation "
+        f"--collect runs/sweeps` (file `benchmarks/results/issue11_ablation.json`, {machine(d)}; run files in "
+        "`benchmarks/results/issue11_ablation_runs/`). 1 demonstration (all 1000 pairs), 1M steps, seeds "
+        "0–2; the default cells are the committed headline runs (same code numerics: a 2-iteration Hopper run "
+        f"is bit-identical). Late-training columns average the last {d['tail_iterations']} iterations: the "
+        "survival gap `wail/abs_potential_gap` divided by the absorbing cost (1 = pinned at the Lipschitz "
+        "bound of the potential between a real and the absorbing state-action) and the policy's absorbing "
+        "mass in the reward minibatch.\n")
+    out.append("| task | cell | seeds | final score, mean ± std | per seed | episode length | survival gap / cost | policy absorbing mass | final entropy |")
+    out.append("|---|---|---|---|---|---|---|---|---|")
+
+    def avg(rows, k):
+        v = [r[k] for r in rows if r.get(k) is not None]
+        return float(np.mean(v)) if v else None
+
+    for c in d["cells"]:
+        rows = c["runs"]
+        if not rows:
+            out.append(f"| {c['task']} | {c['label']} | 0 | not run yet | — | — | — | — | — |")
+            continue
+        seeds = ", ".join(f"{f(r['final'])}" for r in sorted(rows, key=lambda r: r["seed"]))
+        out.append(f"| {c['task']} | {c['label']} | {c['n']} | {f(c['final_mean'])} ± {f(c['final_std'])} | "
+                   f"{seeds} | {f(avg(rows, 'length_mean'), 0)} | {f(avg(rows, 'abs_gap_over_cost_tail'), 2)} | "
+                   f"{f(avg(rows, 'abs_mass_policy_tail'), 3)} | {f(avg(rows, 'entropy_final'), 2)} |")
+    # computed comparisons: each cell against its task's default cell of the same algorithm
+    default = {(c["task"], c["algo"]): c for c in d["cells"]
+               if ("default" in c["label"] or c["label"] == "BC") and c["runs"]}
+    lines = []
+    for c in d["cells"]:
+        ref = default.get((c["task"], c["algo"]))
+        if ref is None or ref is c or not c["runs"]:
+            continue
+        a = [r["final"] for r in c["runs"]]
+        b = [r["final"] for r in ref["runs"]]
+        part = "" if len(a) == len(ref["runs"]) else f" ({len(a)} of {len(ref['runs'])} seeds so far)"
+        verdict = _verdict(a, b, "higher", "lower", "not separable from it at these seeds")
+        lines.append(f"{c['task']} {c['label']}{part}: {f(float(np.mean(a)))} against the default's "
+                     f"{f(float(np.mean(b)))}, {verdict}")
+    if lines:
+        out.append("\nEach cell against its default (computed; 'separable' = means further apart than both "
+                   "seed standard deviations): " + "; ".join(lines) + ".\n")
+    missing = sum(1 for c in d["cells"] if not c["runs"])
+    if missing:
+        out.append(f"\n{missing} of {len(d['cells'])} cells are not run yet, so no conclusion on what drives "
+                   "the result is drawn here; the sweeps resume where they stopped.\n")
+    return out
+
+
+def transfer_section(d: dict | None, f, machine) -> list[str]:
+    out = ["### The paper's \"proper reward\" claim in continuous control: reward transfer (issue 11)\n"]
+    if d is None:
+        return [*out, "> **TODO** — no `reward_transfer.json` yet: `python -m benchmarks.reward_transfer`.\n"]
+    out.append(
+        "Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.reward_transfer` (file "
+        f"`benchmarks/results/reward_transfer.json`, {machine(d)}). A fresh policy ({d['policy_init']}) "
+        f"trained by TRPO for {f(d['steps'])} steps on a *frozen* reward, no demonstrations: the final potential "
+        "of a committed 1-demo WAIL run, the final −log D of a GAIL run (seed s re-trains on the reward of the "
+        "imitation run of seed s), or the survival-only reward (1 per live step, 0 once absorbed). The source "
+        "column is the imitation run's own final score. Scores are normalised with the true reward.\n")
+    out.append("| task | frozen reward | seeds | final score, mean ± std | per seed | episode length | source runs' score |")
+    out.append("|---|---|---|---|---|---|---|")
+    cells = {(c["task"], c["reward"]): c for c in d["cells"]}
+    for c in d["cells"]:
+        rows = sorted(c["runs"], key=lambda r: r["seed"])
+        seeds = ", ".join(f(r["final"]) for r in rows)
+        lens = [r["length_mean"] for r in rows if r.get("length_mean") is not None]
+        out.append(f"| {c['task']} | {c['reward']} | {c['n']} | {f(c['final_mean'])} ± {f(c['final_std'])} | "
+                   f"{seeds} | {f(float(np.mean(lens)), 0) if lens else '—'} | {f(c['source_mean'])} |")
+    lines = []
+    for task in sorted({c["task"] for c in d["cells"]}):
+        surv = cells.get((task, "survival"))
+        for rew in ("wail", "gail"):
+            c = cells.get((task, rew))
+            if c is None or surv is None:
+                continue
+            a = [r["final"] for r in c["runs"]]
+            b = [r["final"] for r in surv["runs"]]
+            verdict = _verdict(a, b, "above survival-only", "below survival-only",
+                               "not separable from survival-only at these seeds")
+            lines.append(f"{task}, frozen {rew.upper()}: {f(float(np.mean(a)))}, {verdict}")
+    if lines:
+        out.append("\nComputed comparisons: " + "; ".join(lines) + ".\n")
+    return out
