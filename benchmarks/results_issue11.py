@@ -113,24 +113,20 @@ def transfer_section(d: dict | None, f, machine) -> list[str]:
             lines.append(f"{task}, frozen {rew.upper()}: {f(float(np.mean(a)))}, {verdict}")
     if lines:
         out.append("\nComputed comparisons: " + "; ".join(lines) + ".\n")
-    # per seed: an expert-level policy, a survival-level one (stands or idles for the full
-    # episode), or below survival (falls early)
+    # per seed: an expert-level policy, one that survives the whole episode without the
+    # expert's return (stands or idles, as survival-only does), or one that falls early
     per = []
     for task in sorted({c["task"] for c in d["cells"]}):
-        surv = cells.get((task, "survival"))
-        if surv is None:
-            continue
-        s_mean = float(np.mean([r["final"] for r in surv["runs"]]))
         for rew in ("wail", "gail"):
             c = cells.get((task, rew))
             if c is None:
                 continue
-            fin = [r["final"] for r in c["runs"]]
-            hi = sum(x >= 0.9 for x in fin)
-            mid = sum(abs(x - s_mean) <= 0.05 for x in fin)
-            lo = sum(x < s_mean - 0.05 for x in fin)
-            per.append(f"{task}, frozen {rew.upper()}: {hi} of {len(fin)} seeds reach ≥ 0.9, {mid} end "
-                       f"at the survival-only level ({f(s_mean)} ± 0.05), {lo} below it")
+            rows = c["runs"]
+            hi = sum(r["final"] >= 0.9 for r in rows)
+            full = sum(r["final"] < 0.9 and (r.get("length_mean") or 0) >= 990 for r in rows)
+            short = len(rows) - hi - full
+            per.append(f"{task}, frozen {rew.upper()}: {hi} of {len(rows)} seeds reach ≥ 0.9, {full} "
+                       f"survive full-length episodes below 0.9, {short} fall early (mean length < 990)")
     if per:
         out.append("\nPer seed: " + "; ".join(per) + ".\n")
     return out
