@@ -247,6 +247,11 @@ def issue11_findings():
 
 issue11_findings()
 
+# ---------------------------------------------------------------- issue 12: ours beside the paper
+from benchmarks.results_paper import section as paper_section  # noqa: E402
+
+out.extend(paper_section(RES, ROOT, f))
+
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")
 # ---------------------------------------------------------------- shipped experts

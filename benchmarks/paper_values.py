@@ -17,7 +17,7 @@ What differs from this project (so that the two scales are not mistaken for one)
 * **episode length**: Table ``tbl:trpo_parameters`` gives max. 500 steps on the three classic
   tasks and 2000 on every MuJoCo task (Reacher included); ours are the gymnasium limits, 1000 on
   the MuJoCo locomotion tasks, 50 on Reacher, 500 on CartPole and Acrobot, 200 on MountainCar
-  (:data:`PAPER_MAX_EPISODE_STEPS`). Returns are therefore not comparable across the two; only
+  (:data:`PAPER_MAX_EPISODE_STEPS`, :data:`OUR_MAX_EPISODE_STEPS`). Returns are therefore not comparable across the two; only
   the normalised scores are, and even those only loosely (different experts, horizons and
   budgets);
 * **the ±**: the paper's ± are the std of the return over its 50 evaluation trajectories of one
@@ -38,6 +38,7 @@ __all__ = [
     "FULLEXP_REACHER",
     "METHODS",
     "OUR_ENV_IDS",
+    "OUR_MAX_EPISODE_STEPS",
     "PAPER_ENV_IDS",
     "PAPER_MAX_EPISODE_STEPS",
     "REFERENCES",
@@ -119,6 +120,12 @@ OUR_ENV_IDS = {
     "cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
     "hopper": "Hopper-v5", "walker": "Walker2d-v5", "halfcheetah": "HalfCheetah-v5",
     "ant": "Ant-v5", "humanoid": "Humanoid-v5", "reacher": "Reacher-v5",
+}
+
+#: Ours: the TimeLimit of each gymnasium id (``gymnasium.spec(id).max_episode_steps``).
+OUR_MAX_EPISODE_STEPS = {
+    "cartpole": 500, "acrobot": 500, "mountaincar": 200, "hopper": 1000, "walker": 1000,
+    "halfcheetah": 1000, "ant": 1000, "humanoid": 1000, "reacher": 50,
 }
 
 # Table tbl:trpo_environment ("Environments details and performance of both random and expert

@@ -16,7 +16,7 @@ MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
 def test_nine_tasks_everywhere():
     assert len(pv.TASKS) == 9 and set(pv.TASKS) == set(CLASSIC + MUJOCO)
     for table in (pv.REFERENCES, pv.TRPO_PARAMETERS, pv.WAIL_PARAMETERS, pv.PAPER_ENV_IDS,
-                  pv.OUR_ENV_IDS, pv.PAPER_MAX_EPISODE_STEPS):
+                  pv.OUR_ENV_IDS, pv.PAPER_MAX_EPISODE_STEPS, pv.OUR_MAX_EPISODE_STEPS):
         assert set(table) == set(pv.TASKS)
     assert set(pv.FULLEXP) | set(pv.FULLEXP_REACHER) == set(pv.TASKS)
     assert set(pv.FULLEXP) & set(pv.FULLEXP_REACHER) == set()
@@ -47,6 +47,12 @@ def test_environment_versions_and_horizons():
     assert all(pv.OUR_ENV_IDS[t].endswith("-v5") for t in MUJOCO)
     assert {t: pv.PAPER_MAX_EPISODE_STEPS[t] for t in CLASSIC} == dict.fromkeys(CLASSIC, 500)
     assert {t: pv.PAPER_MAX_EPISODE_STEPS[t] for t in MUJOCO} == dict.fromkeys(MUJOCO, 2000)
+    gym = pytest.importorskip("gymnasium")
+    from continuous.envs import ENV_IDS
+
+    assert {t: ENV_IDS[t] for t in pv.TASKS} == pv.OUR_ENV_IDS
+    for task, env_id in pv.OUR_ENV_IDS.items():  # ours: the registered TimeLimits
+        assert gym.spec(env_id).max_episode_steps == pv.OUR_MAX_EPISODE_STEPS[task], env_id
 
 
 def test_the_papers_expert_maps_to_one_and_its_random_policy_to_zero():

@@ -1,0 +1,207 @@
+"""The docs/results.md section "Ours beside the paper" (called by ``make_results_md``).
+
+Our side is read from every committed result file under ``benchmarks/results/`` that holds
+final evaluations per run, in either of two formats (:func:`read_runs`):
+
+* a benchmark summary of ``benchmarks.bench_continuous_imitation`` (``env``, ``demos``,
+  ``overrides``, ``runs`` with ``algo``, ``seed``, ``steps``, ``normalized_score``);
+* a sweep table ``sweep_results.json`` of ``continuous.sweep`` (``columns``, ``rows`` with
+  ``task``, ``algo``, ``demos``, ``seed``, ``demo_subsample``, ``steps``,
+  ``normalized_score``, ``status``, then the sweep's extra axes), under any file name.
+
+The paper's side is :mod:`benchmarks.paper_values`. Each side is on its own normalised scale
+(its own expert and random policy); nothing is converted across the two.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from dataclasses import dataclass
+from pathlib import Path
+
+from benchmarks import paper_values as pv
+
+TITLE = "Ours beside the paper"
+
+#: The standard columns of a sweep table (``continuous.sweep.COLUMNS``, copied so that the
+#: page builds without importing torch; ``tests/test_results_paper.py`` checks they agree).
+SWEEP_COLUMNS = ("task", "env_id", "algo", "demos", "seed", "demo_subsample", "steps",
+                 "return_mean", "return_std", "episode_length", "normalized_score",
+                 "wall_time_s", "status", "error", "run_dir")
+
+METHOD_NAMES = {"bc": "BC", "gail": "GAIL", "wail": "WAIL",
+                "gail_entropy": "GAIL, λ = 0.001"}
+
+
+def _settings(d: dict) -> str:
+    return ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(d.items()))
+
+
+def _method(algo: str, settings: dict) -> str:
+    """The paper's column of one of our runs: GAIL with an entropy bonus is the Reacher
+    table's "GAIL, λ = 0.001" column, whatever its weight (the settings column shows it)."""
+    if algo == "gail" and (settings.get("entropy_weight") or 0) > 0:
+        return "gail_entropy"
+    return algo
+
+
+def read_runs(doc: dict) -> list[dict] | None:
+    """The finished runs of a result file as rows ``task, method, demos, seed, demo_subsample,
+    steps, score, settings`` (``None`` if the file is in neither format). Failed sweep rows
+    are left out. A run without ``demo_subsample`` predates the option and used every pair."""
+    if not isinstance(doc, dict):
+        return None
+    if isinstance(doc.get("runs"), list) and "per_algo" in doc and "env" in doc:
+        over = dict(doc.get("overrides") or {})
+        k = int(over.pop("demo_subsample", 1))
+        return [{"task": doc["env"], "method": _method(r["algo"], over),
+                 "demos": int(r.get("demos", doc["demos"])), "seed": r["seed"],
+                 "demo_subsample": int(r.get("demo_subsample", k)), "steps": r.get("steps"),
+                 "score": r.get("normalized_score"), "settings": _settings(over)}
+                for r in doc["runs"] if r.get("normalized_score") is not None]
+    cols = doc.get("columns")
+    if isinstance(doc.get("rows"), list) and isinstance(cols, list) and {
+            "task", "algo", "demos", "normalized_score"} <= set(cols):
+        axes = [c for c in cols if c not in SWEEP_COLUMNS]
+        out = []
+        for r in doc["rows"]:
+            if r.get("status", "ok") != "ok" or r.get("normalized_score") is None:
+                continue
+            ax = {a: r.get(a) for a in axes}
+            out.append({"task": r["task"], "method": _method(r["algo"], ax),
+                        "demos": int(r["demos"]), "seed": r.get("seed"),
+                        "demo_subsample": int(r.get("demo_subsample") or 1),
+                        "steps": r.get("steps"), "score": r["normalized_score"],
+                        "settings": _settings(ax)})
+        return out
+    return None
+
+
+@dataclass(frozen=True)
+class OurCell:
+    """Our runs of one paper cell from one file with one protocol: per-seed normalised scores
+    (each a 50-episode mean), the largest env-step count of its runs, and where they are."""
+
+    task: str
+    method: str
+    demos: int
+    demo_subsample: int
+    settings: str
+    source: str
+    scores: tuple[float, ...]
+    steps: int
+
+    @property
+    def mean(self) -> float:
+        return statistics.fmean(self.scores)
+
+    @property
+    def std(self) -> float:
+        """Population std over seeds (ddof 0, as the benchmark summaries)."""
+        return statistics.pstdev(self.scores) if len(self.scores) > 1 else 0.0
+
+
+def collect(res_dir: Path) -> list[OurCell]:
+    """Every group (file, task, method, demos, demo_subsample, settings) of our runs on one of
+    the paper's tasks, from the JSON files under ``res_dir`` (run directories skipped)."""
+    groups: dict[tuple, list[dict]] = {}
+    for p in sorted(res_dir.rglob("*.json")):
+        if any(part.endswith("_runs") for part in p.relative_to(res_dir).parts[:-1]):
+            continue  # a run's own config.json / results.json
+        try:
+            rows = read_runs(json.loads(p.read_text()))
+        except (ValueError, KeyError, TypeError):
+            rows = None
+        for r in rows or []:
+            if r["task"] not in pv.TASKS:
+                continue
+            key = (r["task"], r["method"], r["demos"], r["demo_subsample"], r["settings"],
+                   p.relative_to(res_dir).as_posix())
+            groups.setdefault(key, []).append(r)
+    return [OurCell(t, m, d, k, s, src, tuple(float(r["score"]) for r in rows),
+                    max(int(r["steps"] or 0) for r in rows))
+            for (t, m, d, k, s, src), rows in sorted(groups.items())]
+
+
+def steps_text(n: int | None) -> str:
+    """Environment steps, short: 0, 501k, 1M, 25M."""
+    if n is None:
+        return "—"
+    if n == 0:
+        return "0"
+    if n >= 1_000_000:
+        return f"{n / 1e6:.3g}M"
+    return f"{n / 1e3:.3g}k"
+
+
+def _pairs(k: int) -> str:
+    return "all pairs (k = 1)" if k == 1 else f"every {k}th pair (k = {k})"
+
+
+def _ours_stats(task: str, root: Path) -> str:
+    p = root / "continuous" / "data" / task / "stats.json"
+    if not p.exists():
+        return "no shipped expert yet"
+    st = json.loads(p.read_text())
+    return (f"expert {st['expert_return']['mean']:.1f}, random {st['random_return']['mean']:.1f} "
+            f"(`continuous/data/{task}/stats.json`)")
+
+
+def section(res_dir: Path, root: Path, f) -> list[str]:
+    """Markdown lines of the section; ``f`` is make_results_md's number formatter."""
+    cells = collect(res_dir)
+    by_cell: dict[tuple, list[OurCell]] = {}
+    for c in cells:
+        by_cell.setdefault((c.task, c.method, c.demos), []).append(c)
+    grid = [(t, m, d) for t in pv.TASKS for d in pv.paper_demo_counts(t)
+            for m in pv.paper_methods(t)]
+    n_run = sum(key in by_cell for key in grid)
+    sources = sorted({c.source for c in cells})
+    out = [f"\n## {TITLE}\n"]
+    out.append(
+        "The paper's numbers are transcribed in `benchmarks/paper_values.py` (returns: Tables "
+        "`tbl:fullexp` and `tbl:fullexp_reacher`; its expert and random returns: "
+        "`tbl:trpo_environment`; its budgets: `tbl:trpo_parameters` × `tbl:wail_parameters`). Ours "
+        "are read from every committed file under `benchmarks/results/` that holds per-run final "
+        "evaluations (a `bench_continuous_imitation` summary or a sweep's `sweep_results.json`; "
+        "`benchmarks/results_paper.py`), now: " + ", ".join(f"`{s}`" for s in sources) + ".\n")
+    out.append(
+        "How to read it. Each side is normalised on **its own** scale, (return − random) / "
+        "(expert − random) with its own expert and random policy: the paper's on gym v2 tasks "
+        "with episodes of up to 2000 steps (500 on classic control), ours on gymnasium v5 with the "
+        "registered limits (1000 MuJoCo, 50 Reacher, 200 MountainCar, 500 CartPole / Acrobot) and "
+        "weaker experts, so 1.0 is a different target on each side. The paper's ± is the std of "
+        "the return over its 50 evaluation trajectories of one policy, divided by expert − "
+        "random (it states no number of seeds); ours is the std over seeds (ddof 0) of each "
+        "seed's 50-episode mean. Steps are environment steps per run (BC uses none). The paper "
+        "keeps \"about 50 state-action pairs\" per demonstration (Sec. 5); ours use all pairs "
+        "(k = 1) or every k-th (`--demo-subsample k`). Our WAIL and GAIL start from a "
+        "BC-initialised policy on MuJoCo by default (the paper: a random θ⁽⁰⁾); a run's "
+        "overrides of the defaults are in the settings column. **not run**: no committed result "
+        f"of ours for that cell yet ({n_run} of the paper's {len(grid)} cells have one).\n")
+    for task in pv.TASKS:
+        ref = pv.REFERENCES[task]
+        out.append(
+            f"**{pv.PAPER_ENV_IDS[task].split('-')[0]}** — paper: {pv.PAPER_ENV_IDS[task]}, up to "
+            f"{pv.PAPER_MAX_EPISODE_STEPS[task]} steps per episode, expert {ref.expert.mean:.2f}, "
+            f"random {ref.random.mean:.2f}; ours: {pv.OUR_ENV_IDS[task]}, up to "
+            f"{pv.OUR_MAX_EPISODE_STEPS[task]} steps, {_ours_stats(task, root)}.\n")
+        out.append("| N | method | paper return | paper normalised | paper steps | "
+                   "ours normalised (mean ± std over seeds) | seeds | our steps | our demo pairs | "
+                   "settings; file |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for d in pv.paper_demo_counts(task):
+            for m in pv.paper_methods(task):
+                r, s = pv.paper_return(task, m, d), pv.paper_normalized(task, m, d)
+                paper = (f"| {d} | {METHOD_NAMES[m]} | {r.mean:.2f} ± {r.std:.2f} | "
+                         f"{f(s.mean)} ± {f(s.std)} | {steps_text(pv.paper_budget(task, m))} |")
+                ours = by_cell.get((task, m, d))
+                if not ours:
+                    out.append(paper + " not run | — | — | — | — |")
+                for c in ours or []:
+                    out.append(paper + f" {f(c.mean)} ± {f(c.std)} | {len(c.scores)} | "
+                               f"{steps_text(c.steps)} | {_pairs(c.demo_subsample)} | "
+                               f"{c.settings or 'defaults'}; `{c.source}` |")
+        out.append("")
+    return out

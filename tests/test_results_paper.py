@@ -1,0 +1,107 @@
+"""``benchmarks.results_paper``: the generic reader of our committed results and the
+"Ours beside the paper" section built from it."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import benchmarks.paper_values as pv
+import benchmarks.results_paper as rp
+from benchmarks.make_results_md import f
+
+ROOT = Path(__file__).resolve().parents[1]
+RES = ROOT / "benchmarks" / "results"
+
+
+def _bench(env="hopper", overrides=None, scores=(0.5, 0.7)):
+    return {"benchmark": "b", "env": env, "demos": 1, "overrides": overrides or {},
+            "per_algo": {}, "runs": [
+                {"algo": "wail", "seed": s, "steps": 1000, "normalized_score": x}
+                for s, x in enumerate(scores)]}
+
+
+def _sweep(rows, axes=()):
+    cols = [*rp.SWEEP_COLUMNS[:6], *axes, *rp.SWEEP_COLUMNS[6:]]
+    base = dict.fromkeys(cols)
+    return {"sweep": "s.toml", "columns": cols, "rows": [{**base, **r} for r in rows]}
+
+
+def test_sweep_columns_are_the_sweeps():
+    sweep = pytest.importorskip("continuous.sweep")
+    assert tuple(sweep.COLUMNS) == rp.SWEEP_COLUMNS
+
+
+def test_read_runs_of_a_benchmark_summary():
+    rows = rp.read_runs(_bench(overrides={"bc_init_epochs": 0, "demo_subsample": 20}))
+    assert [r["seed"] for r in rows] == [0, 1]
+    assert rows[0] == {"task": "hopper", "method": "wail", "demos": 1, "seed": 0,
+                       "demo_subsample": 20, "steps": 1000, "score": 0.5,
+                       "settings": "bc_init_epochs=0"}
+    assert rp.read_runs(_bench())[0]["demo_subsample"] == 1  # before the option: all pairs
+
+
+def test_read_runs_of_a_sweep_table_keeps_ok_rows_and_the_extra_axes():
+    doc = _sweep([
+        {"task": "reacher", "algo": "gail", "demos": 4, "seed": 0, "demo_subsample": 1,
+         "steps": 10, "normalized_score": 0.2, "status": "ok", "entropy_weight": 0.001},
+        {"task": "reacher", "algo": "gail", "demos": 4, "seed": 1, "demo_subsample": 1,
+         "steps": 10, "normalized_score": 0.4, "status": "ok", "entropy_weight": 0.0},
+        {"task": "reacher", "algo": "wail", "demos": 4, "seed": 0, "status": "failed",
+         "error": "boom"},
+    ], axes=("entropy_weight",))
+    rows = rp.read_runs(doc)
+    assert [(r["method"], r["settings"]) for r in rows] == [
+        ("gail_entropy", "entropy_weight=0.001"), ("gail", "entropy_weight=0.0")]
+    assert rp.read_runs({"rows": [], "columns": ["x"]}) is None
+    assert rp.read_runs({"configs": {}}) is None and rp.read_runs([1, 2]) is None
+
+
+def test_collect_groups_per_file_and_protocol(tmp_path):
+    (tmp_path / "a.json").write_text(json.dumps(_bench(scores=(0.5, 0.7, 0.9))))
+    (tmp_path / "b.json").write_text(json.dumps(_bench(overrides={"demo_subsample": 20},
+                                                       scores=(0.1,))))
+    (tmp_path / "garnet.json").write_text(json.dumps(_bench(env="finite-garnet")))
+    (tmp_path / "other.json").write_text(json.dumps({"configs": {}}))
+    (tmp_path / "broken.json").write_text("{")
+    (tmp_path / "a_runs" / "r").mkdir(parents=True)  # a run's own files are not summaries
+    (tmp_path / "a_runs" / "r" / "x.json").write_text(json.dumps(_bench()))
+    (tmp_path / "sweep").mkdir()
+    (tmp_path / "sweep" / "sweep_results.json").write_text(json.dumps(_sweep([
+        {"task": "hopper", "algo": "wail", "demos": 1, "seed": 0, "demo_subsample": 20,
+         "steps": 5, "normalized_score": 0.3, "status": "ok"}])))
+    cells = rp.collect(tmp_path)
+    assert [(c.source, c.demo_subsample, c.scores) for c in cells] == [
+        ("a.json", 1, (0.5, 0.7, 0.9)), ("b.json", 20, (0.1,)),
+        ("sweep/sweep_results.json", 20, (0.3,))]
+    a = cells[0]
+    assert a.mean == pytest.approx(0.7)
+    assert a.std == pytest.approx((0.08 / 3) ** 0.5)  # ddof 0: sqrt((0.04 + 0 + 0.04) / 3)
+    assert cells[1].std == 0.0 and a.steps == 1000
+
+
+def test_section_puts_every_paper_cell_beside_ours_or_not_run(tmp_path):
+    (tmp_path / "a.json").write_text(json.dumps(_bench(scores=(0.5, 0.7, 0.9))))
+    text = "\n".join(rp.section(tmp_path, ROOT, f))
+    lines = [ln for ln in text.splitlines() if ln.startswith("| ") and not ln.startswith("| N ")]
+    n_cells = sum(len(pv.paper_demo_counts(t)) * len(pv.paper_methods(t)) for t in pv.TASKS)
+    assert len(lines) == n_cells == 145
+    assert sum("not run" in ln for ln in lines) == n_cells - 1
+    (ours,) = [ln for ln in lines if "not run" not in ln]
+    # the paper's Hopper WAIL, 1 demo, 7091.54 +- 4.43 on its own scale, then ours
+    assert ours.startswith("| 1 | WAIL | 7091.54 ± 4.43 | 1.000 ± 6.26e-04 | 25M | 0.700 ± 0.163 "
+                           "| 3 | 1k | all pairs (k = 1) | defaults; `a.json` |")
+    assert "1 of the paper's 145 cells" in text
+
+
+def test_committed_summaries_agree_with_their_own_per_algo_statistics():
+    cells = {(c.source, c.method): c for c in rp.collect(RES)}
+    for name in ("bench_continuous_imitation.json", "bench_continuous_imitation_walker.json"):
+        doc = json.loads((RES / name).read_text())
+        for algo, s in doc["per_algo"].items():
+            c = cells[(name, algo)]
+            assert len(c.scores) == s["n_seeds"]
+            assert c.mean == pytest.approx(s["normalized_mean"], rel=1e-12)
+            assert c.std == pytest.approx(s["normalized_std"], rel=1e-9)
