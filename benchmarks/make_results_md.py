@@ -248,9 +248,12 @@ def issue11_findings():
 issue11_findings()
 
 # ---------------------------------------------------------------- issue 12: ours beside the paper
+from benchmarks.results_paper import reward_surface_section  # noqa: E402
 from benchmarks.results_paper import section as paper_section  # noqa: E402
 
 out.extend(paper_section(RES, ROOT, f))
+out.extend(reward_surface_section(load("reward_surface_hopper_d1.json"), "reward_surface_hopper_d1.json",
+                                  ROOT, f, todo))
 
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")

@@ -205,3 +205,56 @@ def section(res_dir: Path, root: Path, f) -> list[str]:
                                f"{c.settings or 'defaults'}; `{c.source}` |")
         out.append("")
     return out
+
+
+SURFACE_TITLE = "Reward surfaces on Hopper-v5, N = 1 (the paper's Fig. 3 method)"
+
+
+def reward_surface_section(d: dict | None, name: str, root: Path, f, todo) -> list[str]:
+    """Markdown lines of the reward-surface section from the JSON ``name`` written by
+    ``python -m continuous.plot reward-surface ... --json benchmarks/results/NAME``."""
+    out = [f"\n## {SURFACE_TITLE}\n"]
+    out.append(
+        "The paper's Fig. 3 (`fig:reward_surface_humanoid`, and `fig:reward_surface` per task) "
+        "draws the learned reward — r(s, a) for WAIL, −log D(s, a) for GAIL — on a 2-D board: the "
+        "expert's state-actions projected by PCA, each grid point mapped back by the inverse PCA, "
+        "the reward rescaled to [0, 1]; it reports no numbers, only that WAIL's surface is "
+        "\"obviously much smoother\". `continuous/plot.py` draws the same board for a finished run "
+        "and adds a number for that claim: the empirical Lipschitz constant of the reward along "
+        "random segments from the run's expert pairs to state-actions of its final stochastic "
+        "policy, in the standardised [s, a] space of the ground cost (`segment_lipschitz`: per "
+        "segment the largest slope over its steps; max over all, 95th percentile and median of the "
+        "per-segment maxima). An unregularised Kantorovich potential has L ≤ 1 there; GAIL's "
+        "−log D has no such scale, so the two rewards compare on the picture's [0, 1] scale "
+        "(Lipschitz / the reward's range on the board). File: "
+        f"`benchmarks/results/{name}`.\n")
+    if d is None:
+        out.append(todo("the Hopper reward surfaces",
+                        "python -m continuous.plot reward-surface RUN_DIR... --out "
+                        "docs/figures/hopper_reward_surface_d1.png --json "
+                        f"benchmarks/results/{name}"))
+        return out
+    out.append(f"Command: `{d.get('command')}` (settings {json.dumps(d.get('settings'))}).\n")
+    out.append("| run | algo | N | expert pairs | policy pairs | reward range on the board | "
+               "Lipschitz max / p95 / median | on the [0, 1] scale: max / p95 / median |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    for r in d.get("runs", []):
+        lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+        out.append(
+            f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | "
+            f"{r['expert_pairs']}, {_pairs(r.get('demo_subsample', 1))} | {r['policy_pairs']} "
+            f"({r.get('policy_episodes')} episodes) | [{f(r['board_reward_min'])}, "
+            f"{f(r['board_reward_max'])}] | {f(lip['max'])} / {f(lip['p95'])} / "
+            f"{f(lip['median'])} | {f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])} |")
+    fig = d.get("figure")
+    if fig and (root / fig).exists():
+        rel = Path(fig).relative_to("docs").as_posix() if fig.startswith("docs/") else f"../{fig}"
+        out.append(f"\n![reward surfaces of the runs above]({rel})\n")
+    out.append(
+        "**Not run yet.** Only N = 1 is drawn: no run of ours with N = 25 demonstrations is "
+        "committed (the shipped MuJoCo demonstration files hold 25 trajectories, so it can be "
+        "run), and Humanoid — the task of the paper's Fig. 3 — has no shipped expert yet, hence "
+        "no demonstrations and no runs. These runs are seed 0 of the Hopper benchmark above (all "
+        "pairs of the one demonstration, BC-initialised policy, 1M steps), not the paper's "
+        "protocol.\n")
+    return out

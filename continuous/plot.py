@@ -9,14 +9,15 @@ curves are against iterations. Each run is one colour, labelled by its directory
 ``python -m continuous.plot reward-surface RUN_DIR... [--out reward_surface.png]``: the learned
 reward of WAIL / GAIL runs on the 2-D PCA plane of the expert's state-actions (the paper's
 Fig. 3 method, :func:`reward_surface`), each panel with an empirical Lipschitz constant of the
-reward along random expert-to-policy segments (:func:`segment_lipschitz`); the numbers also go to
-a JSON file beside the PNG.
+reward along random expert-to-policy segments (:func:`segment_lipschitz`); the numbers go to a
+JSON file (``--json PATH``, default beside the PNG).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -343,13 +344,76 @@ def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes
     return expert, pol, info
 
 
+@dataclass(frozen=True)
+class RunSurface:
+    """A finished WAIL / GAIL run's reward surface and smoothness numbers
+    (:func:`run_reward_surface`; drawn by :func:`draw_reward_surface`).
+
+    Attributes
+    ----------
+    board : :class:`PCABoard` of the run's expert pairs.
+    z : (n, n) the reward on ``board`` rescaled to [0, 1] (:func:`reward_surface`).
+    report : the numbers: the run's task, algo, demos, demo_subsample, seed, pair counts, the
+        board's raw reward range, ``lipschitz`` (:func:`segment_lipschitz` between expert and
+        policy state-actions) and ``lipschitz_scaled`` (the same divided by the board's reward
+        range, i.e. on the picture's [0, 1] scale).
+    """
+
+    board: PCABoard
+    z: np.ndarray
+    report: dict
+
+
+def run_reward_surface(run_dir: str | Path, n: int = 80, n_segments: int = 256,
+                       policy_episodes: int = 4, seed: int = 0) -> RunSurface:
+    """The reward surface of a finished run on the :func:`pca_board` of its expert pairs (the
+    pairs its reward was trained on) and :func:`segment_lipschitz` of its reward along
+    segments from those pairs to state-actions of ``policy_episodes`` episodes of its final
+    stochastic policy (rollouts and segments seeded by ``seed``)."""
+    d = Path(run_dir)
+    reward = LearnedReward.load(d)
+    expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
+    board = pca_board(expert, n)
+    z, lo, hi = reward_surface(reward, board)
+    lip = segment_lipschitz(reward, reward.scaled, expert, pol, n_segments, seed=seed)
+    scale = hi - lo if hi > lo else 1.0
+    lip_scaled = {k: lip[k] / scale for k in ("max", "p95", "median")}
+    report = {"run_dir": str(d), **info, "board_reward_min": lo, "board_reward_max": hi,
+              "lipschitz": lip, "lipschitz_scaled": lip_scaled, "grid": n}
+    return RunSurface(board, z, report)
+
+
+def draw_reward_surface(ax, surface: RunSurface, title: str | None = None):
+    """Draw ``surface`` on the matplotlib axes ``ax``: the [0, 1] reward image over the PCA
+    plane, the projected expert pairs, and (default title) the run's Lipschitz numbers.
+    Returns the image (for a colour bar)."""
+    b, rep = surface.board, surface.report
+    im = ax.imshow(surface.z, origin="lower", cmap="viridis", aspect="auto",
+                   extent=[b.g1.min(), b.g1.max(), b.g2.min(), b.g2.max()])
+    ax.scatter(b.projected[:, 0], b.projected[:, 1], s=3, c="w", alpha=0.5,
+               label="expert state-actions")
+    if title is None:
+        lip, sc = rep["lipschitz"], rep["lipschitz_scaled"]
+        name = "WAIL reward $r_w$" if rep["algo"] == "wail" else r"GAIL reward $-\log D$"
+        title = (f"{name}: {rep['env_id']}, N={rep['demos']}\n"
+                 f"Lipschitz along expert-policy segments: max {lip['max']:.3g}, "
+                 f"median {lip['median']:.3g}\n([0, 1] scale: max {sc['max']:.3g},"
+                 f" median {sc['median']:.3g})")
+    ax.set_title(title, fontsize=8)
+    ax.set_xlabel("principal component 1")
+    ax.set_ylabel("principal component 2")
+    ax.legend(fontsize=7, loc="upper right")
+    return im
+
+
 def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 80,
                          n_segments: int = 256, policy_episodes: int = 4,
-                         seed: int = 0) -> tuple[Path, Path]:
-    """One reward-surface panel per WAIL / GAIL run (:func:`pca_board` of the run's expert
-    pairs, :func:`reward_surface`), titled with :func:`segment_lipschitz` of the reward between
-    expert and policy state-actions, raw and on the picture's [0, 1] scale (raw / (max - min) on
-    the board). Writes the PNG ``out`` and ``out`` with suffix ``.json`` (the numbers)."""
+                         seed: int = 0, json_out: str | Path | None = None,
+                         command: str | None = None) -> tuple[Path, Path]:
+    """One reward-surface panel per WAIL / GAIL run (:func:`run_reward_surface`,
+    :func:`draw_reward_surface`). Writes the PNG ``out`` and the numbers to ``json_out``
+    (default: ``out`` with suffix ``.json``): ``{"command", "settings", "runs": [report,
+    ...]}``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -359,37 +423,22 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
                              squeeze=False)
     report = []
     for ax, d in zip(axes[0], run_dirs, strict=True):
-        d = Path(d)
-        reward = LearnedReward.load(d)
-        expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
-        board = pca_board(expert, n)
-        z, lo, hi = reward_surface(reward, board)
-        lip = segment_lipschitz(reward, reward.scaled, expert, pol, n_segments, seed=seed)
-        scale = hi - lo if hi > lo else 1.0
-        lip_scaled = {k: lip[k] / scale for k in ("max", "p95", "median")}
-        report.append({"run_dir": str(d), **info, "board_reward_min": lo,
-                       "board_reward_max": hi, "lipschitz": lip,
-                       "lipschitz_scaled": lip_scaled, "grid": n})
-        im = ax.imshow(z, origin="lower", cmap="viridis", aspect="auto",
-                       extent=[board.g1.min(), board.g1.max(), board.g2.min(), board.g2.max()])
-        ax.scatter(board.projected[:, 0], board.projected[:, 1], s=3, c="w", alpha=0.5,
-                   label="expert state-actions")
-        name = "WAIL reward $r_w$" if reward.algo == "wail" else r"GAIL reward $-\log D$"
-        ax.set_title(f"{name}: {info['env_id']}, N={info['demos']}\n"
-                     f"Lipschitz along expert-policy segments: max {lip['max']:.3g}, "
-                     f"median {lip['median']:.3g}\n([0, 1] scale: max {lip_scaled['max']:.3g},"
-                     f" median {lip_scaled['median']:.3g})", fontsize=8)
-        ax.set_xlabel("principal component 1")
-        ax.set_ylabel("principal component 2")
-        ax.legend(fontsize=7, loc="upper right")
-        plt.colorbar(im, ax=ax, label="reward, rescaled to [0, 1]")
+        surf = run_reward_surface(d, n, n_segments, policy_episodes, seed)
+        report.append(surf.report)
+        plt.colorbar(draw_reward_surface(ax, surf), ax=ax, label="reward, rescaled to [0, 1]")
     png = _save(fig, out)
-    js = png.with_suffix(".json")
-    js.write_text(json.dumps({"runs": report}, indent=2) + "\n")
+    js = Path(json_out) if json_out is not None else png.with_suffix(".json")
+    js.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"command": command, "figure": str(png),
+           "settings": {"grid": n, "segments": n_segments, "policy_episodes": policy_episodes,
+                        "seed": seed},
+           "runs": report}
+    js.write_text(json.dumps(doc, indent=2) + "\n")
     return png, js
 
 
 def reward_surface_main(argv=None) -> None:
+    argv = sys.argv[1:] if argv is None else list(argv)
     p = argparse.ArgumentParser(
         prog="python -m continuous.plot reward-surface",
         description="Reward surfaces of WAIL / GAIL runs on the expert's PCA plane (paper "
@@ -398,8 +447,9 @@ def reward_surface_main(argv=None) -> None:
                     "cost).")
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", default=None,
-                   help="PNG path (default: RUN_DIR/reward_surface.png of the first run); the "
-                        "numbers go to the same path with .json")
+                   help="PNG path (default: RUN_DIR/reward_surface.png of the first run)")
+    p.add_argument("--json", default=None, dest="json_out",
+                   help="where the numbers go (default: the PNG path with .json)")
     p.add_argument("--grid", type=int, default=80, help="grid points per axis (default 80)")
     p.add_argument("--segments", type=int, default=256,
                    help="random expert-policy segments for the Lipschitz estimate (default 256)")
@@ -409,9 +459,10 @@ def reward_surface_main(argv=None) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the rollouts and segments")
     a = p.parse_args(argv)
     out = a.out or Path(a.run_dirs[0]) / "reward_surface.png"
+    command = "python -m continuous.plot reward-surface " + " ".join(shlex.quote(x) for x in argv)
     try:
         png, js = plot_reward_surfaces(a.run_dirs, out, a.grid, a.segments, a.policy_episodes,
-                                       a.seed)
+                                       a.seed, a.json_out, command)
     except (FileNotFoundError, ValueError) as e:
         p.exit(2, f"error: {e}\n")
     print(png)

@@ -105,6 +105,15 @@ def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
     np.testing.assert_allclose(z * (hi - lo) + lo, rew(board.features).reshape(5, 5),
                                rtol=1e-6, atol=1e-6)
     assert (rew(board.features) > 0).all()  # GAIL's -log D is positive
+    # --json puts the same numbers elsewhere, with the command and settings that made them
+    js = tmp_path / "numbers" / "rs.json"
+    plot.main(["reward-surface", str(tiny_runs["wail"]), "--out", str(tmp_path / "w.png"),
+               "--json", str(js), "--grid", "12", "--segments", "16", "--policy-episodes", "1"])
+    doc = json.loads(js.read_text())
+    assert not (tmp_path / "w.json").exists()
+    assert doc["command"].startswith("python -m continuous.plot reward-surface ")
+    assert doc["settings"] == {"grid": 12, "segments": 16, "policy_episodes": 1, "seed": 0}
+    assert doc["runs"] == rep[:1]  # seeded rollouts and segments: the same numbers
     with pytest.raises(SystemExit) as e:
         plot.main(["reward-surface", str(tiny_runs["bc"]), "--out", str(tmp_path / "b.png")])
     assert e.value.code == 2 and "only WAIL and GAIL" in capsys.readouterr().err

@@ -105,3 +105,19 @@ def test_committed_summaries_agree_with_their_own_per_algo_statistics():
             assert len(c.scores) == s["n_seeds"]
             assert c.mean == pytest.approx(s["normalized_mean"], rel=1e-12)
             assert c.std == pytest.approx(s["normalized_std"], rel=1e-9)
+
+
+def test_reward_surface_section_quotes_the_committed_numbers_and_what_is_missing():
+    name = "reward_surface_hopper_d1.json"
+    doc = json.loads((RES / name).read_text())
+    text = "\n".join(rp.reward_surface_section(doc, name, ROOT, f, lambda what, cmd: "TODO"))
+    for r in doc["runs"]:
+        lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+        assert f"{f(lip['max'])} / {f(lip['p95'])} / {f(lip['median'])}" in text
+        assert f"{f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])}" in text
+        assert r["demos"] == 1 and r["env_id"] == "Hopper-v5"
+    assert {r["algo"] for r in doc["runs"]} == {"wail", "gail"}
+    (link,) = [ln for ln in text.splitlines() if ln.startswith("![")]
+    assert (ROOT / "docs" / link[link.index("(") + 1:-1]).exists()
+    assert "N = 25" in text and "Humanoid" in text and "Not run yet" in text
+    assert rp.reward_surface_section(None, name, ROOT, f, lambda what, cmd: "TODO")[-1] == "TODO"
