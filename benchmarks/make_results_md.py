@@ -257,6 +257,14 @@ out.extend(transfer_section(load("reward_transfer.json"), f, machine))
 if (RES / "reward_transfer.png").exists():
     out.append("![TRPO from scratch on frozen rewards](../benchmarks/results/reward_transfer.png)\n")
 
+# ---------------------------------------------------------------- issue 12: ours beside the paper
+from benchmarks.results_paper import reward_surface_section  # noqa: E402
+from benchmarks.results_paper import section as paper_section  # noqa: E402
+
+out.extend(paper_section(RES, ROOT, f))
+out.extend(reward_surface_section(load("reward_surface_hopper_d1.json"), "reward_surface_hopper_d1.json",
+                                  ROOT, f, todo))
+
 # ---------------------------------------------------------------- throughput
 d = load("bench_continuous.json")
 # ---------------------------------------------------------------- shipped experts

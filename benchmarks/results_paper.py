@@ -1,0 +1,261 @@
+"""The docs/results.md section "Ours beside the paper" (called by ``make_results_md``).
+
+Our side is read from every committed result file under ``benchmarks/results/`` that holds
+final evaluations per run, in either of two formats (:func:`read_runs`):
+
+* a benchmark summary of ``benchmarks.bench_continuous_imitation`` (``env``, ``demos``,
+  ``overrides``, ``runs`` with ``algo``, ``seed``, ``steps``, ``normalized_score``);
+* a sweep table ``sweep_results.json`` of ``continuous.sweep`` (``columns``, ``rows`` with
+  ``task``, ``algo``, ``demos``, ``seed``, ``demo_subsample``, ``steps``,
+  ``normalized_score``, ``status``, then the sweep's extra axes), under any file name.
+
+The paper's side is :mod:`benchmarks.paper_values`. Each side is on its own normalised scale
+(its own expert and random policy); nothing is converted across the two.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+from dataclasses import dataclass
+from pathlib import Path
+
+from benchmarks import paper_values as pv
+
+TITLE = "Ours beside the paper"
+
+#: The standard columns of a sweep table (``continuous.sweep.COLUMNS``, copied so that the
+#: page builds without importing torch; ``tests/test_results_paper.py`` checks they agree).
+SWEEP_COLUMNS = ("task", "env_id", "algo", "demos", "seed", "demo_subsample", "steps",
+                 "return_mean", "return_std", "episode_length", "normalized_score",
+                 "wall_time_s", "status", "error", "run_dir")
+
+METHOD_NAMES = {"bc": "BC", "gail": "GAIL", "wail": "WAIL",
+                "gail_entropy": "GAIL, λ = 0.001"}
+
+
+def _settings(d: dict) -> str:
+    return ", ".join(f"{k}={json.dumps(v)}" for k, v in sorted(d.items()))
+
+
+def _method(algo: str, settings: dict) -> str:
+    """The paper's column of one of our runs: GAIL with an entropy bonus is the Reacher
+    table's "GAIL, λ = 0.001" column, whatever its weight (the settings column shows it)."""
+    if algo == "gail" and (settings.get("entropy_weight") or 0) > 0:
+        return "gail_entropy"
+    return algo
+
+
+def read_runs(doc: dict) -> list[dict] | None:
+    """The finished runs of a result file as rows ``task, method, demos, seed, demo_subsample,
+    steps, score, settings`` (``None`` if the file is in neither format). Failed sweep rows
+    are left out. A run without ``demo_subsample`` predates the option and used every pair."""
+    if not isinstance(doc, dict):
+        return None
+    if isinstance(doc.get("runs"), list) and "per_algo" in doc and "env" in doc:
+        over = dict(doc.get("overrides") or {})
+        k = int(over.pop("demo_subsample", 1))
+        return [{"task": doc["env"], "method": _method(r["algo"], over),
+                 "demos": int(r.get("demos", doc["demos"])), "seed": r["seed"],
+                 "demo_subsample": int(r.get("demo_subsample", k)), "steps": r.get("steps"),
+                 "score": r.get("normalized_score"), "settings": _settings(over)}
+                for r in doc["runs"] if r.get("normalized_score") is not None]
+    cols = doc.get("columns")
+    if isinstance(doc.get("rows"), list) and isinstance(cols, list) and {
+            "task", "algo", "demos", "normalized_score"} <= set(cols):
+        axes = [c for c in cols if c not in SWEEP_COLUMNS]
+        out = []
+        for r in doc["rows"]:
+            if r.get("status", "ok") != "ok" or r.get("normalized_score") is None:
+                continue
+            ax = {a: r.get(a) for a in axes}
+            out.append({"task": r["task"], "method": _method(r["algo"], ax),
+                        "demos": int(r["demos"]), "seed": r.get("seed"),
+                        "demo_subsample": int(r.get("demo_subsample") or 1),
+                        "steps": r.get("steps"), "score": r["normalized_score"],
+                        "settings": _settings(ax)})
+        return out
+    return None
+
+
+@dataclass(frozen=True)
+class OurCell:
+    """Our runs of one paper cell from one file with one protocol: per-seed normalised scores
+    (each a 50-episode mean), the largest env-step count of its runs, and where they are."""
+
+    task: str
+    method: str
+    demos: int
+    demo_subsample: int
+    settings: str
+    source: str
+    scores: tuple[float, ...]
+    steps: int
+
+    @property
+    def mean(self) -> float:
+        return statistics.fmean(self.scores)
+
+    @property
+    def std(self) -> float:
+        """Population std over seeds (ddof 0, as the benchmark summaries)."""
+        return statistics.pstdev(self.scores) if len(self.scores) > 1 else 0.0
+
+
+def collect(res_dir: Path) -> list[OurCell]:
+    """Every group (file, task, method, demos, demo_subsample, settings) of our runs on one of
+    the paper's tasks, from the JSON files under ``res_dir`` (run directories skipped)."""
+    groups: dict[tuple, list[dict]] = {}
+    for p in sorted(res_dir.rglob("*.json")):
+        if any(part.endswith("_runs") for part in p.relative_to(res_dir).parts[:-1]):
+            continue  # a run's own config.json / results.json
+        try:
+            rows = read_runs(json.loads(p.read_text()))
+        except (ValueError, KeyError, TypeError):
+            rows = None
+        for r in rows or []:
+            if r["task"] not in pv.TASKS:
+                continue
+            key = (r["task"], r["method"], r["demos"], r["demo_subsample"], r["settings"],
+                   p.relative_to(res_dir).as_posix())
+            groups.setdefault(key, []).append(r)
+    return [OurCell(t, m, d, k, s, src, tuple(float(r["score"]) for r in rows),
+                    max(int(r["steps"] or 0) for r in rows))
+            for (t, m, d, k, s, src), rows in sorted(groups.items())]
+
+
+def steps_text(n: int | None) -> str:
+    """Environment steps, short: 0, 501k, 1M, 25M."""
+    if n is None:
+        return "—"
+    if n == 0:
+        return "0"
+    if n >= 1_000_000:
+        return f"{n / 1e6:.3g}M"
+    return f"{n / 1e3:.3g}k"
+
+
+def _pairs(k: int) -> str:
+    return "all pairs (k = 1)" if k == 1 else f"every {k}th pair (k = {k})"
+
+
+def _ours_stats(task: str, root: Path) -> str:
+    p = root / "continuous" / "data" / task / "stats.json"
+    if not p.exists():
+        return "no shipped expert yet"
+    st = json.loads(p.read_text())
+    return (f"expert {st['expert_return']['mean']:.1f}, random {st['random_return']['mean']:.1f} "
+            f"(`continuous/data/{task}/stats.json`)")
+
+
+def section(res_dir: Path, root: Path, f) -> list[str]:
+    """Markdown lines of the section; ``f`` is make_results_md's number formatter."""
+    cells = collect(res_dir)
+    by_cell: dict[tuple, list[OurCell]] = {}
+    for c in cells:
+        by_cell.setdefault((c.task, c.method, c.demos), []).append(c)
+    grid = [(t, m, d) for t in pv.TASKS for d in pv.paper_demo_counts(t)
+            for m in pv.paper_methods(t)]
+    n_run = sum(key in by_cell for key in grid)
+    sources = sorted({c.source for c in cells})
+    out = [f"\n## {TITLE}\n"]
+    out.append(
+        "The paper's numbers are transcribed in `benchmarks/paper_values.py` (returns: Tables "
+        "`tbl:fullexp` and `tbl:fullexp_reacher`; its expert and random returns: "
+        "`tbl:trpo_environment`; its budgets: `tbl:trpo_parameters` × `tbl:wail_parameters`). Ours "
+        "are read from every committed file under `benchmarks/results/` that holds per-run final "
+        "evaluations (a `bench_continuous_imitation` summary or a sweep's `sweep_results.json`; "
+        "`benchmarks/results_paper.py`), now: " + ", ".join(f"`{s}`" for s in sources) + ".\n")
+    out.append(
+        "How to read it. Each side is normalised on **its own** scale, (return − random) / "
+        "(expert − random) with its own expert and random policy: the paper's on gym v2 tasks "
+        "with episodes of up to 2000 steps (500 on classic control), ours on gymnasium v5 with the "
+        "registered limits (1000 MuJoCo, 50 Reacher, 200 MountainCar, 500 CartPole / Acrobot) and "
+        "its own experts (on the MuJoCo locomotion tasks about half to two thirds of the paper's "
+        "expert return; each task's line gives both), so 1.0 is a different target on each side. The paper's ± is the std of "
+        "the return over its 50 evaluation trajectories of one policy, divided by expert − "
+        "random (it states no number of seeds); ours is the std over seeds (ddof 0) of each "
+        "seed's 50-episode mean. Steps are environment steps per run (BC uses none). The paper "
+        "keeps \"about 50 state-action pairs\" per demonstration (Sec. 5); ours use all pairs "
+        "(k = 1) or every k-th (`--demo-subsample k`). Our WAIL and GAIL start from a "
+        "BC-initialised policy on MuJoCo by default (the paper: a random θ⁽⁰⁾); a run's "
+        "overrides of the defaults are in the settings column. **not run**: no committed result "
+        f"of ours for that cell yet ({n_run} of the paper's {len(grid)} cells have one).\n")
+    for task in pv.TASKS:
+        ref = pv.REFERENCES[task]
+        out.append(
+            f"**{pv.PAPER_ENV_IDS[task].split('-')[0]}** — paper: {pv.PAPER_ENV_IDS[task]}, up to "
+            f"{pv.PAPER_MAX_EPISODE_STEPS[task]} steps per episode, expert {ref.expert.mean:.2f}, "
+            f"random {ref.random.mean:.2f}; ours: {pv.OUR_ENV_IDS[task]}, up to "
+            f"{pv.OUR_MAX_EPISODE_STEPS[task]} steps, {_ours_stats(task, root)}.\n")
+        out.append("| N | method | paper return | paper normalised | paper steps | "
+                   "ours normalised (mean ± std over seeds) | seeds | our steps | our demo pairs | "
+                   "settings; file |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for d in pv.paper_demo_counts(task):
+            for m in pv.paper_methods(task):
+                r, s = pv.paper_return(task, m, d), pv.paper_normalized(task, m, d)
+                paper = (f"| {d} | {METHOD_NAMES[m]} | {r.mean:.2f} ± {r.std:.2f} | "
+                         f"{f(s.mean)} ± {f(s.std)} | {steps_text(pv.paper_budget(task, m))} |")
+                ours = by_cell.get((task, m, d))
+                if not ours:
+                    out.append(paper + " not run | — | — | — | — |")
+                for c in ours or []:
+                    out.append(paper + f" {f(c.mean)} ± {f(c.std)} | {len(c.scores)} | "
+                               f"{steps_text(c.steps)} | {_pairs(c.demo_subsample)} | "
+                               f"{c.settings or 'defaults'}; `{c.source}` |")
+        out.append("")
+    return out
+
+
+SURFACE_TITLE = "Reward surfaces on Hopper-v5, N = 1 (the paper's Fig. 3 method)"
+
+
+def reward_surface_section(d: dict | None, name: str, root: Path, f, todo) -> list[str]:
+    """Markdown lines of the reward-surface section from the JSON ``name`` written by
+    ``python -m continuous.plot reward-surface ... --json benchmarks/results/NAME``."""
+    out = [f"\n## {SURFACE_TITLE}\n"]
+    out.append(
+        "The paper's Fig. 3 (`fig:reward_surface_humanoid`, and `fig:reward_surface` per task) "
+        "draws the learned reward — r(s, a) for WAIL, −log D(s, a) for GAIL — on a 2-D board: the "
+        "expert's state-actions projected by PCA, each grid point mapped back by the inverse PCA, "
+        "the reward rescaled to [0, 1]; it reports no numbers, only that WAIL's surface is "
+        "\"obviously much smoother\". `continuous/plot.py` draws the same board for a finished run "
+        "and adds a number for that claim: the empirical Lipschitz constant of the reward along "
+        "random segments from the run's expert pairs to state-actions of its final stochastic "
+        "policy, in the standardised [s, a] space of the ground cost (`segment_lipschitz`: per "
+        "segment the largest slope over its steps; max over all, 95th percentile and median of the "
+        "per-segment maxima). An unregularised Kantorovich potential has L ≤ 1 there; GAIL's "
+        "−log D has no such scale, so the two rewards compare on the picture's [0, 1] scale "
+        "(Lipschitz / the reward's range on the board). File: "
+        f"`benchmarks/results/{name}`.\n")
+    if d is None:
+        out.append(todo("the Hopper reward surfaces",
+                        "python -m continuous.plot reward-surface RUN_DIR... --out "
+                        "docs/figures/hopper_reward_surface_d1.png --json "
+                        f"benchmarks/results/{name}"))
+        return out
+    out.append(f"Command: `{d.get('command')}` (settings {json.dumps(d.get('settings'))}).\n")
+    out.append("| run | algo | N | expert pairs | policy pairs | reward range on the board | "
+               "Lipschitz max / p95 / median | on the [0, 1] scale: max / p95 / median |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    for r in d.get("runs", []):
+        lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+        out.append(
+            f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | "
+            f"{r['expert_pairs']}, {_pairs(r.get('demo_subsample', 1))} | {r['policy_pairs']} "
+            f"({r.get('policy_episodes')} episodes) | [{f(r['board_reward_min'])}, "
+            f"{f(r['board_reward_max'])}] | {f(lip['max'])} / {f(lip['p95'])} / "
+            f"{f(lip['median'])} | {f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])} |")
+    fig = d.get("figure")
+    if fig and (root / fig).exists():
+        rel = Path(fig).relative_to("docs").as_posix() if fig.startswith("docs/") else f"../{fig}"
+        out.append(f"\n![reward surfaces of the runs above]({rel})\n")
+    out.append(
+        "**Not run yet.** Only N = 1 is drawn: no run of ours with N = 25 demonstrations is "
+        "committed (the shipped MuJoCo demonstration files hold 25 trajectories, so it can be "
+        "run), and Humanoid — the task of the paper's Fig. 3 — has no shipped expert yet, hence "
+        "no demonstrations and no runs. These runs are seed 0 of the Hopper benchmark above (all "
+        "pairs of the one demonstration, BC-initialised policy, 1M steps), not the paper's "
+        "protocol.\n")
+    return out
