@@ -37,6 +37,7 @@ from benchmarks._machine import RESULTS_DIR, write_result
 from benchmarks.stability import run_stability
 
 RUNS = RESULTS_DIR / "issue11_ablation_runs"
+IN_PROGRESS = RESULTS_DIR / "in_progress"  # interrupted sweep runs carried to the next session
 KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
 TAIL = 20  # iterations averaged for the late-training attribution metrics
 
@@ -82,12 +83,24 @@ SWEEPS = sorted({c.source for c in CELLS if not c.source.startswith("bench_")})
 
 
 def collect(sweeps_dir: Path) -> list[Path]:
-    """Copy the small files of finished sweep runs into :data:`RUNS`; returns the new ones."""
+    """Copy the small files of finished sweep runs into :data:`RUNS`; returns the new ones.
+    Interrupted runs (a ``checkpoint.pt``, no ``results.json``) are copied to
+    :data:`IN_PROGRESS` (checkpoint, config, metrics: under 1 MB each), so that a later session
+    resumes them after ``cp -r benchmarks/results/in_progress/* runs/sweeps/``; a run that has
+    finished since is removed from there."""
     new = []
     for sweep in SWEEPS:
         for rd in sorted((sweeps_dir / sweep / "runs").glob("*")):
+            carry = IN_PROGRESS / sweep / "runs" / rd.name
             if not (rd / "results.json").exists():
+                if (rd / "checkpoint.pt").exists():
+                    carry.mkdir(parents=True, exist_ok=True)
+                    for fn in ("config.json", "checkpoint.pt", "metrics.jsonl"):
+                        if (rd / fn).exists():
+                            shutil.copy2(rd / fn, carry / fn)
                 continue
+            if carry.exists():
+                shutil.rmtree(carry)
             dst = RUNS / sweep / rd.name
             if (dst / "results.json").exists():
                 continue
