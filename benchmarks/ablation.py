@@ -4,6 +4,7 @@ Run from the repository root (seconds; reads committed run files only)::
 
     python -m benchmarks.ablation                       # table + figure from committed runs
     python -m benchmarks.ablation --collect runs/sweeps  # first copy finished sweep runs in
+    python -m benchmarks.ablation --restore runs/sweeps  # next session: put interrupted ones back
 
 Cells (1 demonstration with all its pairs, 1M steps, seeds 0-2, ``TASK_DEFAULTS`` otherwise):
 the defaults are the committed benchmark runs (``bench_continuous_imitation*.json``; their
@@ -85,13 +86,13 @@ SWEEPS = sorted({c.source for c in CELLS if not c.source.startswith("bench_")})
 def collect(sweeps_dir: Path) -> list[Path]:
     """Copy the small files of finished sweep runs into :data:`RUNS`; returns the new ones.
     Interrupted runs (a ``checkpoint.pt``, no ``results.json``) are copied to
-    :data:`IN_PROGRESS` (checkpoint, config, metrics: under 1 MB each), so that a later session
-    resumes them after ``cp -r benchmarks/results/in_progress/* runs/sweeps/``; a run that has
-    finished since is removed from there."""
+    :data:`IN_PROGRESS` ``/{sweep}/{run}`` (checkpoint, config, metrics: under 1 MB each), so
+    that a later session resumes them after ``--restore``; a run that has finished since is
+    removed from there."""
     new = []
     for sweep in SWEEPS:
         for rd in sorted((sweeps_dir / sweep / "runs").glob("*")):
-            carry = IN_PROGRESS / sweep / "runs" / rd.name
+            carry = IN_PROGRESS / sweep / rd.name  # (not .../runs/: .gitignore has runs/)
             if not (rd / "results.json").exists():
                 if (rd / "checkpoint.pt").exists():
                     carry.mkdir(parents=True, exist_ok=True)
@@ -110,6 +111,19 @@ def collect(sweeps_dir: Path) -> list[Path]:
                     shutil.copy2(rd / f, dst / f)
             new.append(dst)
     return new
+
+
+def restore(sweeps_dir: Path) -> list[Path]:
+    """Copy the carried interrupted runs back to ``sweeps_dir/{sweep}/runs/{run}`` (where the
+    sweep resumes them), and the committed finished ones (which the sweep then skips: their
+    ``results.json`` and ``config.json`` are there); an existing directory is left alone."""
+    out = []
+    for carry in sorted([*IN_PROGRESS.glob("*/*"), *RUNS.glob("*/*")]):
+        dst = sweeps_dir / carry.parent.name / "runs" / carry.name
+        if not dst.exists():
+            shutil.copytree(carry, dst)
+            out.append(dst)
+    return out
 
 
 def _cell_runs(cell: Cell) -> list[Path]:
@@ -158,7 +172,13 @@ def main(argv=None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--collect", type=Path, metavar="DIR",
                    help="sweep output root holding {sweep}/runs/ (e.g. runs/sweeps)")
+    p.add_argument("--restore", type=Path, metavar="DIR",
+                   help="copy the carried interrupted runs back under DIR/{sweep}/runs/ and exit")
     a = p.parse_args(argv)
+    if a.restore is not None:
+        for d in restore(a.restore):
+            print(f"restored {d}")
+        return
     if a.collect is not None:
         for d in collect(a.collect):
             print(f"collected {d}")
