@@ -48,7 +48,10 @@ def source_run(task: str, algo: str, seed: int) -> tuple[Path, float]:
             d = RESULTS_DIR / f"{name}_runs" / Path(r["run_dir"]).name
             if not (d / "final_model.pt").exists():
                 raise FileNotFoundError(f"{d}: no final_model.pt (the source run's reward)")
-            return d.relative_to(Path.cwd()) if d.is_absolute() else d, r["normalized_score"]
+            # repo-relative when run from the root (as documented), so config.json is portable
+            rel = d.resolve().relative_to(Path.cwd().resolve()) if \
+                d.resolve().is_relative_to(Path.cwd().resolve()) else d
+            return rel, r["normalized_score"]
     raise KeyError(f"{name}.json has no {algo} run of seed {seed}")
 
 
