@@ -234,7 +234,7 @@ def issue11_findings():
         out.append("### Reacher-v5 and MountainCar-v0 after the scaling fix, 1 demonstration\n")
         out.append("Command: `python -m continuous.sweep continuous/sweeps/issue11_reacher_mountaincar.toml` (its "
                    "`sweep_results.json` and figure copied to `benchmarks/results/issue11_reacher_mountaincar.*`). Budgets: the task defaults, MountainCar "
-                   "500k steps, Reacher 1M steps (the paper: 4M / 25M). Before the fix neither task trained (a feature "
+                   "500k steps, Reacher 1M steps (the paper: 4M / 10M, 20000 and 50000 steps x 200 iterations, Table tbl:trpo_parameters). Before the fix neither task trained (a feature "
                    "constant in the demos became a coordinate of size 1000).\n")
         out.append("| task | algo | seed | steps | return | normalised | status |")
         out.append("|---|---|---|---|---|---|---|")
