@@ -375,6 +375,7 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
     from continuous.demos import Demonstrations, save_demos
+    from continuous.train import package_relative
 
     check_expert_config(cfg)
     torch.set_num_threads(1)
@@ -439,7 +440,10 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "scripted": False,
         "how": "TRPO+GAE on the true reward (continuous.expert)",
         "command": command,
-        "config": dataclasses.asdict(cfg),
+        # run_dir / out_dir relative to the checkout when inside it: no machine paths in stats
+        "config": {**dataclasses.asdict(cfg),
+                   **{k: package_relative(v) for k in ("run_dir", "out_dir")
+                      if (v := getattr(cfg, k))}},
         "seed": cfg.seed,
         "checkpoint": chosen,
         "policy_iteration": d["iteration"],

@@ -80,7 +80,7 @@ from typing import Any
 
 from continuous._io import atomic_write_bytes, atomic_write_json
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
-from continuous.train import ALGOS, TASK_DEFAULTS, TrainConfig, resume, train
+from continuous.train import ALGOS, TASK_DEFAULTS, TrainConfig, package_relative, resume, train
 
 #: The grid's own axes (TOML key -> TrainConfig field).
 AXES = {"algos": "algo", "demos": "demos", "seeds": "seed"}
@@ -397,9 +397,12 @@ def execute_point(point: GridPoint, run_dir: str | Path) -> dict:
             if action == "resume":
                 res = resume(run_dir, progress=False)
             else:
-                # config.json records "python -m continuous.train <argv>": the equivalent options
-                sys.argv = ["continuous.train", *point.cli_args(run_dir.parent)]
-                res = train(point.config(run_dir.parent), run_dir)
+                # config.json records "python -m continuous.train <argv>": the equivalent options,
+                # with out relative to the checkout when it lies inside it (train() is given
+                # run_dir itself, so the recorded out is only a record)
+                out = package_relative(run_dir.parent)
+                sys.argv = ["continuous.train", *point.cli_args(out)]
+                res = train(point.config(out), run_dir)
         return {"status": "ok", "action": action, "results": res,
                 "elapsed_s": time.time() - t0}
     except (Exception, SystemExit) as e:
