@@ -53,6 +53,7 @@ from continuous.envs import env_spec
 from continuous.learners import fit_potential
 from continuous.rewards import FeatureScaler, reward_inputs, rollout_samples
 from continuous.rollout import Sampler
+from continuous.train import TASK_DEFAULTS
 from wail_ref import (
     causal_entropy,
     empirical_occupancy,
@@ -423,7 +424,7 @@ def loop_section(quick: bool) -> dict:
         # with 5 reward steps the loop oscillates (the row above): is that the sampling noise of
         # ~1000-step occupancy estimates, which 8x the policy samples would reduce?
         "ablation: 5 reward steps and 8192 policy steps per iteration (8x)": {
-            "reward_steps": 5, "steps_per_env": 1024, "_batch": 8192},
+            "reward_steps": 5, "steps_per_env": 1024},
     }
     for name, (cfg, n_it, cb, seeds) in wail_runs.items():
         for seed in seeds if not quick else (0,):
@@ -440,7 +441,9 @@ def loop_section(quick: bool) -> dict:
     for name, cfg in list(ablations.items())[: 2 if quick else None]:
         cfg = dict(cfg)
         t1 = time.process_time()
-        batch = cfg.pop("_batch", 1024)  # policy steps per iteration (n_envs * steps_per_env)
+        task = TASK_DEFAULTS["wail_ref/FiniteGarnet-v0"]
+        batch = (cfg.get("n_envs", task["n_envs"])  # policy steps per iteration
+                 * cfg.get("steps_per_env", task["steps_per_env"]))
         if cfg.pop("_no_convert", False):
             learner = continuous.WAIL(epsilon=eps, steps=iters_abl * batch, config={**base, **cfg})
         else:

@@ -31,7 +31,7 @@ import numpy as np
 
 from benchmarks._machine import RESULTS_DIR, write_result
 from benchmarks.stability import monitored_returns
-from continuous.train import TrainConfig, resume, train
+from continuous.train import TrainConfig, package_relative, resume, train
 
 #: Committed imitation benchmarks whose run directories hold the rewards to transfer.
 SOURCES = {"hopper": "bench_continuous_imitation", "walker": "bench_continuous_imitation_walker"}
@@ -48,10 +48,8 @@ def source_run(task: str, algo: str, seed: int) -> tuple[Path, float]:
             d = RESULTS_DIR / f"{name}_runs" / Path(r["run_dir"]).name
             if not (d / "final_model.pt").exists():
                 raise FileNotFoundError(f"{d}: no final_model.pt (the source run's reward)")
-            # repo-relative when run from the root (as documented), so config.json is portable
-            rel = d.resolve().relative_to(Path.cwd().resolve()) if \
-                d.resolve().is_relative_to(Path.cwd().resolve()) else d
-            return rel, r["normalized_score"]
+            # repo-relative (as the run is started from the root), so config.json is portable
+            return Path(package_relative(d)), r["normalized_score"]
     raise KeyError(f"{name}.json has no {algo} run of seed {seed}")
 
 
@@ -70,9 +68,7 @@ def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bo
                               progress=False, out=str(out), monitor_episodes=5,
                               monitor_every=10), run_dir=rd)
     res = json.loads((rd / "results.json").read_text())
-    root = RESULTS_DIR.parent.parent.resolve()
-    rel = rd.resolve().relative_to(root) if rd.resolve().is_relative_to(root) else rd
-    return {"task": task, "reward": reward, "seed": seed, "run": str(rel),
+    return {"task": task, "reward": reward, "seed": seed, "run": package_relative(rd),
             "reward_from": str(src), "source_score": src_score,
             "final": res["normalized_score"], "return_mean": res["eval_return_mean"],
             "length_mean": res.get("eval_length_mean"), "steps": res.get("steps"),
