@@ -213,8 +213,7 @@ class Demonstrations:
                     elif spec.discrete:
                         a = torch.multinomial(policy.dist(o).probs, 1, generator=gen)[0, 0]
                     else:
-                        dd = policy.dist(o).base_dist
-                        a = (dd.loc + dd.scale * torch.randn(dd.loc.shape, generator=gen))[0]
+                        a = policy.sample(o, generator=gen)[0]
                 a = env_action(spec, a.numpy())
                 nxt, r, te, tr, _ = env.step(a)
                 obs_l.append(obs)

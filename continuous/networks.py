@@ -28,12 +28,14 @@ from torch import nn
 from torch.distributions import Categorical, Independent, Normal
 
 
-def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100)) -> nn.Sequential:
-    """Tanh MLP ``in_dim -> hidden... -> out_dim`` (paper Sec. 5: two layers of 100 units)."""
+def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100),
+        activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
+    """MLP ``in_dim -> hidden... -> out_dim`` with ``activation`` after each hidden layer
+    (default tanh; paper Sec. 5: two layers of 100 units)."""
     layers: list[nn.Module] = []
     d = in_dim
     for h in hidden:
-        layers += [nn.Linear(d, h), nn.Tanh()]
+        layers += [nn.Linear(d, h), activation()]
         d = h
     layers.append(nn.Linear(d, out_dim))
     return nn.Sequential(*layers)
@@ -142,11 +144,14 @@ class GaussianPolicy(nn.Module):
         """Deterministic action: the mean."""
         return self.mean_net(self.normalizer(obs))
 
-    def sample(self, obs: torch.Tensor) -> torch.Tensor:
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None
+               ) -> torch.Tensor:
         r""":math:`a = \mu(\bar s) + \sigma \odot \xi`, :math:`\xi \sim \mathcal N(0, I)`
-        (torch global RNG; the fast path of ``dist(obs).sample()``)."""
+        (``generator``, default the torch global RNG; the fast path of ``dist(obs).sample()``)."""
         mu = self.mean_net(self.normalizer(obs))
-        return mu + self.log_std.exp() * torch.randn_like(mu)
+        if generator is None:
+            return mu + self.log_std.exp() * torch.randn_like(mu)
+        return mu + self.log_std.exp() * torch.randn(mu.shape, generator=generator)
 
 
 class CategoricalPolicy(nn.Module):
@@ -188,6 +193,134 @@ def make_policy(spec, hidden=(100, 100), log_std_init: float = 0.0,
     if spec.discrete:
         return CategoricalPolicy(spec.obs_dim, spec.act_dim, hidden, obs_clip)
     return GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, log_std_init, obs_clip)
+
+
+#: Clamp of the squashed Gaussian's log standard deviation (stable-baselines3's
+#: ``LOG_STD_MIN`` / ``LOG_STD_MAX``, from Haarnoja et al.'s original SAC code).
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0
+
+
+class SquashedGaussianPolicy(nn.Module):
+    r"""The SAC actor (Haarnoja et al. 2018, Eq. (21) and App. C): a tanh-squashed Gaussian
+    rescaled to the Box bounds,
+
+    .. math::
+        u = \mu_\theta(s) + \sigma_\theta(s) \odot \xi, \quad \xi \sim \mathcal N(0, I),
+        \qquad a = \ell + \tfrac12 (\tanh u + 1) \odot (h - \ell),
+
+    where :math:`\log\sigma_\theta(s)` is clamped to ``[LOG_STD_MIN, LOG_STD_MAX]`` and
+    :math:`[\ell, h]` are the action bounds. The deterministic action (:meth:`mode`) is
+    :math:`\ell + \frac12(\tanh\mu_\theta(s) + 1)(h - \ell)`, what stable-baselines3's
+    ``predict(obs, deterministic=True)`` returns.
+
+    The parameter names are those of stable-baselines3's ``sac.policies.Actor``
+    (``latent_pi``: ReLU MLP on the *raw* observation, ``mu``, ``log_std``), so that its
+    ``state_dict`` loads here as it is (:meth:`from_sb3_actor`); loading needs torch only.
+
+    ==========  ==============  ============================================
+    Symbol      Shape           Description
+    ==========  ==============  ============================================
+    ``obs``     (B, obs_dim)    raw observations (no normalisation)
+    ``mode``    (B, act_dim)    deterministic action, inside the bounds
+    ``sample``  (B, act_dim)    action drawn from the squashed Gaussian
+    ==========  ==============  ============================================
+    """
+
+    discrete = False
+
+    def __init__(self, obs_dim: int, act_dim: int, action_low: Sequence[float],
+                 action_high: Sequence[float], hidden: tuple[int, ...] = (256, 256)):
+        super().__init__()
+        self.obs_dim, self.act_dim, self.hidden = obs_dim, act_dim, tuple(hidden)
+        low = torch.as_tensor(np.asarray(action_low, dtype=np.float32))
+        high = torch.as_tensor(np.asarray(action_high, dtype=np.float32))
+        if low.shape != (act_dim,) or high.shape != (act_dim,) or not bool((low < high).all()):
+            raise ValueError(f"action bounds must be ({act_dim},) with low < high, got "
+                             f"{tuple(low.shape)} and {tuple(high.shape)}")
+        if not (torch.isfinite(low).all() and torch.isfinite(high).all()):
+            raise ValueError("action bounds must be finite for a squashed Gaussian")
+        self.register_buffer("action_low", low)
+        self.register_buffer("action_high", high)
+        body = mlp(obs_dim, 1, hidden, nn.ReLU)
+        self.latent_pi = nn.Sequential(*list(body)[:-1])
+        last = hidden[-1] if hidden else obs_dim
+        self.mu = nn.Linear(last, act_dim)
+        self.log_std = nn.Linear(last, act_dim)
+
+    def _rescale(self, squashed: torch.Tensor) -> torch.Tensor:
+        r""":math:`\ell + \frac12 (y + 1)(h - \ell)` for :math:`y \in [-1, 1]`."""
+        return self.action_low + 0.5 * (squashed + 1.0) * (self.action_high - self.action_low)
+
+    def mean_and_log_std(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        r""":math:`\mu_\theta(s)` and the clamped :math:`\log\sigma_\theta(s)`, each (B, act_dim)."""
+        z = self.latent_pi(obs)
+        return self.mu(z), self.log_std(z).clamp(LOG_STD_MIN, LOG_STD_MAX)
+
+    def mode(self, obs: torch.Tensor) -> torch.Tensor:
+        """Deterministic action: the squashed, rescaled mean."""
+        return self._rescale(torch.tanh(self.mu(self.latent_pi(obs))))
+
+    def sample(self, obs: torch.Tensor, generator: torch.Generator | None = None
+               ) -> torch.Tensor:
+        """An action drawn from the squashed Gaussian (``generator``, default the torch
+        global RNG)."""
+        mu, log_std = self.mean_and_log_std(obs)
+        xi = torch.randn(mu.shape, generator=generator)
+        return self._rescale(torch.tanh(mu + log_std.exp() * xi))
+
+    @classmethod
+    def from_sb3_actor(cls, actor, action_low: Sequence[float], action_high: Sequence[float]
+                       ) -> SquashedGaussianPolicy:
+        """A copy of a stable-baselines3 SAC ``Actor`` (no gSDE, flat observations)."""
+        if getattr(actor, "use_sde", False):
+            raise ValueError("the SAC actor uses gSDE: only the plain squashed Gaussian is "
+                             "supported")
+        lin = [m for m in actor.latent_pi if isinstance(m, nn.Linear)]
+        obs_dim = lin[0].in_features if lin else actor.mu.in_features
+        pol = cls(obs_dim, actor.mu.out_features, action_low, action_high,
+                  tuple(m.out_features for m in lin))
+        sd = {k: v for k, v in actor.state_dict().items()
+              if k.startswith(("latent_pi.", "mu.", "log_std."))}
+        pol.load_state_dict(sd | {"action_low": pol.action_low,
+                                  "action_high": pol.action_high})
+        return pol
+
+
+def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
+    """The policy of an ``expert_policy.pt`` (a path or the loaded dict), ready for
+    ``mode`` / ``sample``; with ``spec`` (an ``EnvSpec``), ``ValueError`` unless it was made
+    for that task.
+
+    Formats, by the file's ``kind``: absent (the TRPO experts of :mod:`continuous.expert` and
+    finite-garnet's exact expert): :func:`make_policy` with ``hidden``, observation
+    normalisation in the ``state_dict``; ``"sac"`` (:mod:`continuous.expert_sac`):
+    :class:`SquashedGaussianPolicy` with ``obs_dim``, ``hidden`` and the action bounds. A file with
+    ``scripted`` gives the named controller of :mod:`continuous.expert`. Needs torch only
+    (never stable-baselines3)."""
+    if not isinstance(ck, dict):
+        ck = torch.load(ck, weights_only=False)
+    if spec is not None and ck.get("env_id") != spec.env_id:
+        raise ValueError(f"the expert policy is for {ck.get('env_id')!r}, not {spec.env_id!r}")
+    if "scripted" in ck:
+        from continuous.expert import SCRIPTED
+
+        return SCRIPTED[ck["env_id"]]()
+    kind = ck.get("kind")
+    if kind == "sac":
+        pol = SquashedGaussianPolicy(ck["obs_dim"], len(ck["action_low"]), ck["action_low"],
+                                     ck["action_high"], tuple(ck["hidden"]))
+    elif kind is None:
+        if spec is None:
+            from continuous.envs import env_spec
+
+            spec = env_spec(ck["env_id"])
+        pol = make_policy(spec, hidden=tuple(ck["hidden"]))
+    else:
+        raise ValueError(f"unknown expert policy kind {kind!r} (known: 'sac', or none for "
+                         "TRPO experts)")
+    pol.load_state_dict(ck["state_dict"])
+    pol.eval()
+    return pol
 
 
 class ValueNet(nn.Module):

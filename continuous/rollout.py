@@ -255,9 +255,7 @@ def evaluate(policy: torch.nn.Module | None, spec: EnvSpec, n_episodes: int = 50
                 elif spec.discrete:
                     a = torch.multinomial(policy.dist(o).probs, 1, generator=gen).squeeze(-1)
                 else:
-                    dd = policy.dist(o)
-                    mu, std = dd.base_dist.loc, dd.base_dist.scale
-                    a = mu + std * torch.randn(mu.shape, generator=gen)
+                    a = policy.sample(o, generator=gen)
             a = env_action(spec, a.numpy())
         obs, rew, term, trunc, _ = envs.step(a)
         ep_ret += rew
