@@ -216,6 +216,9 @@ def _load(path: Path) -> dict:
     except Exception as e:
         first = (str(e).strip().splitlines() or [""])[0]
         raise ValueError(f"{path} is not readable ({type(e).__name__}: {first})") from None
+    if isinstance(d, dict) and d.get("learner", "trpo") != "trpo":
+        raise ValueError(f"{path} belongs to a {d['learner'].upper()} expert run: pass "
+                         f"--learner {d['learner']} or another --run-dir")
     if not isinstance(d, dict) or "policy" not in d:
         raise ValueError(f"{path} is not a checkpoint of continuous.expert")
     return d
@@ -227,9 +230,13 @@ def _check_run_env(run_dir: Path, spec) -> None:
     cfg_path, ck_path = run_dir / "config.json", run_dir / "checkpoint.pt"
     if cfg_path.is_file():
         try:
-            env_id = json.loads(cfg_path.read_text()).get("env_id")
+            stored = json.loads(cfg_path.read_text())
+            env_id, learner = stored.get("env_id"), stored.get("learner", "trpo")
         except (json.JSONDecodeError, AttributeError, UnicodeDecodeError):
             raise ValueError(f"run_dir: {cfg_path} is not a valid config.json") from None
+        if learner != "trpo":
+            raise ValueError(f"run_dir: {run_dir} holds a {learner.upper()} expert run: pass "
+                             f"--learner {learner} or another --run-dir")
     elif ck_path.is_file():
         env_id = resolve_env_id(_load(ck_path).get("config", {}).get("env", spec.env_id))
     if env_id is not None and env_id != spec.env_id:
@@ -267,7 +274,8 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
         set_rng_state(ck["rng"])
         log(f"resumed from {ckpt_path} at iteration {it}, {sampler.total_steps} steps")
     command = "python -m continuous.expert " + shlex.join(sys.argv[1:])
-    atomic_write_json(dataclasses.asdict(cfg) | {"env_id": spec.env_id, "command": command},
+    atomic_write_json(dataclasses.asdict(cfg) | {"env_id": spec.env_id, "learner": "trpo",
+                                                 "command": command},
                       run_dir / "config.json")
 
     def save() -> None:
@@ -438,6 +446,7 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "env_id": spec.env_id,
         "scripted": False,
         "how": "TRPO+GAE on the true reward (continuous.expert)",
+        "learner": "TRPO",
         "command": command,
         "config": dataclasses.asdict(cfg),
         "seed": cfg.seed,
@@ -515,6 +524,10 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     return stats
 
 
+#: ``--learner`` values: TRPO (this module) and SAC (:mod:`continuous.expert_sac`).
+LEARNERS = ("trpo", "sac")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The CLI: one option per :class:`ExpertConfig` field and the mode flags."""
     p = argparse.ArgumentParser(prog="python -m continuous.expert", description=__doc__,
@@ -529,22 +542,63 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-export", action="store_true", help="train only")
     p.add_argument("--scripted", action="store_true",
                    help="export the task's scripted expert instead of training (MountainCar)")
+    p.add_argument("--learner", choices=LEARNERS, default="trpo",
+                   help="trpo (this module's options) or sac (continuous.expert_sac, "
+                        "stable-baselines3's SAC, the optional extra expert-sac; `--learner sac "
+                        "--help` lists its options) (default: trpo)")
     return p
+
+
+
+def split_learner(argv: list[str]) -> tuple[str, list[str]]:
+    """``(learner, the other arguments)`` of a command line (``--learner X`` or
+    ``--learner=X``, default ``trpo``); ``ValueError`` for an unknown or missing value."""
+    learner, rest, i = "trpo", [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a == "--learner" or a.startswith("--learner="):
+            if "=" in a:
+                learner = a.split("=", 1)[1]
+            elif i + 1 < len(argv):
+                learner, i = argv[i + 1], i + 1
+            else:
+                raise ValueError("--learner needs a value: trpo or sac")
+        else:
+            rest.append(a)
+        i += 1
+    if learner not in LEARNERS:
+        raise ValueError(f"unknown learner {learner!r}: use trpo (default) or sac")
+    return learner, rest
 
 
 def build_config(argv=None) -> tuple[ExpertConfig, argparse.Namespace]:
     """Parse the command line into a checked config; task defaults fill options not given
     (``ValueError`` for bad values)."""
     args = build_parser().parse_args(argv)
+    if args.learner != "trpo":
+        raise ValueError(f"build_config parses TRPO's options; --learner {args.learner}: use "
+                         f"continuous.expert_{args.learner}.build_config")
     cfg = dataclass_from_args(ExpertConfig, args)
     check_expert_config(cfg)
     return cfg, args
 
 
 def main(argv=None) -> None:
-    """``python -m continuous.expert``: bad input ends with one ``error:`` line and exit 2."""
+    """``python -m continuous.expert``: bad input ends with one ``error:`` line and exit 2;
+    ``--learner sac`` hands the other arguments to :func:`continuous.expert_sac.main`."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        cfg, args = build_config(argv)
+        learner, rest = split_learner(argv)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    if learner == "sac":
+        from continuous import expert_sac
+
+        expert_sac.main(rest)
+        return
+    try:
+        cfg, args = build_config(rest)
         if args.scripted:
             export_scripted(cfg)
             return
