@@ -559,7 +559,7 @@ def split_learner(argv: list[str]) -> tuple[str, list[str]]:
         if a == "--learner" or a.startswith("--learner="):
             if "=" in a:
                 learner = a.split("=", 1)[1]
-            elif i + 1 < len(argv):
+            elif i + 1 < len(argv) and not argv[i + 1].startswith("--"):
                 learner, i = argv[i + 1], i + 1
             else:
                 raise ValueError("--learner needs a value: trpo or sac")

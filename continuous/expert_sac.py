@@ -17,6 +17,14 @@ continuous.expert_sac --env ant``) trains SAC on the true reward, resuming from 
   hyper-parameters, steps, gradient updates, resumes) and the expert's return over 50
   deterministic episodes beside a uniform-random policy's and the published references.
 
+Launch, and resume after a kill or the end of a session (the same command: it continues from
+``checkpoint.pt``; a larger ``--steps`` extends a finished run)::
+
+    python -m continuous.expert --learner sac --env ant          # 1M steps -> scratch/experts/ant_sac
+    python -m continuous.expert --learner sac --env humanoid     # 2M steps
+    python -m continuous.expert --learner sac --env halfcheetah --steps 2000000
+    python -m continuous.expert --learner sac --env ant --export-only --replace-shipped
+
 Why an off-policy learner from a library: TRPO (:mod:`continuous.expert`) does not reach the
 Ant / Humanoid / strong-HalfCheetah targets in this project's CPU budget; the expert is only a
 demonstration source, so it is trained with a well-kept implementation (stable-baselines3's
@@ -55,6 +63,7 @@ import subprocess
 import sys
 import threading
 import time
+import warnings
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -349,7 +358,9 @@ def make_model(cfg: SACConfig, spec):
     sb3 = require_sb3()
     from stable_baselines3.common.logger import Logger
 
-    env = gym.wrappers.DtypeObservation(gym.make(spec.env_id), np.float32)
+    with warnings.catch_warnings():  # "Box low's precision lowered": the bounds are +-inf
+        warnings.simplefilter("ignore", UserWarning)
+        env = gym.wrappers.DtypeObservation(gym.make(spec.env_id), np.float32)
     model = sb3.SAC(
         "MlpPolicy", env, learning_rate=cfg.learning_rate, buffer_size=cfg.buffer_size,
         learning_starts=cfg.learning_starts, batch_size=cfg.batch_size, tau=cfg.tau,
@@ -375,6 +386,7 @@ def model_state(model) -> dict:
         "n_updates": int(model._n_updates),
         "episode_num": int(model._episode_num),
         "ep_info_buffer": list(model.ep_info_buffer or []),
+        "ep_success_buffer": list(model.ep_success_buffer or []),
         # stable-baselines3 draws replay minibatches from numpy's global RNG
         "rng": rng_state() | {"numpy": np.random.get_state()},  # noqa: NPY002
     }
@@ -389,7 +401,9 @@ def load_model_state(model, st: dict) -> None:
     model.num_timesteps = st["num_timesteps"]
     model._n_updates = st["n_updates"]
     model._episode_num = st["episode_num"]
+    # learn() creates these windows only when both are missing: restore both
     model.ep_info_buffer = deque(st["ep_info_buffer"], maxlen=model._stats_window_size)
+    model.ep_success_buffer = deque(st["ep_success_buffer"], maxlen=model._stats_window_size)
     model._last_obs = None  # the env is new: the next learn() resets it
     set_rng_state(st["rng"])
     np.random.set_state(st["rng"]["numpy"])  # noqa: NPY002

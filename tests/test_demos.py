@@ -15,7 +15,7 @@ from continuous.demos import (
     subsample_offsets,
 )
 from continuous.envs import env_spec
-from continuous.networks import make_policy
+from continuous.networks import load_expert_policy, make_policy
 
 torch.set_num_threads(1)
 
@@ -190,11 +190,8 @@ def test_shipped_demos_are_the_shipped_experts_actions(env):
     through the shipped ``expert_policy.pt`` and compare its deterministic action (clipped to
     the action bounds, as the env received it) with the recorded action."""
     data = shipped_demos_path(env).parent
-    ck = torch.load(data / "expert_policy.pt", weights_only=False)
     spec = env_spec(env)
-    assert ck["env_id"] == spec.env_id
-    policy = make_policy(spec, hidden=tuple(ck["hidden"]))
-    policy.load_state_dict(ck["state_dict"])
+    policy = load_expert_policy(data / "expert_policy.pt", spec)  # TRPO or SAC expert
     d = load_demos(shipped_demos_path(env), env, n_trajectories=2)
     with torch.no_grad():
         act = policy.mode(torch.tensor(d.observations, dtype=torch.float32)).numpy()
