@@ -251,7 +251,8 @@ issue11_findings()
 d = load("bench_continuous.json")
 # ---------------------------------------------------------------- shipped experts
 out.append("\n## Shipped experts and demonstrations\n")
-out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped`, "
+out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped` "
+           "(with `--learner sac` for the SAC experts), "
            "which also writes `expert_policy.pt` and `demos.npz`). Returns are over 50 episodes of the "
            "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
            "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
@@ -263,7 +264,7 @@ for sp in sorted((ROOT / "continuous" / "data").glob("*/stats.json")):
     er, rr, pub = st.get("expert_return", {}), st.get("random_return", {}), st.get("published", {})
     how = ("**scripted** controller, not trained (reason in `stats.json`)") if st.get("scripted") else (
         "**exact** soft-optimal policy (`wail_ref.soft_value_iteration`), not trained") if st.get("exact") else (
-        f"TRPO, {f(st.get('training_steps_total'))} steps"
+        f"{st.get('learner', 'TRPO')}, {f(st.get('training_steps_total'))} steps"
         + (f" (policy after {f(st.get('policy_steps'))})" if st.get("policy_steps") not in (None, st.get("training_steps_total")) else "")
         + ("" if st.get("training_finished", True) else ", stopped early"))
     dm = st.get("demos", {})
