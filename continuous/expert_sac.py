@@ -43,7 +43,8 @@ checkpoint was taken before the first update, as in the original warm-up), then 
 updates. A resumed run is therefore not bit-identical to an uninterrupted one; the refill steps
 are environment steps and count toward ``--steps``, and ``stats.json`` lists every resume
 (``resumes``, ``refill_steps_total``). A resume refuses hyper-parameters that differ from the
-checkpoint's. SIGINT (Ctrl-C) and SIGTERM stop training at the next step boundary, write the
+checkpoint's, and drops the ``log.jsonl`` records and temporary files that a ``kill -9`` after
+the last checkpoint left behind. SIGINT (Ctrl-C) and SIGTERM stop training at the next step boundary, write the
 checkpoint, print the resume command and exit with 130 / 143 (= 128 + signal number).
 
 Bad input (an unknown env or a discrete one, an option out of range, ``--run-dir`` at or under a
@@ -74,12 +75,14 @@ import torch
 from continuous._io import (
     add_dataclass_arguments,
     atomic_torch_save,
+    atomic_write_bytes,
     atomic_write_json,
     check_fields,
     check_seed,
     dataclass_from_args,
     fill_task_defaults,
     prepare_dir,
+    remove_orphan_tmp,
     rng_state,
     set_rng_state,
 )
@@ -472,6 +475,8 @@ class SACRun:
             ck = _load(self.ckpt_path, "params")
             _check_resume(cfg, ck, self.ckpt_path)
             load_model_state(self.model, ck)
+            remove_orphan_tmp(self.run_dir)  # left by a kill -9 during an atomic write
+            truncate_log(self.run_dir / "log.jsonl", ck["num_timesteps"])
             self.best_eval, self.resumes, self.wall_s = ck["best_eval"], ck["resumes"], ck["wall_s"]
             if self.model.num_timesteps < cfg.steps:
                 self.refill = min(cfg.learning_starts, cfg.steps - self.model.num_timesteps)
@@ -577,6 +582,26 @@ class SACRun:
                            "hidden": list(cfg.hidden), "steps": int(m.num_timesteps)},
                           self.run_dir / "final.pt")
         return self.run_dir
+
+
+def truncate_log(path: Path, steps: int) -> int:
+    """Keep the records of ``log.jsonl`` up to ``steps`` (the checkpoint resumed from): drop
+    those written after it and a torn last line (a kill during the write); returns how many
+    lines were dropped."""
+    if not path.exists():
+        return 0
+    lines = [ln for ln in path.read_text().split("\n") if ln.strip()]
+    keep = []
+    for ln in lines:
+        try:
+            rec = json.loads(ln)
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict) and rec.get("steps", steps + 1) <= steps:
+            keep.append(ln)
+    if len(keep) != len(lines):
+        atomic_write_bytes(path, "".join(ln + "\n" for ln in keep).encode())
+    return len(lines) - len(keep)
 
 
 def _command(cfg: SACConfig) -> str:

@@ -94,8 +94,14 @@ def test_steps_and_updates_count_as_stated(sac_run):
 def test_resume_loads_the_saved_weights_and_optimiser_states(sac_run, tmp_path):
     run = _copy(sac_run / "run", tmp_path)
     ck = _ck(run)
+    log = run / "log.jsonl"
+    kept = log.read_text()
+    # what a kill -9 after the checkpoint leaves: a later record, a torn line, a temporary file
+    log.write_text(kept + json.dumps({"steps": S2 + 1}) + "\n" + '{"steps": 5')
+    (run / "checkpoint.pt.abc123.tmp").write_bytes(b"half")
     cfg, _ = build_config(_args(run, "--steps", str(S2 + 100)))
     r = SACRun(cfg, **QUIET)
+    assert log.read_text() == kept and not list(run.glob("*.tmp"))
     assert r.model.num_timesteps == S2 and r.refill == LS
     got = r.model.get_parameters()
     assert set(got) == set(ck["params"]) >= {"policy", "actor.optimizer", "critic.optimizer",
