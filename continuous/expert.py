@@ -549,7 +549,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-
 def split_learner(argv: list[str]) -> tuple[str, list[str]]:
     """``(learner, the other arguments)`` of a command line (``--learner X`` or
     ``--learner=X``, default ``trpo``); ``ValueError`` for an unknown or missing value."""
