@@ -195,8 +195,12 @@ def section(res_dir: Path, root: Path, f) -> list[str]:
         for d in pv.paper_demo_counts(task):
             for m in pv.paper_methods(task):
                 r, s = pv.paper_return(task, m, d), pv.paper_normalized(task, m, d)
+                budget = steps_text(pv.paper_budget(task, m))
+                if task == "ant" and m.startswith("gail"):
+                    # not stated in the paper: paper_budget reads it as the experts' 500 iterations
+                    budget += " (not stated; the experts' budget, WAIL's is 75M)"
                 paper = (f"| {d} | {METHOD_NAMES[m]} | {r.mean:.2f} ± {r.std:.2f} | "
-                         f"{f(s.mean)} ± {f(s.std)} | {steps_text(pv.paper_budget(task, m))} |")
+                         f"{f(s.mean)} ± {f(s.std)} | {budget} |")
                 ours = by_cell.get((task, m, d))
                 if not ours:
                     out.append(paper + " not run | — | — | — | — |")
