@@ -262,6 +262,12 @@ from benchmarks.results_paper import reward_surface_section  # noqa: E402
 from benchmarks.results_paper import section as paper_section  # noqa: E402
 
 out.extend(paper_section(RES, ROOT, f))
+if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
+    out.append("**Fig. 2 beside ours** (`python -m benchmarks.results_paper`, drawn from the same files "
+               "and `benchmarks/paper_values.py`; dashed the paper, solid ours, filled markers the paper's "
+               "~50 pairs per trajectory, hollow all pairs; each side on its own normalised scale, ours at "
+               "the budgets of the table above):\n")
+    out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
 out.extend(reward_surface_section(load("reward_surface_hopper_d1.json"), "reward_surface_hopper_d1.json",
                                   ROOT, f, todo))
 

@@ -263,3 +263,110 @@ def reward_surface_section(d: dict | None, name: str, root: Path, f, todo) -> li
         "pairs of the one demonstration, BC-initialised policy, 1M steps), not the paper's "
         "protocol.\n")
     return out
+
+
+FIGURE = "docs/figures/fig2_ours_beside_paper.png"
+COLORS = {"bc": "tab:green", "gail": "tab:blue", "wail": "tab:red", "gail_entropy": "tab:purple"}
+JITTER = {"bc": 0.94, "gail": 1.0, "wail": 1.06, "gail_entropy": 1.12}
+#: The figure's y range; the paper's cells outside it are drawn at the edge with their value.
+Y_RANGE = (-0.6, 1.4)
+
+
+def figure_series(cells: list[OurCell]) -> dict[str, list[dict]]:
+    """The data of the Fig.-2-style figure, per task: one series per (side, method, protocol),
+    each with its points ``(demos, mean, std, n)`` sorted by ``demos``. The paper's side is
+    :func:`benchmarks.paper_values.paper_normalized` (its own scale, ± over its 50 evaluation
+    trajectories); ours is every :class:`OurCell` with default settings (± over seeds), split by
+    ``demo_subsample`` (the paper's ~50 pairs per trajectory vs all pairs). A cell with
+    non-default settings (an ablation) is not drawn."""
+    out: dict[str, list[dict]] = {}
+    for task in pv.TASKS:
+        series = []
+        for m in pv.paper_methods(task):
+            pts = [(d, pv.paper_normalized(task, m, d)) for d in pv.paper_demo_counts(task)]
+            series.append({"side": "paper", "method": m, "demo_subsample": None,
+                           "points": [(d, s.mean, s.std, None) for d, s in pts]})
+        ours: dict[tuple, list] = {}
+        for c in cells:
+            if c.task == task and not c.settings:
+                ours.setdefault((c.method, c.demo_subsample), []).append(c)
+        for (m, k), cs in sorted(ours.items()):
+            by_d: dict[int, list[float]] = {}
+            for c in cs:  # the same cell in two files (e.g. a re-run): pool their seeds
+                by_d.setdefault(c.demos, []).extend(c.scores)
+            pts = [(d, statistics.fmean(v), statistics.pstdev(v) if len(v) > 1 else 0.0, len(v))
+                   for d, v in sorted(by_d.items())]
+            series.append({"side": "ours", "method": m, "demo_subsample": k, "points": pts})
+        out[task] = series
+    return out
+
+
+def plot_figure(cells: list[OurCell], out: str | Path) -> Path:
+    """Fig. 2 of the paper, with ours beside it: normalised score against the number of
+    demonstrations, one panel per task, the three methods in colour; the paper dashed (its own
+    expert/random scale), ours solid (filled markers: the paper's ~50 pairs per trajectory,
+    hollow: all pairs, k = 1), error bars ± std over seeds. Each side is on its own scale."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    data = figure_series(cells)
+    fig, axes = plt.subplots(3, 3, figsize=(13, 11))
+    for ax, task in zip(axes.flat, pv.TASKS, strict=True):
+        for s in data[task]:
+            d = [p[0] for p in s["points"]]
+            y = [p[1] for p in s["points"]]
+            e = [p[2] for p in s["points"]]
+            name = METHOD_NAMES[s["method"]]
+            if s["side"] == "paper":
+                yc = [min(max(v, Y_RANGE[0]), Y_RANGE[1]) for v in y]
+                ax.plot(d, yc, ls="--", lw=1.2, color=COLORS[s["method"]], alpha=0.8,
+                        label=f"paper {name}")
+                for di, v, vc in zip(d, y, yc, strict=True):
+                    if v != vc:  # off the scale (e.g. the paper's Reacher GAIL, N = 1: -47)
+                        ax.annotate(f"{v:.1f}", (di, vc), fontsize=6, color=COLORS[s["method"]],
+                                    xytext=(3, 3 if v < vc else -9), textcoords="offset points")
+            else:
+                k = s["demo_subsample"]
+                # ours jittered in x by method, so that overlapping error bars stay readable
+                d = [di * JITTER[s["method"]] for di in d]
+                ax.errorbar(d, y, yerr=e, ls="-", lw=1.8, marker="o", ms=6, capsize=3,
+                            color=COLORS[s["method"]],
+                            mfc=COLORS[s["method"]] if k != 1 else "white",
+                            label=f"ours {name}, " + ("all pairs" if k == 1 else f"k = {k}"))
+        ax.set_xscale("log")
+        ax.set_ylim(Y_RANGE[0] - 0.05, Y_RANGE[1] + 0.05)
+        ax.set_title(f"{pv.PAPER_ENV_IDS[task]} / {pv.OUR_ENV_IDS[task]}", fontsize=9)
+        ax.axhline(1.0, color="grey", lw=0.5)
+        ax.axhline(0.0, color="grey", lw=0.5)
+        ax.set_xlabel("demonstrations")
+        ax.legend(fontsize=6, loc="best")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("normalised score")
+    fig.suptitle("Fig. 2 beside ours: dashed the paper (Tables tbl:fullexp, tbl:fullexp_reacher), "
+                 "solid ours (budgets in docs/results.md);\neach side normalised by its own expert "
+                 "and random returns; values off the scale are printed at the edge", fontsize=9)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out
+
+
+def main(argv=None) -> None:
+    """``python -m benchmarks.results_paper [--out PNG]``: draw the Fig.-2-style figure from
+    the committed result files (``benchmarks/results/``) and the transcribed paper tables."""
+    import argparse
+
+    root = Path(__file__).resolve().parents[1]
+    ap = argparse.ArgumentParser(prog="python -m benchmarks.results_paper", description=main.__doc__)
+    ap.add_argument("--results", type=Path, default=root / "benchmarks" / "results")
+    ap.add_argument("--out", type=Path, default=root / FIGURE)
+    args = ap.parse_args(argv)
+    print(f"wrote {plot_figure(collect(args.results), args.out)}")
+
+
+if __name__ == "__main__":
+    main()

@@ -121,3 +121,22 @@ def test_reward_surface_section_quotes_the_committed_numbers_and_what_is_missing
     assert (ROOT / "docs" / link[link.index("(") + 1:-1]).exists()
     assert "N = 25" in text and "Humanoid" in text and "Not run yet" in text
     assert rp.reward_surface_section(None, name, ROOT, f, lambda what, cmd: "TODO")[-1] == "TODO"
+
+
+def test_figure_series_pools_default_cells_by_protocol_and_skips_ablations(tmp_path):
+    cell = lambda demos, k, scores, settings="", src="a.json": rp.OurCell(  # noqa: E731
+        "hopper", "wail", demos, k, settings, src, tuple(scores), 1000)
+    cells = [cell(1, 20, [0.2, 0.4]), cell(1, 20, [0.9], src="b.json"), cell(4, 20, [0.5]),
+             cell(1, 1, [1.0, 0.8]), cell(1, 20, [0.0], settings="bc_init_epochs=0")]
+    series = rp.figure_series(cells)["hopper"]
+    ours = {s["demo_subsample"]: s["points"] for s in series if s["side"] == "ours"}
+    # k = 20 at N = 1 pools the seeds of both files: (0.2, 0.4, 0.9), computed by hand
+    (d1, m1, s1, n1), (d4, m4, _, n4) = ours[20]
+    assert (d1, n1, d4, n4) == (1, 3, 4, 1)
+    assert m1 == pytest.approx(0.5) and s1 == pytest.approx(((0.09 + 0.01 + 0.16) / 3) ** 0.5)
+    assert m4 == 0.5 and ours[1] == [(1, pytest.approx(0.9), pytest.approx(0.1), 2)]
+    paper = next(s for s in series if s["side"] == "paper" and s["method"] == "gail")
+    assert [p[0] for p in paper["points"]] == list(pv.paper_demo_counts("hopper"))
+    assert paper["points"][0][1] == pytest.approx(pv.paper_normalized("hopper", "gail", 1).mean)
+    out = rp.plot_figure(cells, tmp_path / "fig.png")
+    assert out.stat().st_size > 10_000
