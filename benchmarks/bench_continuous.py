@@ -10,7 +10,10 @@ number of sub-environments, SAME_STEP autoreset) stepped with uniform random act
 TRPO with GAE and value regression) for ``--iterations`` iterations, timing the sampling part
 separately. The same random stepping through gymnasium's ``AsyncVectorEnv`` (one process per
 sub-environment) is measured too, to justify the synchronous choice. Baseline and training alternate in ``--rounds`` rounds (baseline, WAIL, GAIL) in
-one process; ratios are per round (same load), and medians over rounds are reported. Writes
+one process; ratios are per round (same load), and medians over rounds are reported.
+``--variant vf_minibatch=1280`` also times WAIL with those ``TrainConfig`` overrides in the same
+rounds (options that change the numbers, so not the defaults: their speed is measured, their
+effect on the score is a separate experiment). Writes
 ``benchmarks/results/bench_continuous.json`` with env-steps/s, ratios, the time split, peak
 memory and the machine's load average (other processes on a shared machine slow everything).
 """
@@ -111,6 +114,26 @@ class _TimedTrainer:
                 **{f"{k}_fraction": v[0] / dt for k, v in _TIMERS.items()}}
 
 
+def _parse_variant(text: str) -> dict:
+    """``"vf_minibatch=1280,vf_epochs=5"`` -> TrainConfig overrides (values as Python
+    literals); unknown keys are refused by name."""
+    import ast
+    import dataclasses
+
+    fields = {f.name for f in dataclasses.fields(TrainConfig)}
+    over = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        if not sep or key.strip() not in fields:
+            raise SystemExit(f"--variant {text!r}: {item!r} is not KEY=VALUE with a TrainConfig "
+                             f"field as KEY")
+        try:
+            over[key.strip()] = ast.literal_eval(value.strip())
+        except (ValueError, SyntaxError):
+            over[key.strip()] = value.strip()
+    return over
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -119,7 +142,12 @@ def main(argv=None) -> None:
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--n-envs", type=int, default=16)
     p.add_argument("--steps-per-env", type=int, default=320)
+    p.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
+                   help="also time WAIL with these TrainConfig overrides in the same rounds "
+                        "(e.g. vf_minibatch=1280: the speed a numerics-changing option buys); "
+                        "repeatable")
     a = p.parse_args(argv)
+    variants = {v: _parse_variant(v) for v in a.variant}
     torch.set_num_threads(1)
     spec = env_spec(a.env)
     with tempfile.TemporaryDirectory() as tmp:
@@ -140,6 +168,13 @@ def main(argv=None) -> None:
             rd = Path(tmp) / algo
             rd.mkdir()
             trainers[algo] = _TimedTrainer(cfg, rd)
+        for name, over in variants.items():
+            cfg = TrainConfig(env=a.env, algo="wail", demos=1, demo_file=str(demo_file),
+                              n_envs=a.n_envs, steps_per_env=a.steps_per_env, progress=False,
+                              **over)
+            rd = Path(tmp) / f"variant{len(trainers)}"
+            rd.mkdir()
+            trainers[f"wail[{name}]"] = _TimedTrainer(cfg, rd)
         rounds: list[dict] = []
         for k in range(a.rounds):  # interleaved, so that load changes hit all three alike
             rec = {"random_stepping_steps_per_s": random_stepping(a.env, a.n_envs, n_steps, k),
@@ -177,6 +212,7 @@ def main(argv=None) -> None:
             [r["random_stepping_steps_per_s"] / r["async_random_stepping_steps_per_s"]
              for r in rounds])),
         "training": res,
+        "variants": {f"wail[{k}]": v for k, v in variants.items()},
         "peak_rss_mib": peak_rss_mib(),
         "loadavg_before": load_before,
         "loadavg_after": os.getloadavg(),

@@ -325,7 +325,8 @@ else:
         out.append("|---|---|---|---|---|---|---|")
         for algo, t in d.get("training", {}).items():
             per = ", ".join(f(x, 2) for x in t.get("ratio_per_round", []))
-            out.append(f"| {algo.upper()} | {f(t.get('steps_per_s_median'), 0)} | {f(t.get('ratio_to_random_stepping_median'), 2)} | {per} | "
+            name = algo.upper() if "[" not in algo else f"WAIL with `{algo[5:-1]}` (not the default)"
+            out.append(f"| {name} | {f(t.get('steps_per_s_median'), 0)} | {f(t.get('ratio_to_random_stepping_median'), 2)} | {per} | "
                        f"{f(t.get('sampling_fraction_median'), 2)} | {f(t.get('trpo_step_fraction_median'), 2)} | {f(t.get('fit_value_fraction_median'), 2)} |")
         out.append("\n(Time fractions are shares of the training iteration's wall time; the rest is GAE, the reward "
                    "steps and the learned reward's evaluation on the batch.)")
