@@ -243,6 +243,9 @@ def issue11_findings():
                        f"{f(r.get('return_mean'), 1)} | {f(r.get('normalized_score'))} | {r.get('status')} |")
         if (RES / "issue11_reacher_mountaincar.png").exists():
             out.append("\n![Reacher and MountainCar, normalised score](../benchmarks/results/issue11_reacher_mountaincar.png)\n")
+        from benchmarks.results_issue11 import reacher_section
+
+        out.extend(reacher_section(load("reacher_one_demo.json"), f))
 
 
 issue11_findings()

@@ -130,3 +130,52 @@ def transfer_section(d: dict | None, f, machine) -> list[str]:
     if per:
         out.append("\nPer seed: " + "; ".join(per) + ".\n")
     return out
+
+
+def reacher_section(d: dict | None, f) -> list[str]:
+    """What the 1-demo Reacher policies learned (``benchmarks/results/reacher_one_demo.json``,
+    ``python -m benchmarks.reacher_one_demo``); each sentence is computed from the file."""
+    if d is None:
+        return ["> **TODO** — no `reacher_one_demo.json` yet: `python -m benchmarks.reacher_one_demo`.\n"]
+    out = [f"**What the 1-demo Reacher policies learned** (`python -m benchmarks.reacher_one_demo`, file "
+           f"`benchmarks/results/reacher_one_demo.json`; the final deterministic policy of each run above, run "
+           f"files in `benchmarks/results/issue11_reacher_mountaincar_runs/`, and the shipped expert, "
+           f"{d['episodes']} episodes each on the same env seeds). Reacher draws a new target each episode and "
+           "the target is in the observation, so one demonstration shows one target. The return splits "
+           f"into the distance term and the control term −{f(d['reward_control_weight'], 2)}·‖a‖².\n",
+           "| policy | seed | normalised | return | distance part | control part | saturated action coords | "
+           "fingertip to its own target | fingertip to the demo's target |",
+           "|---|---|---|---|---|---|---|---|---|"]
+
+    def row(name, seed, r):
+        return (f"| {name} | {seed} | {f(r.get('normalized_score'))} | {f(r['return_mean'], 1)} | "
+                f"{f(r['distance_part_mean'], 1)} | {f(r['control_part_mean'], 1)} | "
+                f"{f(r['saturated_fraction'], 2)} | {f(r['dist_to_own_target_mean'], 3)} | "
+                f"{f(r['dist_to_demo_target_mean'], 3)} |")
+
+    out.append(row("expert (shipped)", "—", d["expert"]))
+    runs = sorted(d["runs"], key=lambda r: (r["algo"], r["seed"]))
+    out.extend(row(r["algo"].upper(), r["seed"], r) for r in runs)
+    # computed reading: which runs sit nearer the demo's target than their own, which fail by control
+    demo_near = [r for r in runs if r["dist_to_demo_target_mean"] < r["dist_to_own_target_mean"]]
+    below = [r for r in runs if r["normalized_score"] < 0]
+    ctrl_fail = [r for r in below if r["control_part_mean"] < r["distance_part_mean"]]
+    ex = d["expert"]
+    text = (f"\nReading (computed): the expert's fingertip stays {f(ex['dist_to_own_target_mean'], 3)} from "
+            f"its own target on average and {f(ex['dist_to_demo_target_mean'], 3)} from the demo's; "
+            f"{len(demo_near)} of {len(runs)} learned policies are nearer the **demo's** target than their own "
+            f"({', '.join(sorted({r['algo'].upper() for r in demo_near}))}): with one demonstration they learned "
+            "to reach where the demonstrated target was, not the target in front of them, so their score "
+            "comes mostly from small actions, not from reaching.")
+    if below:
+        text += (f" {len(ctrl_fail)} of the {len(below)} runs below zero lose it on the control term "
+                 "rather than the distance term: "
+                 + "; ".join(f"{r['algo'].upper()} seed {r['seed']}: control {f(r['control_part_mean'], 1)} of "
+                             f"{f(r['return_mean'], 1)}, {f(r['saturated_fraction'], 2)} of action coordinates "
+                             "saturated" for r in ctrl_fail)
+                 + " — the policy swings the arm at full torque, which its learned reward did not "
+                   "penalise although the demo's actions are tiny (control part "
+                   f"{f(d['demo_control_part'], 2)} over its 50 steps).")
+    out.append(text + " One demonstration does not identify the task on Reacher; the paper's 1-demo "
+               "Reacher cells (Table tbl:fullexp_reacher) should be read with that in mind.\n")
+    return out

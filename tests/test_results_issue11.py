@@ -1,0 +1,32 @@
+"""``benchmarks.results_issue11``: the computed sentences of the issue-11 sections."""
+
+from __future__ import annotations
+
+from benchmarks.make_results_md import f
+from benchmarks.results_issue11 import _verdict, reacher_section
+
+
+def test_verdict_needs_a_gap_larger_than_both_seed_stds():
+    assert _verdict([1.0, 1.0], [0.0, 0.0], "up", "down", "same") == "up by 1.000"
+    assert _verdict([0.0, 0.2], [0.1, 0.1], "up", "down", "same") == "same"  # gap 0 <= std 0.1
+    assert _verdict([0.5], [0.0, 0.0], "up", "down", "same") == "too few seeds to compare yet"
+
+
+def _probe(score, ret, ctrl, own, demo, sat=0.0):
+    return {"normalized_score": score, "return_mean": ret, "control_part_mean": ctrl,
+            "distance_part_mean": ret - ctrl, "saturated_fraction": sat,
+            "dist_to_own_target_mean": own, "dist_to_demo_target_mean": demo}
+
+
+def test_reacher_section_counts_from_the_file():
+    d = {"episodes": 5, "reward_control_weight": 1.0, "demo_control_part": -0.5,
+         "expert": _probe(None, -4.0, -0.5, 0.07, 0.2),
+         "runs": [{"algo": "bc", "seed": 0, **_probe(0.8, -11.0, -0.4, 0.2, 0.09)},
+                  {"algo": "wail", "seed": 2, **_probe(-1.0, -80.0, -70.0, 0.19, 0.2, 0.6)},
+                  {"algo": "gail", "seed": 1, **_probe(-0.1, -45.0, -5.0, 0.3, 0.1)}]}
+    text = "\n".join(reacher_section(d, f))
+    assert "2 of 3 learned policies are nearer the **demo's** target" in text  # bc, gail
+    # two runs below zero, only wail's loses more on control (-70) than on distance (-10)
+    assert "1 of the 2 runs below zero lose it on the control term" in text
+    assert "WAIL seed 2: control -70.0 of -80.0" in text and "GAIL seed 1: control" not in text
+    assert "TODO" in reacher_section(None, f)[0]
