@@ -251,7 +251,7 @@ def issue11_findings():
 issue11_findings()
 
 # ---------------------------------------------------------------- issue 11: ablations, transfer
-from benchmarks.results_issue11 import ablation_section, transfer_section  # noqa: E402
+from benchmarks.results_issue11 import ablation_section, conclusion_section, transfer_section  # noqa: E402
 
 out.extend(ablation_section(load("issue11_ablation.json"), f, machine))
 if (RES / "issue11_ablation.png").exists():
@@ -259,6 +259,7 @@ if (RES / "issue11_ablation.png").exists():
 out.extend(transfer_section(load("reward_transfer.json"), f, machine))
 if (RES / "reward_transfer.png").exists():
     out.append("![TRPO from scratch on frozen rewards](../benchmarks/results/reward_transfer.png)\n")
+out.extend(conclusion_section(load("issue11_ablation.json"), load("reward_transfer.json"), f))
 
 # ---------------------------------------------------------------- issue 12: ours beside the paper
 from benchmarks.results_paper import reward_surface_section  # noqa: E402

@@ -179,3 +179,125 @@ def reacher_section(d: dict | None, f) -> list[str]:
     out.append(text + " One demonstration does not identify the task on Reacher; the paper's 1-demo "
                "Reacher cells (Table tbl:fullexp_reacher) should be read with that in mind.\n")
     return out
+
+
+#: The comparisons of the conclusion: (question, task, cell label, reference cell label), each
+#: cell identified by (task, label) in issue11_ablation.json.
+QUESTIONS = (
+    ("absorbing states, WAIL", "walker", "WAIL, absorbing off", "WAIL, absorbing cost 1x (default)"),
+    ("absorbing states, GAIL", "walker", "GAIL, absorbing off", "GAIL, absorbing on (default)"),
+    ("absorbing states, WAIL", "hopper", "WAIL, absorbing off", "WAIL, absorbing cost 1x (default)"),
+    ("absorbing states, GAIL", "hopper", "GAIL, absorbing off", "GAIL, absorbing on (default)"),
+    ("survival constant 0.5x", "hopper", "WAIL, absorbing cost 0.5x", "WAIL, absorbing cost 1x (default)"),
+    ("survival constant 2x", "hopper", "WAIL, absorbing cost 2x", "WAIL, absorbing cost 1x (default)"),
+    ("BC initialisation, WAIL", "hopper", "WAIL, no BC init", "WAIL, absorbing cost 1x (default)"),
+    ("BC initialisation, GAIL", "hopper", "GAIL, no BC init", "GAIL, absorbing on (default)"),
+    ("sampled-action demos, WAIL", "hopper", "WAIL, sampled-action demos", "WAIL, absorbing cost 1x (default)"),
+    ("sampled-action demos, GAIL", "hopper", "GAIL, sampled-action demos", "GAIL, absorbing on (default)"),
+    ("sampled-action demos, BC", "hopper", "BC, sampled-action demos", "BC"),
+    ("50 reward steps, WAIL", "hopper", "WAIL, 50 reward steps per iteration", "WAIL, absorbing cost 1x (default)"),
+    ("50 reward steps, WAIL", "walker", "WAIL, 50 reward steps per iteration", "WAIL, absorbing cost 1x (default)"),
+    ("reward lr 1e-4, WAIL", "hopper", "WAIL, reward lr 1e-4", "WAIL, absorbing cost 1x (default)"),
+    ("reward lr 1e-4, WAIL", "walker", "WAIL, reward lr 1e-4", "WAIL, absorbing cost 1x (default)"),
+    ("WAIL against GAIL (defaults)", "hopper", "WAIL, absorbing cost 1x (default)", "GAIL, absorbing on (default)"),
+    ("WAIL against GAIL (defaults)", "walker", "WAIL, absorbing cost 1x (default)", "GAIL, absorbing on (default)"),
+    ("WAIL against BC (defaults)", "hopper", "WAIL, absorbing cost 1x (default)", "BC"),
+    ("WAIL against BC (defaults)", "walker", "WAIL, absorbing cost 1x (default)", "BC"),
+)
+
+
+def comparisons(d: dict) -> list[dict]:
+    """Each of :data:`QUESTIONS` with both cells' seeds, the difference of means and the
+    verdict of :func:`_verdict` ("higher by x" / "lower by x" / "not separable" / too few)."""
+    cells = {(c["task"], c["label"]): c for c in d["cells"]}
+    out = []
+    for q, task, label, ref in QUESTIONS:
+        a, b = cells.get((task, label)), cells.get((task, ref))
+        sa = [r["final"] for r in (a or {}).get("runs", [])]
+        sb = [r["final"] for r in (b or {}).get("runs", [])]
+        out.append({"question": q, "task": task, "cell": label, "reference": ref,
+                    "n": len(sa), "n_ref": len(sb),
+                    "mean": float(np.mean(sa)) if sa else None,
+                    "mean_ref": float(np.mean(sb)) if sb else None,
+                    "verdict": _verdict(sa, sb, "higher", "lower", "not separable")})
+    return out
+
+
+def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
+    """The issue-11 conclusion, "what drives the result": every comparison computed from the
+    two files (a table), then the reading, whose claims are each conditioned on a computed
+    verdict (a claim whose comparison is not separable or not run is not made)."""
+    if d is None:
+        return []
+    rows = comparisons(d)
+    out = ["### What drives the result (issue 11): the comparisons, computed\n",
+           "Each line compares two cells of the ablation table above (1 demonstration, 1M steps, seeds 0–2); "
+           "'higher / lower by x' only when the means are further apart than both cells' seed standard "
+           "deviations, else 'not separable' (3 seeds: a screen, not a significance test).\n",
+           "| question | task | cell | seeds | mean | reference | seeds | mean | verdict |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        out.append(f"| {r['question']} | {r['task']} | {r['cell']} | {r['n']} | {f(r['mean'])} | {r['reference']} | "
+                   f"{r['n_ref']} | {f(r['mean_ref'])} | {r['verdict'] if r['n'] else 'not run'} |")
+    v = {(r["question"], r["task"]): r for r in rows}
+
+    def says(q, task, word):
+        r = v.get((q, task))
+        return r is not None and r["n"] >= 2 and r["verdict"].startswith(word)
+
+    claims = []
+    if says("absorbing states, WAIL", "walker", "lower"):
+        gail_too = says("absorbing states, GAIL", "walker", "lower")
+        claims.append(
+            "**Absorbing states are what lets WAIL work on a task that terminates.** Without them "
+            f"Walker2d WAIL falls from {f(v[('absorbing states, WAIL', 'walker')]['mean_ref'])} to "
+            f"{f(v[('absorbing states, WAIL', 'walker')]['mean'])}: the potential's per-step reward turns "
+            "negative, so ending the episode pays (termination bias). "
+            + ("GAIL loses too." if gail_too else
+               "GAIL does not need them (−log D > 0 pays for every live step; its off cell is "
+               f"{v[('absorbing states, GAIL', 'walker')]['verdict']} from on)."))
+    sc = [q for q in ("survival constant 0.5x", "survival constant 2x") if says(q, "hopper", "lower")
+          or says(q, "hopper", "higher")]
+    if sc:
+        claims.append("**The size of the survival constant moves the score**: on Hopper " + "; ".join(
+            f"{q[len('survival constant '):]} the diameter is {v[(q, 'hopper')]['verdict']}" for q in sc) + ".")
+    elif all(v.get((q, "hopper"), {}).get("n", 0) >= 2 for q in ("survival constant 0.5x", "survival constant 2x")):
+        claims.append("The size of the survival constant (0.5× and 2× the diameter) is not separable from the "
+                      "default on Hopper at 3 seeds.")
+    for q, what in (("BC initialisation, WAIL", "BC initialisation"),
+                    ("sampled-action demos, WAIL", "sampled-action demonstrations")):
+        r = v.get((q, "hopper"))
+        if r and r["n"] >= 2:
+            claims.append(f"{what.capitalize()} on Hopper WAIL: {f(r['mean'])} against {f(r['mean_ref'])} "
+                          f"({r['verdict']}).")
+    for task in ("hopper", "walker"):
+        r = v.get(("WAIL against GAIL (defaults)", task))
+        if r and r["n"] >= 2 and r["n_ref"] >= 2:
+            claims.append(f"With everything on, WAIL against GAIL on {task}: {f(r['mean'])} vs "
+                          f"{f(r['mean_ref'])} ({r['verdict']}).")
+        r = v.get(("WAIL against BC (defaults)", task))
+        if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"] != "not separable":
+            claims.append(f"Against BC on {task}: {f(r['mean'])} vs {f(r['mean_ref'])} ({r['verdict']}).")
+    if transfer is not None:
+        tc = {(c["task"], c["reward"]): c for c in transfer["cells"]}
+        for task in sorted({c["task"] for c in transfer["cells"]}):
+            w, s = tc.get((task, "wail")), tc.get((task, "survival"))
+            if w and s and w["n"] >= 2 and s["n"] >= 2:
+                verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in s["runs"]],
+                                   "above", "below", "not separable from")
+                claims.append(f"Re-trained from scratch on the frozen WAIL potential, {task} scores "
+                              f"{f(w['final_mean'])}, {verdict} the survival-only reward "
+                              f"({f(s['final_mean'])}).")
+    no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == "not separable"
+                  for t in ("hopper", "walker"))
+    if no_edge and says("absorbing states, WAIL", "walker", "lower"):
+        claims.append(
+            "**So:** at 1 demonstration with all its pairs, nothing in this grid shows WAIL ahead of GAIL "
+            "(not separable on either task); what WAIL cannot do without is the absorbing state, and its "
+            "learned reward acts, late in training, mostly as a survival bonus whose size is the "
+            "absorbing cost (the survival-gap column above). That is the finding: the neural result is "
+            "driven by the DAC absorbing-state construction around the potential, not shown to be driven "
+            "by optimal transport.")
+    if claims:
+        out.append("\n**Reading.** " + " ".join(claims) + "\n")
+    return out

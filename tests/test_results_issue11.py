@@ -30,3 +30,25 @@ def test_reacher_section_counts_from_the_file():
     assert "1 of the 2 runs below zero lose it on the control term" in text
     assert "WAIL seed 2: control -70.0 of -80.0" in text and "GAIL seed 1: control" not in text
     assert "TODO" in reacher_section(None, f)[0]
+
+
+def test_conclusion_claims_only_what_its_verdicts_say():
+    from benchmarks.results_issue11 import conclusion_section
+
+    def cell(task, label, scores):
+        return {"task": task, "label": label, "runs": [{"final": x} for x in scores]}
+
+    d = {"cells": [cell("walker", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 0.85]),
+                   cell("walker", "WAIL, absorbing off", [0.05, 0.02, 0.06]),
+                   cell("walker", "GAIL, absorbing on (default)", [0.8, 1.0, 0.95]),
+                   cell("walker", "GAIL, absorbing off", [0.92, 0.97, 0.9]),
+                   cell("hopper", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 1.0]),
+                   cell("hopper", "GAIL, absorbing on (default)", [0.5, 0.9, 1.0])]}
+    text = "\n".join(conclusion_section(d, None, f))
+    assert "Absorbing states are what lets WAIL work" in text
+    assert "GAIL does not need them" in text and "**So:**" in text
+    # WAIL far ahead of GAIL on walker: no "nothing shows WAIL ahead" claim
+    d["cells"][2] = cell("walker", "GAIL, absorbing on (default)", [0.1, 0.12, 0.11])
+    text = "\n".join(conclusion_section(d, None, f))
+    assert "**So:**" not in text and "(higher by" in text
+    assert conclusion_section(None, None, f) == []
