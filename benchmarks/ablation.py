@@ -20,7 +20,9 @@ states off, GAIL with absorbing states off, WAIL and GAIL without BC initialisat
 50-episode normalised score, the best monitored one, the episode length, and the late-training
 (last 20 iterations) means of the attribution metrics: the survival gap
 ``wail/abs_potential_gap`` relative to the absorbing cost (1 = pinned at the Lipschitz bound),
-the policy's absorbing mass in the reward minibatch, and ``wail/w1_real``. Writes
+the policy's absorbing mass in the reward minibatch, and ``wail/w1_real``; and early-training
+(first 40 policy iterations) means: the survival incentive (a live step's mean reward minus the
+absorbing step's), GAIL's discriminator accuracy, ``wail/w1_real`` and the episode length. Writes
 ``benchmarks/results/issue11_ablation.json`` and ``issue11_ablation.png``.
 """
 
@@ -41,6 +43,7 @@ RUNS = RESULTS_DIR / "issue11_ablation_runs"
 IN_PROGRESS = RESULTS_DIR / "in_progress"  # interrupted sweep runs carried to the next session
 KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
 TAIL = 20  # iterations averaged for the late-training attribution metrics
+EARLY = 40  # first policy iterations averaged for the early-training metrics
 
 
 @dataclass(frozen=True)
@@ -152,6 +155,15 @@ def summarise(rd: Path) -> dict:
         v = [r[key] for r in tail if r.get(key) is not None]
         return float(np.mean(v)) if v else None
 
+    early = recs[:EARLY]
+
+    def early_mean(fn) -> float | None:
+        v = [fn(r) for r in early]
+        v = [x for x in v if x is not None]
+        return float(np.mean(v)) if v else None
+
+    gamma = conf["config"]["gamma"]
+    absorbing = conf["config"]["absorbing"]
     st = run_stability(rd) or {}
     abs_cost = conf.get("absorbing_cost")
     gap = tail_mean("wail/abs_potential_gap")
@@ -164,7 +176,18 @@ def summarise(rd: Path) -> dict:
                                        and conf["config"]["absorbing"] else None),
             "abs_mass_policy_tail": tail_mean("wail/abs_mass_policy"),
             "w1_real_tail": tail_mean("wail/w1_real"),
-            "entropy_final": recs[-1]["trpo/entropy"] if recs else None}
+            "entropy_final": recs[-1]["trpo/entropy"] if recs else None,
+            # early training: the per-step reward of a live step over the absorbing state's
+            # (reward/mean - (1 - gamma) * reward/absorbing_value: the survival incentive), the
+            # discriminator's accuracy (GAIL) and the episode length
+            "survival_incentive_early": early_mean(
+                lambda r: r["reward/mean"] - (1 - gamma) * r["reward/absorbing_value"]
+                if absorbing and "reward/absorbing_value" in r else None),
+            "disc_acc_early": early_mean(
+                lambda r: 0.5 * (r["gail/expert_acc"] + r["gail/policy_acc"])
+                if "gail/expert_acc" in r else None),
+            "w1_real_early": early_mean(lambda r: r.get("wail/w1_real")),
+            "length_early": early_mean(lambda r: r.get("train/episode_length"))}
 
 
 def main(argv=None) -> None:
@@ -191,7 +214,7 @@ def main(argv=None) -> None:
                       "final_mean": float(np.mean(fin)) if rows else None,
                       "final_std": float(np.std(fin)) if rows else None})
     write_result("issue11_ablation", {"demos": 1, "steps": 1_000_000, "tail_iterations": TAIL,
-                                      "cells": cells})
+                                      "early_iterations": EARLY, "cells": cells})
     plot(cells, RESULTS_DIR / "issue11_ablation.png")
     for c in cells:
         s = (f"{c['final_mean']:.3f} +- {c['final_std']:.3f}" if c["n"] else "not run")

@@ -39,8 +39,12 @@ def ablation_section(d: dict | None, f, machine) -> list[str]:
         "survival gap `wail/abs_potential_gap` divided by the absorbing cost (1 = pinned at the Lipschitz "
         "bound of the potential between a real and the absorbing state-action) and the policy's absorbing "
         "mass in the reward minibatch.\n")
-    out.append("| task | cell | seeds | final score, mean ± std | per seed | episode length | survival gap / cost | policy absorbing mass | final entropy |")
-    out.append("|---|---|---|---|---|---|---|---|---|")
+    out.append(
+        f"Early-training columns average the first {d.get('early_iterations', 40)} policy iterations: the survival "
+        "incentive (a live step's mean reward minus the absorbing step's, in reward units) and GAIL's "
+        "discriminator accuracy (mean of its expert and policy accuracies; 0.5 = cannot tell them apart).\n")
+    out.append("| task | cell | seeds | final score, mean ± std | per seed | episode length | survival gap / cost | policy absorbing mass | final entropy | early: survival incentive | early: GAIL disc. accuracy |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|")
 
     def avg(rows, k):
         v = [r[k] for r in rows if r.get(k) is not None]
@@ -49,12 +53,13 @@ def ablation_section(d: dict | None, f, machine) -> list[str]:
     for c in d["cells"]:
         rows = c["runs"]
         if not rows:
-            out.append(f"| {c['task']} | {c['label']} | 0 | not run yet | — | — | — | — | — |")
+            out.append(f"| {c['task']} | {c['label']} | 0 | not run yet | — | — | — | — | — | — | — |")
             continue
         seeds = ", ".join(f"{f(r['final'])}" for r in sorted(rows, key=lambda r: r["seed"]))
         out.append(f"| {c['task']} | {c['label']} | {c['n']} | {f(c['final_mean'])} ± {f(c['final_std'])} | "
                    f"{seeds} | {f(avg(rows, 'length_mean'), 0)} | {f(avg(rows, 'abs_gap_over_cost_tail'), 2)} | "
-                   f"{f(avg(rows, 'abs_mass_policy_tail'), 3)} | {f(avg(rows, 'entropy_final'), 2)} |")
+                   f"{f(avg(rows, 'abs_mass_policy_tail'), 3)} | {f(avg(rows, 'entropy_final'), 2)} | "
+                   f"{f(avg(rows, 'survival_incentive_early'), 2)} | {f(avg(rows, 'disc_acc_early'), 2)} |")
     # computed comparisons: each cell against its task's default cell of the same algorithm
     default = {(c["task"], c["algo"]): c for c in d["cells"]
                if ("default" in c["label"] or c["label"] == "BC") and c["runs"]}
@@ -199,11 +204,18 @@ QUESTIONS = (
     ("50 reward steps, WAIL", "walker", "WAIL, 50 reward steps per iteration", "WAIL, absorbing cost 1x (default)"),
     ("reward lr 1e-4, WAIL", "hopper", "WAIL, reward lr 1e-4", "WAIL, absorbing cost 1x (default)"),
     ("reward lr 1e-4, WAIL", "walker", "WAIL, reward lr 1e-4", "WAIL, absorbing cost 1x (default)"),
+    ("WAIL against GAIL, no BC init", "hopper", "WAIL, no BC init", "GAIL, no BC init"),
+    ("WAIL against GAIL, sampled-action demos", "hopper", "WAIL, sampled-action demos", "GAIL, sampled-action demos"),
     ("WAIL against GAIL (defaults)", "hopper", "WAIL, absorbing cost 1x (default)", "GAIL, absorbing on (default)"),
     ("WAIL against GAIL (defaults)", "walker", "WAIL, absorbing cost 1x (default)", "GAIL, absorbing on (default)"),
     ("WAIL against BC (defaults)", "hopper", "WAIL, absorbing cost 1x (default)", "BC"),
     ("WAIL against BC (defaults)", "walker", "WAIL, absorbing cost 1x (default)", "BC"),
 )
+
+
+def _mean_of(cell: dict | None, key: str) -> float | None:
+    v = [r[key] for r in (cell or {}).get("runs", []) if r.get(key) is not None]
+    return float(np.mean(v)) if v else None
 
 
 def comparisons(d: dict) -> list[dict]:
@@ -264,12 +276,31 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
     elif all(v.get((q, "hopper"), {}).get("n", 0) >= 2 for q in ("survival constant 0.5x", "survival constant 2x")):
         claims.append("The size of the survival constant (0.5× and 2× the diameter) is not separable from the "
                       "default on Hopper at 3 seeds.")
-    for q, what in (("BC initialisation, WAIL", "BC initialisation"),
-                    ("sampled-action demos, WAIL", "sampled-action demonstrations")):
+    for q, what in (("BC initialisation, WAIL", "without BC initialisation"),
+                    ("sampled-action demos, WAIL", "with sampled-action demonstrations")):
         r = v.get((q, "hopper"))
         if r and r["n"] >= 2:
-            claims.append(f"{what.capitalize()} on Hopper WAIL: {f(r['mean'])} against {f(r['mean_ref'])} "
+            claims.append(f"{what[0].upper()}{what[1:]} on Hopper WAIL: {f(r['mean'])} against {f(r['mean_ref'])} "
                           f"({r['verdict']}).")
+    r = v.get(("WAIL against GAIL, no BC init", "hopper"))
+    cells = {(c["task"], c["label"]): c for c in d["cells"]}
+    if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"].startswith("higher"):
+        acc = lambda label: _mean_of(cells.get(("hopper", label)), "disc_acc_early")  # noqa: E731
+        claims.append(
+            "**From a random initial policy (the paper's θ⁽⁰⁾) WAIL is ahead of GAIL on Hopper**: "
+            f"{f(r['mean'])} against {f(r['mean_ref'])} ({r['verdict']}). In the first iterations GAIL's "
+            f"discriminator tells policy from expert at accuracy {f(acc('GAIL, no BC init'), 2)} (from the "
+            f"BC-initialised policy: {f(acc('GAIL, absorbing on (default)'), 2)}). BC initialisation hides "
+            "the difference: it starts both near the expert.")
+        if transfer is not None:
+            sv = {(c["task"], c["reward"]): c for c in transfer["cells"]}.get(("hopper", "survival"))
+            if sv and sv["n"] >= 2:
+                claims.append(
+                    f"A survival-only reward from the same random start scores {f(sv['final_mean'])} "
+                    "(the policy learns to stand): WAIL's potential teaches the gait beyond survival, "
+                    "GAIL's saturated discriminator, at this budget, does not — consistent with the "
+                    "paper's argument that the Lipschitz potential gives a usable signal where the "
+                    "JS discriminator saturates, though not a proof of it.")
     for task in ("hopper", "walker"):
         r = v.get(("WAIL against GAIL (defaults)", task))
         if r and r["n"] >= 2 and r["n_ref"] >= 2:
@@ -290,14 +321,17 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
                               f"({f(s['final_mean'])}).")
     no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == "not separable"
                   for t in ("hopper", "walker"))
+    no_bc_edge = says("WAIL against GAIL, no BC init", "hopper", "higher")
     if no_edge and says("absorbing states, WAIL", "walker", "lower"):
         claims.append(
-            "**So:** at 1 demonstration with all its pairs, nothing in this grid shows WAIL ahead of GAIL "
-            "(not separable on either task); what WAIL cannot do without is the absorbing state, and its "
-            "learned reward acts, late in training, mostly as a survival bonus whose size is the "
-            "absorbing cost (the survival-gap column above). That is the finding: the neural result is "
-            "driven by the DAC absorbing-state construction around the potential, not shown to be driven "
-            "by optimal transport.")
+            "**So:** with the defaults (BC initialisation, 1 demonstration with all its pairs) nothing in "
+            "this grid shows WAIL ahead of GAIL (not separable on either task); what WAIL cannot do "
+            "without is the absorbing state, and its learned reward acts, late in training, mostly as a "
+            "survival bonus whose size is the absorbing cost (the survival-gap column above)"
+            + ("; WAIL's advantage shows where the paper put it, from a random initial policy, where "
+               "GAIL's discriminator saturates." if no_bc_edge else
+               ". The neural result is driven by the DAC absorbing-state construction around the "
+               "potential, not shown to be driven by optimal transport."))
     if claims:
         out.append("\n**Reading.** " + " ".join(claims) + "\n")
     return out
