@@ -276,29 +276,44 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
     elif all(v.get((q, "hopper"), {}).get("n", 0) >= 2 for q in ("survival constant 0.5x", "survival constant 2x")):
         claims.append("The size of the survival constant (0.5× and 2× the diameter) is not separable from the "
                       "default on Hopper at 3 seeds.")
-    for q, what in (("BC initialisation, WAIL", "without BC initialisation"),
-                    ("sampled-action demos, WAIL", "with sampled-action demonstrations")):
-        r = v.get((q, "hopper"))
+    r = v.get(("BC initialisation, WAIL", "hopper"))
+    if r and r["n"] >= 2:
+        claims.append(f"Without BC initialisation Hopper WAIL scores {f(r['mean'])} against {f(r['mean_ref'])} "
+                      f"({r['verdict']}).")
+    parts = []
+    for algo in ("WAIL", "GAIL", "BC"):
+        r = v.get((f"sampled-action demos, {algo}", "hopper"))
         if r and r["n"] >= 2:
-            claims.append(f"{what[0].upper()}{what[1:]} on Hopper WAIL: {f(r['mean'])} against {f(r['mean_ref'])} "
-                          f"({r['verdict']}).")
+            parts.append(f"{algo} {f(r['mean'])} against {f(r['mean_ref'])} ({r['verdict']})")
+    if parts:
+        claims.append("**Demonstrations with the expert's sampled actions** (the paper's protocol) against its "
+                      "mean actions, Hopper: " + "; ".join(parts) + "."
+                      + (" The action noise costs BC, which regresses on it, most; the adversarial methods "
+                         "match state-action distributions and keep their score."
+                         if says("sampled-action demos, BC", "hopper", "lower") else ""))
     r = v.get(("WAIL against GAIL, no BC init", "hopper"))
     cells = {(c["task"], c["label"]): c for c in d["cells"]}
     if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"].startswith("higher"):
         acc = lambda label: _mean_of(cells.get(("hopper", label)), "disc_acc_early")  # noqa: E731
+        gail_seeds = ", ".join(f(x["final"]) for x in sorted(
+            cells[("hopper", "GAIL, no BC init")]["runs"], key=lambda x: x["seed"]))
         claims.append(
             "**From a random initial policy (the paper's θ⁽⁰⁾) WAIL is ahead of GAIL on Hopper**: "
-            f"{f(r['mean'])} against {f(r['mean_ref'])} ({r['verdict']}). In the first iterations GAIL's "
+            f"{f(r['mean'])} against {f(r['mean_ref'])} ({r['verdict']}; GAIL's seeds {gail_seeds}). In the "
+            "first iterations GAIL's "
             f"discriminator tells policy from expert at accuracy {f(acc('GAIL, no BC init'), 2)} (from the "
             f"BC-initialised policy: {f(acc('GAIL, absorbing on (default)'), 2)}). BC initialisation hides "
             "the difference: it starts both near the expert.")
         if transfer is not None:
             sv = {(c["task"], c["reward"]): c for c in transfer["cells"]}.get(("hopper", "survival"))
-            if sv and sv["n"] >= 2:
+            wail_seeds = [x["final"] for x in cells[("hopper", "WAIL, no BC init")]["runs"]]
+            if sv and sv["n"] >= 2 and min(wail_seeds) > max(x["final"] for x in sv["runs"]):
+                stands = all((x.get("length_mean") or 0) >= 990 for x in sv["runs"])
                 claims.append(
-                    f"A survival-only reward from the same random start scores {f(sv['final_mean'])} "
-                    "(the policy learns to stand): WAIL's potential teaches the gait beyond survival, "
-                    "GAIL's saturated discriminator, at this budget, does not — consistent with the "
+                    f"A survival-only reward from the same random start scores {f(sv['final_mean'])}"
+                    + (" (full-length episodes: the policy learns to stand)" if stands else "")
+                    + ": WAIL's potential teaches the gait beyond survival in every seed, GAIL's "
+                    "discriminator not reliably at this budget — consistent with the "
                     "paper's argument that the Lipschitz potential gives a usable signal where the "
                     "JS discriminator saturates, though not a proof of it.")
     for task in ("hopper", "walker"):
