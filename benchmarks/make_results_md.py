@@ -188,9 +188,9 @@ def issue11_findings():
                "ahead everywhere. Hopper: WAIL and BC are level (a full 1000-pair trajectory is an easy target for BC; "
                "the paper's 50 subsampled pairs are a different problem, see the sweep configs), GAIL loses one seed. "
                "Walker2d: GAIL is ahead, because WAIL seed 0 found an expert-level policy (monitored 1.005 at iteration "
-               "160) and lost it by the end (0.697, episodes falling). Which of the fixes moves which number is not "
-               "separated yet: the ablation grid of issue 11 (absorbing cost, absorbing states off, BC init off, "
-               "sampled-action demos) is what attributes it.\n")
+               "160) and lost it by the end (0.697, episodes falling). What moves which number is attributed by the "
+               "ablation grid below (absorbing cost, absorbing states off, BC init off, sampled-action demos) and "
+               "its computed reading, \"What drives the result\".\n")
     d = load("stability.json")
     if d is not None:
         out.append("### Stability: final score minus best monitored score\n")
