@@ -30,18 +30,17 @@ from __future__ import annotations
 
 import argparse
 import json
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from benchmarks import sweep_store
 from benchmarks._machine import RESULTS_DIR, write_result
 from benchmarks.stability import run_stability
 
 RUNS = RESULTS_DIR / "issue11_ablation_runs"
-IN_PROGRESS = RESULTS_DIR / "in_progress"  # interrupted sweep runs carried to the next session
-KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
+IN_PROGRESS = sweep_store.IN_PROGRESS
 TAIL = 20  # iterations averaged for the late-training attribution metrics
 EARLY = 40  # first policy iterations averaged for the early-training metrics
 
@@ -87,32 +86,13 @@ SWEEPS = sorted({c.source for c in CELLS if not c.source.startswith("bench_")})
 
 
 def collect(sweeps_dir: Path) -> list[Path]:
-    """Copy the small files of finished sweep runs into :data:`RUNS`; returns the new ones.
-    Interrupted runs (a ``checkpoint.pt``, no ``results.json``) are copied to
-    :data:`IN_PROGRESS` ``/{sweep}/{run}`` (checkpoint, config, metrics: under 1 MB each), so
-    that a later session resumes them after ``--restore``; a run that has finished since is
-    removed from there."""
+    """Copy the small files of finished sweep runs into :data:`RUNS` ``/{sweep}``; returns the
+    new ones. Interrupted runs go to :data:`IN_PROGRESS` ``/{sweep}/{run}`` (checkpoint,
+    config, metrics: under 1 MB each), so that a later session resumes them after
+    ``--restore`` (:func:`benchmarks.sweep_store.collect`)."""
     new = []
     for sweep in SWEEPS:
-        for rd in sorted((sweeps_dir / sweep / "runs").glob("*")):
-            carry = IN_PROGRESS / sweep / rd.name  # (not .../runs/: .gitignore has runs/)
-            if not (rd / "results.json").exists():
-                if (rd / "checkpoint.pt").exists():
-                    carry.mkdir(parents=True, exist_ok=True)
-                    for fn in ("config.json", "checkpoint.pt", "metrics.jsonl"):
-                        if (rd / fn).exists():
-                            shutil.copy2(rd / fn, carry / fn)
-                continue
-            if carry.exists():
-                shutil.rmtree(carry)
-            dst = RUNS / sweep / rd.name
-            if (dst / "results.json").exists():
-                continue
-            dst.mkdir(parents=True, exist_ok=True)
-            for f in KEEP:
-                if (rd / f).exists():
-                    shutil.copy2(rd / f, dst / f)
-            new.append(dst)
+        new += sweep_store.collect(sweeps_dir / sweep / "runs", RUNS / sweep, IN_PROGRESS / sweep)
     return new
 
 
@@ -121,11 +101,8 @@ def restore(sweeps_dir: Path) -> list[Path]:
     sweep resumes them), and the committed finished ones (which the sweep then skips: their
     ``results.json`` and ``config.json`` are there); an existing directory is left alone."""
     out = []
-    for carry in sorted([*IN_PROGRESS.glob("*/*"), *RUNS.glob("*/*")]):
-        dst = sweeps_dir / carry.parent.name / "runs" / carry.name
-        if not dst.exists():
-            shutil.copytree(carry, dst)
-            out.append(dst)
+    for sweep in SWEEPS:
+        out += sweep_store.restore(sweeps_dir / sweep / "runs", IN_PROGRESS / sweep, RUNS / sweep)
     return out
 
 

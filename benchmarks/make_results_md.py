@@ -335,6 +335,28 @@ else:
         out.append("\n(Time fractions are shares of the training iteration's wall time; the rest is GAE, the reward "
                    "steps and the learned reward's evaluation on the batch.)")
         out.append(f"\nPeak RSS {f(d.get('peak_rss_mib'), 0)} MiB; WAIL at this rate: {f(d.get('minutes_per_1M_steps_wail'), 1)} min per 1M steps.\n")
+        w, rnd = d.get("training", {}).get("wail"), d.get("random_stepping_steps_per_s_median")
+        if w and rnd:
+            # per environment step, in microseconds: where the time goes against the 0.8x target
+            per, base = 1e6 / w["steps_per_s_median"], 1e6 / rnd
+            samp = w["sampling_fraction_median"] * per
+            upd = per - samp
+            budget = base / 0.8 - samp
+            best = max((t["ratio_to_random_stepping_median"], k[5:-1]) for k, t in d["training"].items()
+                       if k.startswith("wail"))
+            out.append(
+                f"Where the time goes (computed, WAIL, per environment step): random stepping {f(base, 0)} µs; "
+                f"training {f(per, 0)} µs, of which sampling with the policy {f(samp, 0)} µs "
+                f"({f(samp / base, 2)}× random stepping: the policy's forward pass costs little on top of the "
+                f"simulator) and the update (value regression, TRPO, GAE, reward steps) {f(upd, 0)} µs. "
+                f"Issue 11's target, ≥ 0.8× random stepping, leaves {f(budget, 0)} µs per step for the update "
+                f"at this sampling cost. Best measured here: {f(best[0], 2)}"
+                + (f" (WAIL with `{best[1]}`, not the default)" if best[1] else "") + ". "
+                "The ratio depends on the machine: the same code measured 0.68 on a machine whose simulator "
+                "stepped at 2670 steps/s (2026-12-15, Intel Xeon); a faster simulator leaves the fixed cost of "
+                "the update a larger share. The variants change the numbers (value regression with fewer "
+                "epochs or larger minibatches) and every committed run, the ablation grid included, used the "
+                "defaults, so the defaults stay until a variant's effect on the score is measured.\n")
     except Exception as e:
         out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
 

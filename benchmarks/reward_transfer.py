@@ -65,7 +65,7 @@ def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bo
             resume(rd)
         else:
             train(TrainConfig(env=task, algo="rl", reward_from=str(src), seed=seed, steps=steps,
-                              progress=False, out=str(out), monitor_episodes=5,
+                              progress=False, out=package_relative(out), monitor_episodes=5,
                               monitor_every=10), run_dir=rd)
     res = json.loads((rd / "results.json").read_text())
     return {"task": task, "reward": reward, "seed": seed, "run": package_relative(rd),

@@ -52,5 +52,6 @@ def test_repo_path_accepts_relative_and_foreign_absolute_paths():
 def test_committed_results_hold_no_absolute_paths():
     for p in sorted((ROOT / "benchmarks" / "results").rglob("*.json")):
         text = p.read_text()
-        for key in ("stats_file", "demo_file"):
+        for key in ("stats_file", "demo_file", "out", "run_dir", "run", "reward_from",
+                    "out_dir"):
             assert f'"{key}": "/' not in text, f"{p}: absolute {key}"

@@ -1,0 +1,110 @@
+"""Carry a long sweep across sessions: commit its finished runs, resume its interrupted ones.
+
+A sweep of :mod:`continuous.sweep` writes its run directories under ``runs/sweeps/{name}/``,
+which git ignores (checkpoints are large and scratch). A grid that takes longer than one session
+is kept in the repository in two parts::
+
+    python -m benchmarks.sweep_store collect reduced   # after (or during) a session's sweep
+    python -m benchmarks.sweep_store restore reduced   # at the start of the next session
+    python -m continuous.sweep continuous/sweeps/reduced.toml   # skips / resumes the rest
+
+``collect NAME`` copies the small files of every *finished* run of ``runs/sweeps/NAME/runs/``
+(``config.json``, ``results.json``, ``metrics.jsonl``, ``final_model.pt``: about 0.2 MB) into
+``benchmarks/results/NAME_runs/``, and of every *interrupted* one (a ``checkpoint.pt`` and no
+``results.json``) its checkpoint, config and metrics into
+``benchmarks/results/in_progress/NAME/`` (removed there once the run has finished), and copies
+the sweep's table and figure (``sweep_results.json`` / ``.csv``, ``sweep_normalized_score.png``)
+to ``benchmarks/results/NAME.json`` / ``.csv`` / ``.png``. ``restore NAME`` puts both back
+where the sweep finds them (an existing run directory is left alone): the finished runs are then
+skipped (their config matches the grid point) and the interrupted ones resume from their
+checkpoint. Paths in the copied table are relative to the checkout, as the sweep writes them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+from pathlib import Path
+
+from benchmarks._machine import RESULTS_DIR
+
+SWEEPS_DIR = Path("runs/sweeps")
+IN_PROGRESS = RESULTS_DIR / "in_progress"  # interrupted sweep runs carried to the next session
+KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
+CARRY = ("config.json", "checkpoint.pt", "metrics.jsonl")
+TABLE = {"sweep_results.json": ".json", "sweep_results.csv": ".csv",
+         "sweep_normalized_score.png": ".png"}
+
+
+def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]:
+    """Copy the small files of the finished runs of ``sweep_runs`` to ``finished_dst/{run}``
+    and the resumable state of the interrupted ones to ``carry_dst/{run}``; returns the newly
+    copied finished runs. A run carried before and finished since is removed from
+    ``carry_dst``."""
+    new = []
+    for rd in sorted(p for p in sweep_runs.glob("*") if p.is_dir() and ".stale" not in p.name):
+        carry = carry_dst / rd.name
+        if not (rd / "results.json").exists():
+            if (rd / "checkpoint.pt").exists():
+                carry.mkdir(parents=True, exist_ok=True)
+                for fn in CARRY:
+                    if (rd / fn).exists():
+                        shutil.copy2(rd / fn, carry / fn)
+            continue
+        if carry.exists():
+            shutil.rmtree(carry)
+        dst = finished_dst / rd.name
+        if (dst / "results.json").exists():
+            continue
+        dst.mkdir(parents=True, exist_ok=True)
+        for fn in KEEP:
+            if (rd / fn).exists():
+                shutil.copy2(rd / fn, dst / fn)
+        new.append(dst)
+    if carry_dst.exists() and not any(carry_dst.iterdir()):
+        carry_dst.rmdir()
+    return new
+
+
+def restore(sweep_runs: Path, *sources: Path) -> list[Path]:
+    """Copy every run directory under ``sources`` (carried interrupted runs first, then the
+    committed finished ones) to ``sweep_runs/{run}`` where none exists; returns those
+    copied."""
+    out = []
+    for src in sources:
+        for rd in sorted(p for p in src.glob("*") if p.is_dir()):
+            dst = sweep_runs / rd.name
+            if not dst.exists():
+                shutil.copytree(rd, dst)
+                out.append(dst)
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.sweep_store", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("action", choices=("collect", "restore"))
+    p.add_argument("name", help="the sweep's name (its TOML stem, e.g. reduced)")
+    p.add_argument("--sweeps-dir", type=Path, default=SWEEPS_DIR,
+                   help="where the sweeps write (default: runs/sweeps)")
+    a = p.parse_args(argv)
+    if not a.name or "/" in a.name or a.name.startswith("."):
+        p.error(f"name: {a.name!r} is not a sweep name (a TOML stem such as 'reduced')")
+    sweep_out = a.sweeps_dir / a.name
+    finished, carry = RESULTS_DIR / f"{a.name}_runs", IN_PROGRESS / a.name
+    if a.action == "collect":
+        if not (sweep_out / "runs").is_dir():
+            p.error(f"name: {sweep_out / 'runs'} does not exist (nothing to collect)")
+        new = collect(sweep_out / "runs", finished, carry)
+        for fn, ext in TABLE.items():
+            if (sweep_out / fn).exists():
+                shutil.copy2(sweep_out / fn, RESULTS_DIR / f"{a.name}{ext}")
+        n_carry = len(list(carry.glob("*"))) if carry.exists() else 0
+        print(f"{len(new)} finished runs copied to {finished}; {n_carry} interrupted in {carry}")
+    else:
+        out = restore(sweep_out / "runs", carry, finished)
+        print(f"{len(out)} run directories restored under {sweep_out / 'runs'}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,46 @@
+"""benchmarks.sweep_store: finished runs are committed, interrupted ones carried and resumed."""
+
+from pathlib import Path
+
+from benchmarks import sweep_store
+
+
+def _run(d: Path, finished: bool) -> Path:
+    d.mkdir(parents=True)
+    (d / "config.json").write_text("{}")
+    (d / "metrics.jsonl").write_text("{}\n")
+    (d / "checkpoint.pt").write_bytes(b"x" * 10)
+    if finished:
+        (d / "results.json").write_text("{}")
+        (d / "final_model.pt").write_bytes(b"m")
+    return d
+
+
+def test_collect_then_restore_round_trip(tmp_path):
+    runs = tmp_path / "sweep" / "runs"
+    _run(runs / "a", finished=True)
+    _run(runs / "b", finished=False)
+    _run(runs / "c.stale1", finished=True)
+    done, carry = tmp_path / "done", tmp_path / "carry"
+
+    new = sweep_store.collect(runs, done, carry)
+    assert [p.name for p in new] == ["a"]
+    assert sorted(f.name for f in (done / "a").iterdir()) == sorted(sweep_store.KEEP)
+    assert not (done / "a" / "checkpoint.pt").exists()  # scratch checkpoints are not committed
+    assert sorted(f.name for f in (carry / "b").iterdir()) == sorted(sweep_store.CARRY)
+    assert not (done / "c.stale1").exists()
+
+    # the interrupted run finishes in a later session: it moves from carry to done
+    (runs / "b" / "results.json").write_text("{}")
+    assert [p.name for p in sweep_store.collect(runs, done, carry)] == ["b"]
+    assert not carry.exists()
+    assert sweep_store.collect(runs, done, carry) == []  # nothing new
+
+    fresh = tmp_path / "fresh" / "runs"
+    _run(tmp_path / "carry2" / "d", finished=False)
+    out = sweep_store.restore(fresh, tmp_path / "carry2", done)
+    assert sorted(p.name for p in out) == ["a", "b", "d"]
+    assert (fresh / "d" / "checkpoint.pt").exists() and (fresh / "a" / "results.json").exists()
+    (fresh / "a" / "results.json").write_text('{"kept": 1}')
+    assert sweep_store.restore(fresh, done) == []  # an existing run directory is left alone
+    assert (fresh / "a" / "results.json").read_text() == '{"kept": 1}'
