@@ -34,10 +34,11 @@ a directory). On every invocation each grid point is
 
 * **skipped** when its ``results.json`` exists and its ``config.json`` holds the same
   configuration (``out`` and ``progress`` aside; fields added to ``TrainConfig`` later compare at
-  their defaults);
+  their defaults) and the demonstration file it would train on has the recorded fingerprint
+  (``demo_sha256``: a re-exported expert is not taken for the old one's finished run);
 * **resumed** from ``checkpoint.pt`` (:func:`continuous.train.resume`) when it was interrupted;
 * **moved aside** to ``{dir}.stale{N}`` and run afresh when its configuration differs (e.g. a
-  changed default);
+  changed default) or its demonstration file has changed;
 * otherwise run from scratch. A run that raises is recorded (``error.txt`` with the traceback
   in its directory, ``status = failed`` and the error in the table) and the others go on; the
   next invocation retries it.
@@ -78,9 +79,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from continuous._io import atomic_write_bytes, atomic_write_json
+from continuous._io import atomic_write_bytes, atomic_write_json, file_sha256
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
-from continuous.train import ALGOS, TASK_DEFAULTS, TrainConfig, package_relative, resume, train
+from continuous.train import (
+    ALGOS,
+    TASK_DEFAULTS,
+    TrainConfig,
+    demo_path,
+    package_relative,
+    resume,
+    train,
+)
 
 #: The grid's own axes (TOML key -> TrainConfig field).
 AXES = {"algos": "algo", "demos": "demos", "seeds": "seed"}
@@ -354,7 +363,25 @@ def config_difference(point: GridPoint, run_dir: Path) -> list[str] | None:
     want = _comparable(dataclasses.asdict(point.config()))
     if stored is None:
         return ["<unreadable config.json>"]
-    return [k for k in want if stored.get(k) != want[k]]
+    diff = [k for k in want if stored.get(k) != want[k]]
+    if not diff and _demo_changed(point, json.loads(p.read_text()).get("demo_sha256")):
+        diff.append("demo_sha256")
+    return diff
+
+
+def _demo_changed(point: GridPoint, stored_sha: str | None) -> bool:
+    """Whether the demonstration file the point would train on now differs from the one the
+    run recorded (``config.json``'s ``demo_sha256``): a re-exported expert must not be taken
+    for the finished run of the old one. Runs recorded before the fingerprint, runs on
+    in-memory demos, and points whose demo file is missing (they fail when run) count as
+    unchanged."""
+    if not stored_sha or stored_sha == "in-memory":
+        return False
+    try:
+        now = file_sha256(demo_path(point.config()))
+    except FileNotFoundError:
+        return False
+    return now != stored_sha
 
 
 def point_status(point: GridPoint, run_dir: Path) -> str:

@@ -231,6 +231,15 @@ def test_half_finished_sweep_resumes(local_ray, tmp_path, monkeypatch):
     cfg_path.write_text(json.dumps(stored))
     assert sw.point_status(p2, d2) == "stale"
     assert sw.config_difference(p2, d2) == ["steps"]
+    # the same configuration on another demonstration file (a re-exported expert) is stale too
+    stored["config"]["steps"] = 256
+    stored["demo_sha256"] = "0" * 64
+    cfg_path.write_text(json.dumps(stored))
+    assert sw.config_difference(p2, d2) == ["demo_sha256"]
+    assert sw.point_status(p2, d2) == "stale"
+    del stored["demo_sha256"]  # recorded before the fingerprint: not checked
+    cfg_path.write_text(json.dumps(stored))
+    assert sw.point_status(p2, d2) == "done"
 
 
 def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_path):

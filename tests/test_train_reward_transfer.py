@@ -106,7 +106,7 @@ def _agreement_on_held_out_expert_states(run_dir) -> float:
     pi = make_policy(spec, obs_clip=fm.get("obs_clip", 10.0))
     pi.load_state_dict(fm["policy"])
     with torch.no_grad():
-        a = pi.mode(torch.as_tensor(demos.observations[n1:], dtype=torch.float32)).numpy()
+        a = pi.mode(torch.tensor(demos.observations[n1:], dtype=torch.float32)).numpy()
     return float((a == demos.actions[n1:]).mean())
 
 
