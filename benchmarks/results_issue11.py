@@ -316,6 +316,20 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
                     "discriminator not reliably at this budget — consistent with the "
                     "paper's argument that the Lipschitz potential gives a usable signal where the "
                     "JS discriminator saturates, though not a proof of it.")
+    parts, lr_runs = [], []
+    for task in ("hopper", "walker"):
+        r = v.get(("reward lr 1e-4, WAIL", task))
+        if r and r["n"] >= 2:
+            parts.append(f"{task} {f(r['mean'])} against {f(r['mean_ref'])} at 3e-4 ({r['verdict']})")
+            lr_runs += cells[(task, "WAIL, reward lr 1e-4")]["runs"]
+    if parts:
+        mon = [x for x in lr_runs if x.get("best_monitored") is not None]
+        lost = [x for x in mon if x["final"] - x["best_monitored"] < -0.05]
+        claims.append(
+            "**A smaller reward learning rate (1e-4)**, CartPole's remedy for late collapse, on MuJoCo "
+            "WAIL: " + "; ".join(parts) + "."
+            + (f" {len(lost)} of {len(mon)} of these runs lost a converged policy (final more than "
+               "0.05 below the best monitored score)." if mon else ""))
     for task in ("hopper", "walker"):
         r = v.get(("WAIL against GAIL (defaults)", task))
         if r and r["n"] >= 2 and r["n_ref"] >= 2:
@@ -331,9 +345,10 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
             if w and s and w["n"] >= 2 and s["n"] >= 2:
                 verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in s["runs"]],
                                    "above", "below", "not separable from")
+                word, _, by = verdict.partition(" by ")
                 claims.append(f"Re-trained from scratch on the frozen WAIL potential, {task} scores "
-                              f"{f(w['final_mean'])}, {verdict} the survival-only reward "
-                              f"({f(s['final_mean'])}).")
+                              f"{f(w['final_mean'])}, {word} the survival-only reward "
+                              f"({f(s['final_mean'])})" + (f" by {by}" if by else "") + ".")
     no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == "not separable"
                   for t in ("hopper", "walker"))
     no_bc_edge = says("WAIL against GAIL, no BC init", "hopper", "higher")

@@ -52,3 +52,22 @@ def test_conclusion_claims_only_what_its_verdicts_say():
     text = "\n".join(conclusion_section(d, None, f))
     assert "**So:**" not in text and "(higher by" in text
     assert conclusion_section(None, None, f) == []
+
+
+def test_reward_lr_claim_counts_lost_policies_from_the_runs():
+    from benchmarks.results_issue11 import conclusion_section
+
+    def cell(task, label, runs):
+        return {"task": task, "label": label, "runs": runs}
+
+    default = [{"final": x} for x in (0.7, 1.0, 0.99)]
+    lr = [{"final": 1.0, "best_monitored": 1.01}, {"final": 0.8, "best_monitored": 1.0},
+          {"final": 0.97, "best_monitored": 0.99}]
+    d = {"cells": [cell("walker", "WAIL, absorbing cost 1x (default)", default),
+                   cell("walker", "WAIL, reward lr 1e-4", lr)]}
+    text = "\n".join(conclusion_section(d, None, f))
+    assert "**A smaller reward learning rate (1e-4)**" in text
+    assert "walker 0.923 against 0.897 at 3e-4 (not separable)" in text
+    assert "1 of 3 of these runs lost a converged policy" in text  # 0.8 vs best 1.0
+    d["cells"][1]["runs"] = lr[:1]  # one seed: no claim
+    assert "smaller reward learning rate" not in "\n".join(conclusion_section(d, None, f))
