@@ -225,8 +225,8 @@ def issue11_findings():
                    "cost (3.5–4.2 against c = 4.65). Each reward step re-fits that noise, and the policy follows it. A "
                    "3× smaller reward learning rate follows it less and kept every seed; an entropy bonus did not "
                    "remove the effect. The CartPole default is now reward lr 1e-4 (`TASK_DEFAULTS`). Walker2d WAIL "
-                   "seed 0 shows the same signature at the MuJoCo default (3e-4); testing the lower rate there is "
-                   "the next experiment, not yet run.\n")
+                   "seed 0 shows the same signature at the MuJoCo default (3e-4); the lower rate on MuJoCo is the "
+                   "ablation cell 'WAIL, reward lr 1e-4' below (its computed reading says what it changed).\n")
         if (RES / "late_collapse.png").exists():
             out.append("![CartPole monitored returns per config](../benchmarks/results/late_collapse.png)\n")
     d = load("issue11_reacher_mountaincar.json")

@@ -316,20 +316,32 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
                     "discriminator not reliably at this budget — consistent with the "
                     "paper's argument that the Lipschitz potential gives a usable signal where the "
                     "JS discriminator saturates, though not a proof of it.")
-    parts, lr_runs = [], []
+    parts, lr_runs, ref_runs = [], [], []
     for task in ("hopper", "walker"):
         r = v.get(("reward lr 1e-4, WAIL", task))
         if r and r["n"] >= 2:
             parts.append(f"{task} {f(r['mean'])} against {f(r['mean_ref'])} at 3e-4 ({r['verdict']})")
-            lr_runs += cells[(task, "WAIL, reward lr 1e-4")]["runs"]
+            lr_runs += [(task, x) for x in cells[(task, "WAIL, reward lr 1e-4")]["runs"]]
+            ref_runs += [(task, x) for x in (cells.get((task, r["reference"])) or {}).get("runs", [])]
+
+    def lost(runs):
+        mon = [(t, x) for t, x in runs if x.get("best_monitored") is not None]
+        return [(t, x) for t, x in mon if x["final"] - x["best_monitored"] < -0.05], len(mon)
+
     if parts:
-        mon = [x for x in lr_runs if x.get("best_monitored") is not None]
-        lost = [x for x in mon if x["final"] - x["best_monitored"] < -0.05]
+        (lo, n_lo), (lo_ref, n_ref) = lost(lr_runs), lost(ref_runs)
+
+        def which(runs):
+            return ", ".join(f"{t} seed {x['seed']} {f(x['final'])} after {f(x['best_monitored'])}"
+                             for t, x in runs) or "none"
+
         claims.append(
             "**A smaller reward learning rate (1e-4)**, CartPole's remedy for late collapse, on MuJoCo "
             "WAIL: " + "; ".join(parts) + "."
-            + (f" {len(lost)} of {len(mon)} of these runs lost a converged policy (final more than "
-               "0.05 below the best monitored score)." if mon else ""))
+            + (f" Runs whose final score is more than 0.05 below their best monitored one: {len(lo)} of "
+               f"{n_lo} at 1e-4 ({which(lo)}), {len(lo_ref)} of {n_ref} at 3e-4 ({which(lo_ref)}); the "
+               "best monitored score is the maximum of about 20 five-episode evaluations, so it is "
+               "biased upward and a small gap may be evaluation noise." if n_lo else ""))
     for task in ("hopper", "walker"):
         r = v.get(("WAIL against GAIL (defaults)", task))
         if r and r["n"] >= 2 and r["n_ref"] >= 2:

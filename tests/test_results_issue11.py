@@ -60,14 +60,16 @@ def test_reward_lr_claim_counts_lost_policies_from_the_runs():
     def cell(task, label, runs):
         return {"task": task, "label": label, "runs": runs}
 
-    default = [{"final": x} for x in (0.7, 1.0, 0.99)]
-    lr = [{"final": 1.0, "best_monitored": 1.01}, {"final": 0.8, "best_monitored": 1.0},
-          {"final": 0.97, "best_monitored": 0.99}]
+    default = [{"seed": i, "final": x, "best_monitored": 1.0} for i, x in enumerate((0.7, 1.0, 0.99))]
+    lr = [{"seed": 0, "final": 1.0, "best_monitored": 1.01},
+          {"seed": 1, "final": 0.8, "best_monitored": 1.0},
+          {"seed": 2, "final": 0.97, "best_monitored": 0.99}]
     d = {"cells": [cell("walker", "WAIL, absorbing cost 1x (default)", default),
                    cell("walker", "WAIL, reward lr 1e-4", lr)]}
     text = "\n".join(conclusion_section(d, None, f))
     assert "**A smaller reward learning rate (1e-4)**" in text
     assert "walker 0.923 against 0.897 at 3e-4 (not separable)" in text
-    assert "1 of 3 of these runs lost a converged policy" in text  # 0.8 vs best 1.0
+    assert "1 of 3 at 1e-4 (walker seed 1 0.800 after 1.000)" in text
+    assert "1 of 3 at 3e-4 (walker seed 0 0.700 after 1.000)" in text
     d["cells"][1]["runs"] = lr[:1]  # one seed: no claim
     assert "smaller reward learning rate" not in "\n".join(conclusion_section(d, None, f))
