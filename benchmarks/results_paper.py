@@ -124,6 +124,24 @@ def collect(res_dir: Path) -> list[OurCell]:
             for (t, m, d, k, s, src), rows in sorted(groups.items())]
 
 
+def sweep_progress(res_dir: Path) -> list[tuple[str, int, int]]:
+    """``(file, finished, total)`` of each committed sweep table that still has rows to run
+    (status ``pending``): a grid that goes on across sessions."""
+    out = []
+    for p in sorted(res_dir.glob("*.json")):
+        try:
+            doc = json.loads(p.read_text())
+        except ValueError:
+            continue
+        rows = doc.get("rows") if isinstance(doc, dict) and "columns" in doc else None
+        if not isinstance(rows, list):
+            continue
+        status = [r.get("status") for r in rows if isinstance(r, dict)]
+        if "pending" in status:
+            out.append((p.name, status.count("ok"), len(status)))
+    return out
+
+
 def steps_text(n: int | None) -> str:
     """Environment steps, short: 0, 501k, 1M, 25M."""
     if n is None:
@@ -136,7 +154,10 @@ def steps_text(n: int | None) -> str:
 
 
 def _pairs(k: int) -> str:
-    return "all pairs (k = 1)" if k == 1 else f"every {k}th pair (k = {k})"
+    if k == 1:
+        return "all pairs (k = 1)"
+    suffix = "th" if 10 <= k % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(k % 10, "th")
+    return f"every {k}{suffix} pair (k = {k})"
 
 
 def _ours_stats(task: str, root: Path) -> str:
@@ -166,6 +187,12 @@ def section(res_dir: Path, root: Path, f) -> list[str]:
         "are read from every committed file under `benchmarks/results/` that holds per-run final "
         "evaluations (a `bench_continuous_imitation` summary or a sweep's `sweep_results.json`; "
         "`benchmarks/results_paper.py`), now: " + ", ".join(f"`{s}`" for s in sources) + ".\n")
+    progress = sweep_progress(res_dir)
+    if progress:
+        out.append("Sweeps still running (their tables are committed as runs finish; the cells below "
+                   "show the finished runs): " + "; ".join(
+                       f"`{src}` {done} of {total} grid points finished" for src, done, total in progress)
+                   + ".\n")
     out.append(
         "How to read it. Each side is normalised on **its own** scale, (return − random) / "
         "(expert − random) with its own expert and random policy: the paper's on gym v2 tasks "

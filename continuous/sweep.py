@@ -5,6 +5,7 @@ Example::
     python -m continuous.sweep continuous/sweeps/smoke.toml            # local Ray, all cores
     python -m continuous.sweep continuous/sweeps/paper.toml --address auto --out /shared/paper
     python -m continuous.sweep continuous/sweeps/reduced.toml --dry-run  # what would run
+    python -m continuous.sweep continuous/sweeps/reduced.toml --table-only  # table so far
 
 **The grid (TOML).** Top-level keys:
 
@@ -55,8 +56,11 @@ started at all.
 point (:data:`COLUMNS`, then the values of the grid's extra axes), and
 ``sweep_normalized_score.png``: normalised score (expert 1, random 0; paper Fig. 2) against the
 number of demonstrations, one panel per task, one line per algorithm (and extra-axis value), mean
-+- std over seeds. A progress bar counts runs done / total (with ETA); each run finished in this
-invocation prints one summary line. Exit status 1 if a run failed.
++- std over seeds. The table is rewritten after every finished run (a run still to do is
+``pending``), so an interrupted sweep leaves a current one; ``--table-only`` writes the table
+and the figure of the runs finished so far and runs nothing. A progress bar counts runs done /
+total (with ETA); each run finished in this invocation prints one summary line. Exit status 1
+if a run failed.
 """
 
 from __future__ import annotations
@@ -595,10 +599,12 @@ def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int =
 
 def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
               max_workers: int | None = None, progress: bool = True,
-              plot: bool = True) -> list[dict]:
+              plot: bool = True, run: bool = True) -> list[dict]:
     """Run every grid point not yet finished (Ray tasks), then write the table and the figure;
-    returns the table rows in grid order. A Ray already initialised in this process is used
-    as it is (and left running)."""
+    returns the table rows in grid order. The table is rewritten after every finished run, so
+    an interrupted sweep leaves a current one. ``run=False`` runs nothing: the table and the
+    figure of the runs finished so far (the others ``pending``). A Ray already initialised in
+    this process is used as it is (and left running)."""
     from tqdm import tqdm
 
     if max_workers is not None and max_workers < 1:
@@ -620,8 +626,13 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
         bar.write(f"{len(records)} of {len(points)} runs already finished (skipped)")
     started = False
     ray = None
+
+    def table() -> list[dict]:
+        return [result_row(p, records.get(i, {"status": "pending"}), out)
+                for i, p in enumerate(points)]
+
     try:
-        if todo:
+        if todo and run:
             ray, started = _start_ray(address)
             task = ray.remote(num_cpus=1, max_retries=1)(execute_point)
             limit = max_workers or len(todo)
@@ -642,6 +653,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
                 records[i] = rec
                 bar.update(1)
                 bar.write(_summary(points[i], rec, runs / points[i].name))
+                write_table(table(), sweep.axes, out, sweep.source)
     except KeyboardInterrupt:
         bar.write("interrupted: finished runs are kept and interrupted ones resume from their "
                   "checkpoints; rerun the same command to continue")
@@ -650,8 +662,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
         bar.close()
         if started:
             ray.shutdown()
-        rows = [result_row(p, records.get(i, {"status": "pending"}), out)
-                for i, p in enumerate(points)]
+        rows = table()
         write_table(rows, sweep.axes, out, sweep.source)
         if plot and rows:
             plot_sweep(rows, out / "sweep_normalized_score.png", sweep.axes)
@@ -676,6 +687,9 @@ def main(argv=None) -> None:
                    help="at most this many runs at once (default: as many as Ray schedules)")
     p.add_argument("--dry-run", action="store_true",
                    help="list the grid points, their run directories and status; run nothing")
+    p.add_argument("--table-only", action="store_true",
+                   help="write the table and the figure of the runs finished so far (the others "
+                        "'pending'); run nothing")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
     try:
@@ -696,7 +710,12 @@ def main(argv=None) -> None:
     if a.max_workers is not None and a.max_workers < 1:
         p.error("--max-workers must be >= 1")
     rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
-                     progress=not a.no_progress)
+                     progress=not a.no_progress, run=not a.table_only)
+    if a.table_only:
+        n = sum(r["status"] == "ok" for r in rows)
+        print(f"{n} of {len(rows)} runs finished; table {out / 'sweep_results.csv'}, figure "
+              f"{out / 'sweep_normalized_score.png'}")
+        return
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{len(rows) - len(failed)} of {len(rows)} runs ok; table {out / 'sweep_results.csv'}"
           f", figure {out / 'sweep_normalized_score.png'}")

@@ -140,3 +140,24 @@ def test_figure_series_pools_default_cells_by_protocol_and_skips_ablations(tmp_p
     assert paper["points"][0][1] == pytest.approx(pv.paper_normalized("hopper", "gail", 1).mean)
     out = rp.plot_figure(cells, tmp_path / "fig.png")
     assert out.stat().st_size > 10_000
+
+
+def test_pairs_label_uses_english_ordinals():
+    from benchmarks.results_paper import _pairs
+
+    assert _pairs(1) == "all pairs (k = 1)"
+    assert [_pairs(k).split()[1] for k in (2, 3, 10, 11, 12, 20, 21, 22)] == [
+        "2nd", "3rd", "10th", "11th", "12th", "20th", "21st", "22nd"]
+
+
+def test_sweep_progress_lists_only_tables_with_pending_rows(tmp_path):
+    from benchmarks.results_paper import sweep_progress
+
+    cols = ["task", "status"]
+    (tmp_path / "half.json").write_text(json.dumps({"columns": cols, "rows": [
+        {"task": "hopper", "status": "ok"}, {"task": "hopper", "status": "pending"},
+        {"task": "walker", "status": "failed"}]}))
+    (tmp_path / "done.json").write_text(json.dumps({"columns": cols, "rows": [
+        {"task": "hopper", "status": "ok"}]}))
+    (tmp_path / "other.json").write_text(json.dumps({"runs": []}))
+    assert sweep_progress(tmp_path) == [("half.json", 1, 3)]

@@ -186,6 +186,13 @@ def test_half_finished_sweep_resumes(local_ray, tmp_path, monkeypatch):
     d0, d1, d2 = (out / "runs" / p.name for p in full.points)
     assert sw.point_status(p0, d0) == "done"
     before0 = (d0 / "results.json").read_bytes()
+    # the table of a half-done grid, running nothing (--table-only)
+    with monkeypatch.context() as m:
+        m.setattr(sw, "_start_ray", lambda *a, **k: pytest.fail("table-only must not run"))
+        rows = run_sweep(full, out, progress=False, plot=False, run=False)
+    assert [r["status"] for r in rows] == ["ok", "pending", "pending"]
+    assert [r["status"] for r in _rows(out)] == ["ok", "pending", "pending"]
+    assert rows[0]["normalized_score"] is not None and rows[1]["normalized_score"] is None
 
     orig = train_mod.Trainer.adversarial_iteration
     calls = {"n": 0}
@@ -242,7 +249,12 @@ def test_half_finished_sweep_resumes(local_ray, tmp_path, monkeypatch):
     assert sw.point_status(p2, d2) == "done"
 
 
-def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_path):
+def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_path, monkeypatch):
+    # the table is rewritten after each finished run (then once at the end): what the table
+    # says while the second run is going on is recorded here
+    seen, write = [], sw.write_table
+    monkeypatch.setattr(sw, "write_table", lambda rows, *a: seen.append(
+        [r["status"] for r in rows]) or write(rows, *a))
     toml = tmp_path / "fail.toml"
     # epsilon = -1 passes the sweep's type check and raises in Trainer; it runs first, and with
     # one worker the second run starts only after the first has failed
@@ -261,6 +273,7 @@ def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_pat
     csv_text = (out / "sweep_results.csv").read_text()
     assert "failed" in csv_text and csv_text.splitlines()[0].count("epsilon") == 1
     assert (out / "sweep_normalized_score.png").exists()
+    assert seen == [["failed", "pending"], ["failed", "ok"], ["failed", "ok"]]
 
 
 def test_grid_point_cli_args_reproduce_the_config():
