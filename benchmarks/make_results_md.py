@@ -344,19 +344,24 @@ else:
             budget = base / 0.8 - samp
             best = max((t["ratio_to_random_stepping_median"], k[5:-1]) for k, t in d["training"].items()
                        if k.startswith("wail"))
+            light = samp / base <= 1.15
             out.append(
-                f"Where the time goes (computed, WAIL, per environment step): random stepping {f(base, 0)} µs; "
-                f"training {f(per, 0)} µs, of which sampling with the policy {f(samp, 0)} µs "
-                f"({f(samp / base, 2)}× random stepping: the policy's forward pass costs little on top of the "
-                f"simulator) and the update (value regression, TRPO, GAE, reward steps) {f(upd, 0)} µs. "
-                f"Issue 11's target, ≥ 0.8× random stepping, leaves {f(budget, 0)} µs per step for the update "
-                f"at this sampling cost. Best measured here: {f(best[0], 2)}"
+                f"Where the time goes (computed, WAIL, per environment step, from the medians over rounds; "
+                f"their ratio, {f(base / per, 2)}, differs from the table's median of per-round ratios): "
+                f"random stepping {f(base, 0)} µs; training {f(per, 0)} µs, of which sampling with the policy "
+                f"{f(samp, 0)} µs ({f(samp / base, 2)}× random stepping"
+                + ("; the policy's forward pass costs little on top of the simulator" if light else "")
+                + f") and the update (value regression, TRPO, GAE, reward steps) {f(upd, 0)} µs. "
+                + (f"Issue 11's target, ≥ 0.8× random stepping, leaves {f(budget, 0)} µs per step for the "
+                   "update at this sampling cost. " if budget > 0 else
+                   "At this sampling cost alone training is already below 0.8× random stepping (issue 11's "
+                   "target), whatever the update costs. ")
+                + f"Best measured here: {f(best[0], 2)}"
                 + (f" (WAIL with `{best[1]}`, not the default)" if best[1] else "") + ". "
-                "The ratio depends on the machine: the same code measured 0.68 on a machine whose simulator "
-                "stepped at 2670 steps/s (2026-12-15, Intel Xeon); a faster simulator leaves the fixed cost of "
-                "the update a larger share. The variants change the numbers (value regression with fewer "
-                "epochs or larger minibatches) and every committed run, the ablation grid included, used the "
-                "defaults, so the defaults stay until a variant's effect on the score is measured.\n")
+                "The variants change the numbers (value regression with fewer epochs or larger minibatches) "
+                "and every committed run, the ablation grid included, used the defaults, so the defaults stay "
+                "until a variant's effect on the score is measured. Earlier measurements of this benchmark "
+                "(other machines, versions and code) are in the file's git history.\n")
     except Exception as e:
         out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
 

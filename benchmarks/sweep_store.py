@@ -14,15 +14,23 @@ is kept in the repository in two parts::
 ``results.json``) its checkpoint, config and metrics into
 ``benchmarks/results/in_progress/NAME/`` (removed there once the run has finished), and copies
 the sweep's table and figure (``sweep_results.json`` / ``.csv``, ``sweep_normalized_score.png``)
-to ``benchmarks/results/NAME.json`` / ``.csv`` / ``.png``. ``restore NAME`` puts both back
-where the sweep finds them (an existing run directory is left alone): the finished runs are then
-skipped (their config matches the grid point) and the interrupted ones resume from their
-checkpoint. Paths in the copied table are relative to the checkout, as the sweep writes them.
+to ``benchmarks/results/NAME.json`` / ``.csv`` / ``.png`` (the sweep rewrites them after every
+finished run; ``python -m continuous.sweep CONFIG --table-only`` rewrites them from the finished
+runs without running any). ``restore NAME`` puts both back where the sweep finds them (an
+existing run directory is left alone): the finished runs are then skipped (their config matches
+the grid point) and the interrupted ones resume from their checkpoint. A finished run that was
+re-made since it was committed (moved aside as stale and run again) is copied again. The table's
+``run_dir`` column is relative to the sweep's output directory (``runs/NAME/...``); the
+committed copy of run ``runs/X`` is ``benchmarks/results/NAME_runs/X``.
+
+Names that would overwrite another result file (``NAME.json`` exists and is not a sweep table)
+or that the ablation study collects itself (``benchmarks.ablation.SWEEPS``) are refused.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import shutil
 from pathlib import Path
 
@@ -54,8 +62,9 @@ def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]
         if carry.exists():
             shutil.rmtree(carry)
         dst = finished_dst / rd.name
-        if (dst / "results.json").exists():
-            continue
+        if all((dst / fn).exists() and (dst / fn).read_bytes() == (rd / fn).read_bytes()
+               for fn in ("config.json", "results.json")):
+            continue  # already committed (a run re-made since, e.g. stale, is copied again)
         dst.mkdir(parents=True, exist_ok=True)
         for fn in KEEP:
             if (rd / fn).exists():
@@ -90,6 +99,19 @@ def main(argv=None) -> None:
     a = p.parse_args(argv)
     if not a.name or "/" in a.name or a.name.startswith("."):
         p.error(f"name: {a.name!r} is not a sweep name (a TOML stem such as 'reduced')")
+    from benchmarks.ablation import SWEEPS as ABLATION_SWEEPS
+
+    if a.name in ABLATION_SWEEPS:
+        p.error(f"name: {a.name!r} is an ablation sweep: use python -m benchmarks.ablation "
+                "--collect / --restore")
+    table = RESULTS_DIR / f"{a.name}.json"
+    if table.exists():
+        try:
+            doc = json.loads(table.read_text())
+        except ValueError:
+            doc = None
+        if not (isinstance(doc, dict) and "columns" in doc and "rows" in doc):
+            p.error(f"name: {table} exists and is not a sweep table; choose another name")
     sweep_out = a.sweeps_dir / a.name
     finished, carry = RESULTS_DIR / f"{a.name}_runs", IN_PROGRESS / a.name
     if a.action == "collect":

@@ -56,8 +56,9 @@ started at all.
 point (:data:`COLUMNS`, then the values of the grid's extra axes), and
 ``sweep_normalized_score.png``: normalised score (expert 1, random 0; paper Fig. 2) against the
 number of demonstrations, one panel per task, one line per algorithm (and extra-axis value), mean
-+- std over seeds. The table is rewritten after every finished run (a run still to do is
-``pending``), so an interrupted sweep leaves a current one; ``--table-only`` writes the table
++- std over seeds. The table and the figure are rewritten after every finished run (a run still to
+do is ``pending``, one whose last attempt failed ``failed``), so an interrupted sweep leaves
+current ones; ``--table-only`` writes the table
 and the figure of the runs finished so far and runs nothing. A progress bar counts runs done /
 total (with ETA); each run finished in this invocation prints one summary line. Exit status 1
 if a run failed.
@@ -601,8 +602,8 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
               max_workers: int | None = None, progress: bool = True,
               plot: bool = True, run: bool = True) -> list[dict]:
     """Run every grid point not yet finished (Ray tasks), then write the table and the figure;
-    returns the table rows in grid order. The table is rewritten after every finished run, so
-    an interrupted sweep leaves a current one. ``run=False`` runs nothing: the table and the
+    returns the table rows in grid order. The table (and, with ``plot``, the figure) is
+    rewritten after every finished run, so an interrupted sweep leaves a current one. ``run=False`` runs nothing: the table and the
     figure of the runs finished so far (the others ``pending``). A Ray already initialised in
     this process is used as it is (and left running)."""
     from tqdm import tqdm
@@ -628,7 +629,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     ray = None
 
     def table() -> list[dict]:
-        return [result_row(p, records.get(i, {"status": "pending"}), out)
+        return [result_row(p, records.get(i) or _not_run(runs / p.name), out)
                 for i, p in enumerate(points)]
 
     try:
@@ -653,7 +654,10 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
                 records[i] = rec
                 bar.update(1)
                 bar.write(_summary(points[i], rec, runs / points[i].name))
-                write_table(table(), sweep.axes, out, sweep.source)
+                rows_now = table()
+                write_table(rows_now, sweep.axes, out, sweep.source)
+                if plot:
+                    plot_sweep(rows_now, out / "sweep_normalized_score.png", sweep.axes)
     except KeyboardInterrupt:
         bar.write("interrupted: finished runs are kept and interrupted ones resume from their "
                   "checkpoints; rerun the same command to continue")
@@ -667,6 +671,16 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
         if plot and rows:
             plot_sweep(rows, out / "sweep_normalized_score.png", sweep.axes)
     return rows
+
+
+def _not_run(run_dir: Path) -> dict:
+    """The record of a point not run in this invocation: ``failed`` (with the error of its
+    ``error.txt``) if an earlier attempt failed, else ``pending``."""
+    err = run_dir / "error.txt"
+    if err.exists():
+        lines = err.read_text(errors="replace").splitlines()
+        return {"status": "failed", "error": lines[1] if len(lines) > 1 else "see error.txt"}
+    return {"status": "pending"}
 
 
 def default_out(path: str | Path, sweep: Sweep) -> Path:
@@ -709,6 +723,9 @@ def main(argv=None) -> None:
         return
     if a.max_workers is not None and a.max_workers < 1:
         p.error("--max-workers must be >= 1")
+    if a.table_only and not (out / "runs").is_dir():
+        p.exit(2, f"error: --table-only: {out / 'runs'} does not exist (no run of this sweep "
+                  "to tabulate; check --out)\n")
     rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
                      progress=not a.no_progress, run=not a.table_only)
     if a.table_only:

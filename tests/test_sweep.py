@@ -274,6 +274,13 @@ def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_pat
     assert "failed" in csv_text and csv_text.splitlines()[0].count("epsilon") == 1
     assert (out / "sweep_normalized_score.png").exists()
     assert seen == [["failed", "pending"], ["failed", "ok"], ["failed", "ok"]]
+    # --table-only keeps the failure (from error.txt) instead of calling it pending
+    rows = run_sweep(load_sweep(toml), out, progress=False, plot=False, run=False)
+    assert [r["status"] for r in rows] == ["failed", "ok"]
+    assert "epsilon must be > 0" in rows[0]["error"]
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(toml), "--out", str(tmp_path / "typo"), "--table-only"])
+    assert e.value.code == 2 and not (tmp_path / "typo").exists()
 
 
 def test_grid_point_cli_args_reproduce_the_config():

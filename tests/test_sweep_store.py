@@ -44,3 +44,23 @@ def test_collect_then_restore_round_trip(tmp_path):
     (fresh / "a" / "results.json").write_text('{"kept": 1}')
     assert sweep_store.restore(fresh, done) == []  # an existing run directory is left alone
     assert (fresh / "a" / "results.json").read_text() == '{"kept": 1}'
+
+
+def test_a_run_re_made_since_it_was_committed_is_copied_again(tmp_path):
+    runs = tmp_path / "sweep" / "runs"
+    _run(runs / "a", finished=True)
+    done, carry = tmp_path / "done", tmp_path / "carry"
+    sweep_store.collect(runs, done, carry)
+    (runs / "a" / "results.json").write_text('{"normalized_score": 0.5}')  # re-run (stale)
+    assert [p.name for p in sweep_store.collect(runs, done, carry)] == ["a"]
+    assert (done / "a" / "results.json").read_text() == '{"normalized_score": 0.5}'
+
+
+def test_cli_refuses_names_that_would_overwrite_other_results(capsys):
+    import pytest
+
+    for name in ("bench_continuous", "issue11_reward_lr", "../x"):
+        with pytest.raises(SystemExit) as e:
+            sweep_store.main(["collect", name, "--sweeps-dir", "/nonexistent"])
+        assert e.value.code == 2
+        assert "name:" in capsys.readouterr().err
