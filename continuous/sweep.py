@@ -6,6 +6,7 @@ Example::
     python -m continuous.sweep continuous/sweeps/paper.toml --address auto --out /shared/paper
     python -m continuous.sweep continuous/sweeps/reduced.toml --dry-run  # what would run
     python -m continuous.sweep continuous/sweeps/reduced.toml --table-only  # table so far
+    python -m continuous.sweep continuous/sweeps/reduced.toml --only-tasks hopper,walker
 
 **The grid (TOML).** Top-level keys:
 
@@ -600,16 +601,32 @@ def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int =
 
 def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
               max_workers: int | None = None, progress: bool = True,
-              plot: bool = True, run: bool = True) -> list[dict]:
+              plot: bool = True, run: bool = True,
+              only_tasks: list[str] | None = None) -> list[dict]:
     """Run every grid point not yet finished (Ray tasks), then write the table and the figure;
     returns the table rows in grid order. The table (and, with ``plot``, the figure) is
-    rewritten after every finished run, so an interrupted sweep leaves a current one. ``run=False`` runs nothing: the table and the
-    figure of the runs finished so far (the others ``pending``). A Ray already initialised in
-    this process is used as it is (and left running)."""
+    rewritten after every finished run, so an interrupted sweep leaves a current one.
+    ``run=False`` runs nothing: the table and the figure of the runs finished so far (the
+    others ``pending``). ``only_tasks`` (task names or gymnasium ids) runs only those tasks'
+    points; the table still covers the whole grid. A Ray already initialised in this process
+    is used as it is (and left running)."""
     from tqdm import tqdm
 
     if max_workers is not None and max_workers < 1:
         raise ValueError(f"max_workers must be >= 1, got {max_workers}")
+    selected = None
+    if only_tasks is not None:
+        grid_ids = {p.env_id for p in sweep.points}
+        selected = set()
+        for t in only_tasks:
+            try:
+                env_id = resolve_env_id(t)
+            except (KeyError, ValueError) as e:
+                raise SweepConfigError(f"only_tasks: unknown task {t!r} ({e})") from None
+            if env_id not in grid_ids:
+                raise SweepConfigError(f"only_tasks: {t!r} is not a task of this grid "
+                                       f"({', '.join(sorted({p.task for p in sweep.points}))})")
+            selected.add(env_id)
     out = Path(out)
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
@@ -619,7 +636,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     for i, p in enumerate(points):
         if point_status(p, runs / p.name) == "done":
             records[i] = execute_point(p, runs / p.name)  # reads results.json
-        else:
+        elif selected is None or p.env_id in selected:
             todo.append(i)
     bar = tqdm(total=len(points), initial=len(records), unit="run", desc="sweep",
                dynamic_ncols=True, disable=not progress)
@@ -704,6 +721,9 @@ def main(argv=None) -> None:
     p.add_argument("--table-only", action="store_true",
                    help="write the table and the figure of the runs finished so far (the others "
                         "'pending'); run nothing")
+    p.add_argument("--only-tasks", default=None, metavar="TASK[,TASK...]",
+                   help="run only these tasks' points of the grid (e.g. while another task's "
+                        "expert is still training); the table still covers the whole grid")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
     try:
@@ -726,16 +746,23 @@ def main(argv=None) -> None:
     if a.table_only and not (out / "runs").is_dir():
         p.exit(2, f"error: --table-only: {out / 'runs'} does not exist (no run of this sweep "
                   "to tabulate; check --out)\n")
-    rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
-                     progress=not a.no_progress, run=not a.table_only)
+    only = [t.strip() for t in a.only_tasks.split(",") if t.strip()] if a.only_tasks else None
+    try:
+        rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
+                         progress=not a.no_progress, run=not a.table_only, only_tasks=only)
+    except SweepConfigError as e:
+        p.exit(2, f"error: --only-tasks: {e}\n")
     if a.table_only:
         n = sum(r["status"] == "ok" for r in rows)
         print(f"{n} of {len(rows)} runs finished; table {out / 'sweep_results.csv'}, figure "
               f"{out / 'sweep_normalized_score.png'}")
         return
-    failed = [r for r in rows if r["status"] != "ok"]
-    print(f"{len(rows) - len(failed)} of {len(rows)} runs ok; table {out / 'sweep_results.csv'}"
-          f", figure {out / 'sweep_normalized_score.png'}")
+    failed = [r for r in rows if r["status"] == "failed"]
+    n_ok = sum(r["status"] == "ok" for r in rows)
+    n_pending = len(rows) - n_ok - len(failed)  # points of tasks left out by --only-tasks
+    print(f"{n_ok} of {len(rows)} runs ok" + (f", {n_pending} not run (--only-tasks)"
+                                               if n_pending else "")
+          + f"; table {out / 'sweep_results.csv'}, figure {out / 'sweep_normalized_score.png'}")
     if failed:
         print(f"{len(failed)} failed: " + ", ".join(r["run_dir"] for r in failed),
               file=sys.stderr)

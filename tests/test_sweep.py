@@ -283,6 +283,21 @@ def test_failing_run_is_recorded_and_does_not_stop_the_others(local_ray, tmp_pat
     assert e.value.code == 2 and not (tmp_path / "typo").exists()
 
 
+def test_only_tasks_runs_part_of_the_grid_and_tabulates_all(local_ray, tmp_path, capsys):
+    toml = tmp_path / "two.toml"
+    toml.write_text('tasks = ["cartpole", "acrobot"]\nalgos = ["bc"]\n'
+                    + "".join(f"{k} = {v}\n" for k, v in TINY.items()))
+    out = tmp_path / "out"
+    sw.main([str(toml), "--out", str(out), "--only-tasks", "CartPole-v1", "--no-progress"])
+    assert "1 of 2 runs ok, 1 not run (--only-tasks)" in capsys.readouterr().out
+    assert [(r["task"], r["status"]) for r in _rows(out)] == [("cartpole", "ok"),
+                                                              ("acrobot", "pending")]
+    for bad, msg in (("hopper", "not a task of this grid"), ("nosuch", "unknown task")):
+        with pytest.raises(SystemExit) as e:
+            sw.main([str(toml), "--out", str(out), "--only-tasks", bad, "--no-progress"])
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
 def test_grid_point_cli_args_reproduce_the_config():
     """The command recorded in config.json gives the same TrainConfig through the CLI parser."""
     import argparse
