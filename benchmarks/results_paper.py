@@ -236,7 +236,71 @@ def section(res_dir: Path, root: Path, f) -> list[str]:
                                f"{steps_text(c.steps)} | {_pairs(c.demo_subsample)} | "
                                f"{c.settings or 'defaults'}; `{c.source}` |")
         out.append("")
+    out += agreement_paragraph(cells, f)
     return out
+
+
+#: Two normalised scores "agree" when they differ by at most this, or by at most the larger of the
+#: two spreads (ours over seeds, the paper's over its evaluation trajectories).
+AGREE_TOL = 0.1
+
+
+def agreement(cells: list[OurCell]) -> dict:
+    """Where our default-settings cells (2 or more seeds) agree with the paper's normalised score
+    and where not (:data:`AGREE_TOL`), per protocol (all pairs vs subsampled), and the effect of
+    subsampling where both protocols were run for the same task, method and N."""
+    rows = []
+    for c in cells:
+        if c.settings or len(c.scores) < 2 or c.demos not in pv.paper_demo_counts(c.task) \
+                or c.method not in pv.paper_methods(c.task):
+            continue
+        paper = pv.paper_normalized(c.task, c.method, c.demos)
+        tol = max(AGREE_TOL, c.std, paper.std)
+        rows.append({"task": c.task, "method": c.method, "demos": c.demos, "k": c.demo_subsample,
+                     "ours": c.mean, "paper": paper.mean, "agree": abs(c.mean - paper.mean) <= tol,
+                     "source": c.source})
+    # one row per (task, method, N, protocol): a repeat in another file (the same runs' settings
+    # re-run) is listed once, from the first file
+    seen, uniq = set(), []
+    for r in rows:
+        key = (r["task"], r["method"], r["demos"], r["k"] > 1)
+        if key not in seen:
+            seen.add(key)
+            uniq.append(r)
+    pairs = []
+    by = {(r["task"], r["method"], r["demos"], r["k"] > 1): r for r in uniq}
+    for (t, m, d, sub), r in sorted(by.items()):
+        if sub and (t, m, d, False) in by:
+            pairs.append({"task": t, "method": m, "demos": d, "k": r["k"],
+                          "all_pairs": by[(t, m, d, False)]["ours"], "subsampled": r["ours"],
+                          "paper": r["paper"]})
+    return {"rows": uniq, "subsampling": pairs}
+
+
+def agreement_paragraph(cells: list[OurCell], f) -> list[str]:
+    """The computed "where we agree and where we do not" paragraph of the section."""
+    a = agreement(cells)
+    if not a["rows"]:
+        return []
+    out = [f"**Where we agree with the paper and where not** (computed from the cells above: our "
+           f"default-settings cells with 2 or more seeds; 'agree' = the two normalised scores differ by "
+           f"at most {AGREE_TOL} or by at most the larger spread; each side on its own scale)."]
+    for sub, name in ((False, "all pairs of each demonstration (k = 1)"),
+                      (True, "the paper's protocol, about 50 pairs per demonstration (k > 1)")):
+        rs = [r for r in a["rows"] if (r["k"] > 1) == sub]
+        if not rs:
+            continue
+        off = [r for r in rs if not r["agree"]]
+        out.append(f"With {name}: {len(rs) - len(off)} of {len(rs)} cells agree"
+                   + ("" if not off else "; not: " + "; ".join(
+                       f"{r['task']} {METHOD_NAMES[r['method']]} N = {r['demos']}: ours "
+                       f"{f(r['ours'])}, paper {f(r['paper'])}" for r in off)) + ".")
+    if a["subsampling"]:
+        out.append("The protocol matters where both were run: " + "; ".join(
+            f"{p['task']} {METHOD_NAMES[p['method']]} N = {p['demos']}: all pairs {f(p['all_pairs'])}, "
+            f"{_pairs(p['k']).split(' (')[0]} {f(p['subsampled'])} (paper {f(p['paper'])})"
+            for p in a["subsampling"]) + ".")
+    return [" ".join(out) + "\n"]
 
 
 SURFACE_TITLE = "Reward surfaces on Hopper-v5, N = 1 (the paper's Fig. 3 method)"

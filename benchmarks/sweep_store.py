@@ -53,6 +53,12 @@ def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]
     for rd in sorted(p for p in sweep_runs.glob("*") if p.is_dir() and ".stale" not in p.name):
         carry = carry_dst / rd.name
         if not (rd / "results.json").exists():
+            if (finished_dst / rd.name / "results.json").exists():
+                # an old interrupted copy of a run committed as finished (e.g. restored before
+                # it finished elsewhere): nothing to carry
+                if carry.exists():
+                    shutil.rmtree(carry)
+                continue
             if (rd / "checkpoint.pt").exists():
                 carry.mkdir(parents=True, exist_ok=True)
                 for fn in CARRY:

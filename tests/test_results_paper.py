@@ -161,3 +161,26 @@ def test_sweep_progress_lists_only_tables_with_pending_rows(tmp_path):
         {"task": "hopper", "status": "ok"}]}))
     (tmp_path / "other.json").write_text(json.dumps({"runs": []}))
     assert sweep_progress(tmp_path) == [("half.json", 1, 3)]
+
+
+def test_agreement_compares_default_cells_with_the_paper_and_pairs_protocols():
+    from benchmarks.make_results_md import f
+
+    paper = pv.paper_normalized("hopper", "bc", 1).mean
+    cells = [
+        rp.OurCell("hopper", "bc", 1, 1, "", "a.json", (0.9, 0.95), 0),          # far from paper
+        rp.OurCell("hopper", "bc", 1, 20, "", "b.json", (paper, paper + 0.05), 0),  # agrees
+        rp.OurCell("hopper", "bc", 1, 1, "", "c.json", (0.0, 0.0), 0),           # repeat: dropped
+        rp.OurCell("hopper", "gail", 1, 1, "bc_init_epochs=0", "d.json", (0.0, 0.1), 1),  # settings
+        rp.OurCell("hopper", "wail", 1, 1, "", "e.json", (0.5,), 1),              # one seed
+    ]
+    a = rp.agreement(cells)
+    assert [(r["method"], r["k"], r["agree"]) for r in a["rows"]] == [("bc", 1, False),
+                                                                      ("bc", 20, True)]
+    assert a["subsampling"] == [{"task": "hopper", "method": "bc", "demos": 1, "k": 20,
+                                 "all_pairs": pytest.approx(0.925),
+                                 "subsampled": pytest.approx(paper + 0.025), "paper": paper}]
+    text = rp.agreement_paragraph(cells, f)[0]
+    assert "(k = 1): 0 of 1 cells agree; not: hopper BC N = 1: ours 0.925" in text
+    assert "(k > 1): 1 of 1 cells agree." in text and "every 20th pair" in text
+    assert rp.agreement_paragraph(cells[3:], f) == []

@@ -64,3 +64,12 @@ def test_cli_refuses_names_that_would_overwrite_other_results(capsys):
             sweep_store.main(["collect", name, "--sweeps-dir", "/nonexistent"])
         assert e.value.code == 2
         assert "name:" in capsys.readouterr().err
+
+
+def test_an_interrupted_copy_of_a_committed_run_is_not_carried(tmp_path):
+    done, carry = tmp_path / "done", tmp_path / "carry"
+    _run(tmp_path / "elsewhere" / "a", finished=True)
+    sweep_store.collect(tmp_path / "elsewhere", done, carry)  # finished in another checkout
+    _run(tmp_path / "here" / "a", finished=False)  # this checkout's stale restored copy
+    assert sweep_store.collect(tmp_path / "here", done, carry) == []
+    assert not carry.exists()
