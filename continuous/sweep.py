@@ -585,6 +585,11 @@ def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int =
     pp = os.environ.get("PYTHONPATH", "")
     if root not in pp.split(os.pathsep):
         os.environ["PYTHONPATH"] = root + (os.pathsep + pp if pp else "")
+    # Ray lowers its workers' priority by 15 by default (measured: a driver at nice 10 gets
+    # workers at 19), so the runs, which are the sweep's work, lose the CPU to anything else
+    # on the machine; a local sweep's workers keep the driver's niceness (a user's own
+    # RAY_worker_niceness wins)
+    os.environ.setdefault("RAY_worker_niceness", "0")
     for k in range(attempts):
         try:
             ray.init(num_cpus=num_cpus or os.cpu_count(), include_dashboard=False,

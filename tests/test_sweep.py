@@ -126,15 +126,22 @@ def local_ray():
     """One local Ray for the module (start-up costs seconds), started as the sweep starts it;
     run_sweep then uses it as it is."""
     pytest.importorskip("ray")
-    pp = os.environ.get("PYTHONPATH")
+    saved = {k: os.environ.get(k) for k in ("PYTHONPATH", "RAY_worker_niceness")}
     ray, started = sw._start_ray(None, num_cpus=2)
     assert started
     yield ray
     ray.shutdown()
-    if pp is None:
-        os.environ.pop("PYTHONPATH", None)
-    else:
-        os.environ["PYTHONPATH"] = pp
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+def test_local_workers_keep_the_drivers_priority(local_ray):
+    """Ray's default would run them 15 nice levels below the driver (capped at 19)."""
+    niceness = local_ray.remote(num_cpus=1)(lambda: os.nice(0))
+    assert local_ray.get(niceness.remote()) == os.nice(0)
 
 
 def _rows(out):
