@@ -261,14 +261,11 @@ def agreement(cells: list[OurCell]) -> dict:
                      "source": c.source})
     # one row per (task, method, N, protocol): a repeat in another file (the same runs' settings
     # re-run) is listed once, from the first file
-    seen, uniq = set(), []
+    by: dict[tuple, dict] = {}
     for r in rows:
-        key = (r["task"], r["method"], r["demos"], r["k"] > 1)
-        if key not in seen:
-            seen.add(key)
-            uniq.append(r)
+        by.setdefault((r["task"], r["method"], r["demos"], r["k"] > 1), r)
+    uniq = list(by.values())
     pairs = []
-    by = {(r["task"], r["method"], r["demos"], r["k"] > 1): r for r in uniq}
     for (t, m, d, sub), r in sorted(by.items()):
         if sub and (t, m, d, False) in by:
             pairs.append({"task": t, "method": m, "demos": d, "k": r["k"],

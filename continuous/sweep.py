@@ -363,14 +363,15 @@ def config_difference(point: GridPoint, run_dir: Path) -> list[str] | None:
     if not p.exists():
         return None
     try:
-        stored = _comparable(json.loads(p.read_text())["config"])
+        doc = json.loads(p.read_text())
+        stored = _comparable(doc["config"])
     except (ValueError, KeyError, TypeError):
         stored = None
     want = _comparable(dataclasses.asdict(point.config()))
     if stored is None:
         return ["<unreadable config.json>"]
     diff = [k for k in want if stored.get(k) != want[k]]
-    if not diff and _demo_changed(point, json.loads(p.read_text()).get("demo_sha256")):
+    if not diff and _demo_changed(point, doc.get("demo_sha256")):
         diff.append("demo_sha256")
     return diff
 
@@ -756,7 +757,7 @@ def main(argv=None) -> None:
         rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
                          progress=not a.no_progress, run=not a.table_only, only_tasks=only)
     except SweepConfigError as e:
-        p.exit(2, f"error: --only-tasks: {e}\n")
+        p.exit(2, f"error: {e}\n")  # the message names the argument (only_tasks)
     if a.table_only:
         n = sum(r["status"] == "ok" for r in rows)
         print(f"{n} of {len(rows)} runs finished; table {out / 'sweep_results.csv'}, figure "
