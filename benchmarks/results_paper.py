@@ -300,12 +300,45 @@ def agreement_paragraph(cells: list[OurCell], f) -> list[str]:
     return [" ".join(out) + "\n"]
 
 
-SURFACE_TITLE = "Reward surfaces on Hopper-v5, N = 1 (the paper's Fig. 3 method)"
+SURFACE_TITLE = "Reward surfaces (the paper's Fig. 3 method)"
+
+#: The reward-surface files the page quotes, in order (``python -m continuous.plot
+#: reward-surface RUN_DIR... --json benchmarks/results/NAME``).
+SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.json")
 
 
-def reward_surface_section(d: dict | None, name: str, root: Path, f, todo) -> list[str]:
-    """Markdown lines of the reward-surface section from the JSON ``name`` written by
-    ``python -m continuous.plot reward-surface ... --json benchmarks/results/NAME``."""
+def _surface_heading(d: dict) -> str:
+    runs = d.get("runs", [])
+    envs = ", ".join(sorted({r["env_id"] for r in runs}))
+    ns = ", ".join(str(n) for n in sorted({r["demos"] for r in runs}))
+    pairs = "; ".join(_pairs(k) for k in sorted({r.get("demo_subsample", 1) for r in runs}))
+    return f"### {envs}, N = {ns}, {pairs}"
+
+
+def surface_comparison(runs: list[dict], f) -> list[str]:
+    """Per (task, N, pairs): WAIL's and GAIL's Lipschitz p95 on the picture's [0, 1] scale and
+    which surface is the smoother by that number (the paper's claim: WAIL's)."""
+    groups: dict[tuple, dict[str, dict]] = {}
+    for r in runs:
+        key = (r["env_id"], r["demos"], r.get("demo_subsample", 1))
+        groups.setdefault(key, {})[r["algo"]] = r
+    out = []
+    for (env, n, k), by in sorted(groups.items()):
+        if not {"wail", "gail"} <= by.keys():
+            continue
+        w, g = (by[a]["lipschitz_scaled"]["p95"] for a in ("wail", "gail"))
+        verdict = ("WAIL's surface is the smoother" if w < g else
+                   "GAIL's surface is the smoother" if g < w else "equal")
+        out.append(f"{env}, N = {n}, {_pairs(k)}: p95 on the [0, 1] scale WAIL {f(w)}, "
+                   f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w)})")
+    return out
+
+
+def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
+                           todo) -> list[str]:
+    """Markdown lines of the reward-surface section from the JSON files ``docs`` (``(name,
+    content or None)``) written by ``python -m continuous.plot reward-surface ... --json
+    benchmarks/results/NAME``; what is not drawn yet (N = 25, Humanoid) is computed from them."""
     out = [f"\n## {SURFACE_TITLE}\n"]
     out.append(
         "The paper's Fig. 3 (`fig:reward_surface_humanoid`, and `fig:reward_surface` per task) "
@@ -319,37 +352,64 @@ def reward_surface_section(d: dict | None, name: str, root: Path, f, todo) -> li
         "segment the largest slope over its steps; max over all, 95th percentile and median of the "
         "per-segment maxima). An unregularised Kantorovich potential has L ≤ 1 there; GAIL's "
         "−log D has no such scale, so the two rewards compare on the picture's [0, 1] scale "
-        "(Lipschitz / the reward's range on the board). File: "
-        f"`benchmarks/results/{name}`.\n")
-    if d is None:
-        out.append(todo("the Hopper reward surfaces",
-                        "python -m continuous.plot reward-surface RUN_DIR... --out "
-                        "docs/figures/hopper_reward_surface_d1.png --json "
-                        f"benchmarks/results/{name}"))
+        "(Lipschitz / the reward's range on the board). Files: "
+        + ", ".join(f"`benchmarks/results/{name}`" for name, _ in docs) + ".\n")
+    runs = []
+    for name, d in docs:
+        if d is None:
+            out.append(todo(f"the reward surfaces of `{name}`",
+                            "python -m continuous.plot reward-surface RUN_DIR... --out "
+                            f"docs/figures/{Path(name).stem}.png --json benchmarks/results/{name}"))
+            continue
+        runs.extend(d.get("runs", []))
+        out.append(f"\n{_surface_heading(d)}\n")
+        out.append(f"Command: `{d.get('command')}` (settings {json.dumps(d.get('settings'))}).\n")
+        out.append("| run | algo | N | expert pairs | policy pairs | reward range on the board | "
+                   "Lipschitz max / p95 / median | on the [0, 1] scale: max / p95 / median |")
+        out.append("|---|---|---|---|---|---|---|---|")
+        for r in d.get("runs", []):
+            lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+            out.append(
+                f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | "
+                f"{r['expert_pairs']}, {_pairs(r.get('demo_subsample', 1))} | {r['policy_pairs']} "
+                f"({r.get('policy_episodes')} episodes) | [{f(r['board_reward_min'])}, "
+                f"{f(r['board_reward_max'])}] | {f(lip['max'])} / {f(lip['p95'])} / "
+                f"{f(lip['median'])} | {f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])} |")
+        fig = d.get("figure")
+        if fig and (root / fig).exists():
+            rel = (Path(fig).relative_to("docs").as_posix() if fig.startswith("docs/")
+                   else f"../{fig}")
+            out.append(f"\n![reward surfaces of the runs above]({rel})\n")
+    if not runs:
         return out
-    out.append(f"Command: `{d.get('command')}` (settings {json.dumps(d.get('settings'))}).\n")
-    out.append("| run | algo | N | expert pairs | policy pairs | reward range on the board | "
-               "Lipschitz max / p95 / median | on the [0, 1] scale: max / p95 / median |")
-    out.append("|---|---|---|---|---|---|---|---|")
-    for r in d.get("runs", []):
-        lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+    comp = surface_comparison(runs, f)
+    if comp:
+        out.append("**Smoothness, computed** (the Lipschitz p95 of each WAIL / GAIL pair of the "
+                   "same task, N and pairs; one run each, so no spread over seeds): " + "; ".join(comp)
+                   + ".\n")
+    wail = [r for r in runs if r["algo"] == "wail"]
+    over = [r for r in wail if r["lipschitz"]["max"] > 1.0]
+    if wail:
         out.append(
-            f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | "
-            f"{r['expert_pairs']}, {_pairs(r.get('demo_subsample', 1))} | {r['policy_pairs']} "
-            f"({r.get('policy_episodes')} episodes) | [{f(r['board_reward_min'])}, "
-            f"{f(r['board_reward_max'])}] | {f(lip['max'])} / {f(lip['p95'])} / "
-            f"{f(lip['median'])} | {f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])} |")
-    fig = d.get("figure")
-    if fig and (root / fig).exists():
-        rel = Path(fig).relative_to("docs").as_posix() if fig.startswith("docs/") else f"../{fig}"
-        out.append(f"\n![reward surfaces of the runs above]({rel})\n")
-    out.append(
-        "**Not run yet.** Only N = 1 is drawn: no run of ours with N = 25 demonstrations is "
-        "committed (the shipped MuJoCo demonstration files hold 25 trajectories, so it can be "
-        "run), and Humanoid — the task of the paper's Fig. 3 — has no shipped expert yet, hence "
-        "no demonstrations and no runs. These runs are seed 0 of the Hopper benchmark above (all "
-        "pairs of the one demonstration, BC-initialised policy, 1M steps), not the paper's "
-        "protocol.\n")
+            f"**WAIL's Lipschitz constant, computed:** above 1 on {len(over)} of {len(wail)} WAIL "
+            "boards" + (f" (largest {f(max(r['lipschitz']['max'] for r in over))})" if over else "")
+            + ". The reward net is trained on the regularised dual, whose penalty Ω_ε only charges "
+            "violations r(y) − r(x) > d(x, y) on the sampled policy × expert pairs, and only "
+            "softly (L2), so 1-Lipschitz is approximate, and not enforced off those pairs.\n")
+    ns = {r["demos"] for r in runs}
+    envs = {r["env_id"] for r in runs}
+    missing = []
+    if 25 not in ns:
+        missing.append("no N = 25 run is drawn")
+    if not any(e.startswith("Humanoid") for e in envs):
+        why = ("it has no shipped expert yet, hence no demonstrations and no runs"
+               if not (root / "continuous" / "data" / "humanoid" / "stats.json").exists()
+               else "no finished Humanoid run is drawn yet")
+        missing.append(f"Humanoid — the task of the paper's Fig. 3 — is not drawn: {why}")
+    if missing:
+        out.append("**Not drawn yet.** " + "; ".join(missing) + ". The surfaces above are of "
+                   + ", ".join(sorted(envs)) + " (N = " + ", ".join(map(str, sorted(ns)))
+                   + "), seed 0 of the runs named in each table.\n")
     return out
 
 

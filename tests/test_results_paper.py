@@ -108,19 +108,41 @@ def test_committed_summaries_agree_with_their_own_per_algo_statistics():
 
 
 def test_reward_surface_section_quotes_the_committed_numbers_and_what_is_missing():
-    name = "reward_surface_hopper_d1.json"
-    doc = json.loads((RES / name).read_text())
-    text = "\n".join(rp.reward_surface_section(doc, name, ROOT, f, lambda what, cmd: "TODO"))
-    for r in doc["runs"]:
+    docs = [(n, json.loads((RES / n).read_text())) for n in rp.SURFACE_FILES
+            if (RES / n).exists()]
+    assert docs, "no committed reward-surface file"
+    text = "\n".join(rp.reward_surface_section(docs, ROOT, f, lambda what, cmd: "TODO"))
+    runs = [r for _, d in docs for r in d["runs"]]
+    for r in runs:
         lip, sc = r["lipschitz"], r["lipschitz_scaled"]
         assert f"{f(lip['max'])} / {f(lip['p95'])} / {f(lip['median'])}" in text
         assert f"{f(sc['max'])} / {f(sc['p95'])} / {f(sc['median'])}" in text
-        assert r["demos"] == 1 and r["env_id"] == "Hopper-v5"
-    assert {r["algo"] for r in doc["runs"]} == {"wail", "gail"}
-    (link,) = [ln for ln in text.splitlines() if ln.startswith("![")]
-    assert (ROOT / "docs" / link[link.index("(") + 1:-1]).exists()
-    assert "N = 25" in text and "Humanoid" in text and "Not run yet" in text
-    assert rp.reward_surface_section(None, name, ROOT, f, lambda what, cmd: "TODO")[-1] == "TODO"
+    assert {r["algo"] for r in runs} == {"wail", "gail"}
+    for ln in (ln for ln in text.splitlines() if ln.startswith("![")):
+        assert (ROOT / "docs" / ln[ln.index("(") + 1:-1]).exists()
+    humanoid = any(r["env_id"].startswith("Humanoid") for r in runs)
+    assert ("Humanoid — the task of the paper's Fig. 3 — is not drawn" in text) == (not humanoid)
+    assert ("no N = 25 run is drawn" in text) == (25 not in {r["demos"] for r in runs})
+    wail = [r for r in runs if r["algo"] == "wail"]
+    over = sum(r["lipschitz"]["max"] > 1.0 for r in wail)
+    assert f"above 1 on {over} of {len(wail)} WAIL boards" in text
+    # a missing file is a TODO, not an error
+    missing = rp.reward_surface_section([("nothing.json", None)], ROOT, f,
+                                        lambda what, cmd: "TODO")
+    assert missing[-1] == "TODO"
+
+
+def test_surface_comparison_names_the_smoother_reward_per_task_and_n():
+    def run(algo, demos, p95, env="Hopper-v5", k=20):
+        return {"algo": algo, "demos": demos, "env_id": env, "demo_subsample": k,
+                "lipschitz_scaled": {"p95": p95}}
+    lines = rp.surface_comparison([run("wail", 1, 0.1), run("gail", 1, 0.3),
+                                   run("wail", 25, 0.4), run("gail", 25, 0.2),
+                                   run("wail", 4, 0.1)], f)  # N = 4 has no GAIL: left out
+    assert len(lines) == 2
+    assert "N = 1," in lines[0] and "WAIL's surface is the smoother" in lines[0]
+    assert f(3.0) in lines[0]
+    assert "N = 25," in lines[1] and "GAIL's surface is the smoother" in lines[1]
 
 
 def test_figure_series_pools_default_cells_by_protocol_and_skips_ablations(tmp_path):
