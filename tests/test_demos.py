@@ -184,6 +184,27 @@ def test_shipped_hopper_expert_is_strong():
     assert d.lengths[0] == 1000  # the single demonstration of --demos 1 is a full episode
 
 
+#: Issue 12's targets for the shipped experts: TD3's published 1M-step returns (Fujimoto et al.
+#: 2018, 1000-step episodes), recorded in each stats.json as ``published.td3_1M``.
+TD3_TARGET_TASKS = ("halfcheetah",)
+
+
+@pytest.mark.parametrize("env", TD3_TARGET_TASKS)
+def test_shipped_expert_reaches_td3_1m_with_full_episodes(env):
+    """The shipped expert's 50 evaluation episodes return at least TD3's 1M-step result and
+    last the full 1000 steps; its 25 demonstrations (fresh rollouts of the same policy with
+    other seeds, an independent Monte Carlo estimate) agree with that mean within 4 standard
+    errors of the two estimates."""
+    stats = json.loads((shipped_demos_path(env).parent / "stats.json").read_text())
+    er, target = stats["expert_return"], stats["published"]["td3_1M"]
+    assert er["mean"] >= target, f"{env}: expert {er['mean']:.1f} below TD3 1M {target}"
+    assert er["min_length"] == 1000
+    d = load_demos(shipped_demos_path(env), env)
+    assert (d.lengths == 1000).all()
+    se = np.hypot(er["std"] / np.sqrt(er["n_episodes"]), d.returns.std() / np.sqrt(len(d.returns)))
+    assert abs(d.returns.mean() - er["mean"]) <= 4 * se + 1e-9
+
+
 @pytest.mark.parametrize("env", ("cartpole", "acrobot", *MUJOCO))
 def test_shipped_demos_are_the_shipped_experts_actions(env):
     """Independent route to "these demos come from this expert": replay the demo observations
