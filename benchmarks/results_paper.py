@@ -330,7 +330,7 @@ def surface_comparison(runs: list[dict], f) -> list[str]:
         verdict = ("WAIL's surface is the smoother" if w < g else
                    "GAIL's surface is the smoother" if g < w else "equal")
         out.append(f"{env}, N = {n}, {_pairs(k)}: p95 on the [0, 1] scale WAIL {f(w)}, "
-                   f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w)})")
+                   f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w) if w else '—'})")
     return out
 
 
