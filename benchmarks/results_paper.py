@@ -160,8 +160,13 @@ def _pairs(k: int) -> str:
     return f"every {k}{suffix} pair (k = {k})"
 
 
+def _stats_path(task: str, root: Path) -> Path:
+    """The shipped expert's ``stats.json`` of ``task`` (it exists once the expert ships)."""
+    return root / "continuous" / "data" / task / "stats.json"
+
+
 def _ours_stats(task: str, root: Path) -> str:
-    p = root / "continuous" / "data" / task / "stats.json"
+    p = _stats_path(task, root)
     if not p.exists():
         return "no shipped expert yet"
     st = json.loads(p.read_text())
@@ -403,7 +408,7 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
         missing.append("no N = 25 run is drawn")
     if not any(e.startswith("Humanoid") for e in envs):
         why = ("it has no shipped expert yet, hence no demonstrations and no runs"
-               if not (root / "continuous" / "data" / "humanoid" / "stats.json").exists()
+               if not _stats_path("humanoid", root).exists()
                else "no finished Humanoid run is drawn yet")
         missing.append(f"Humanoid — the task of the paper's Fig. 3 — is not drawn: {why}")
     if missing:
