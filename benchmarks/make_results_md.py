@@ -262,7 +262,7 @@ if (RES / "reward_transfer.png").exists():
 out.extend(conclusion_section(load("issue11_ablation.json"), load("reward_transfer.json"), f))
 
 # ---------------------------------------------------------------- issue 12: ours beside the paper
-from benchmarks.results_paper import SURFACE_FILES, reward_surface_section  # noqa: E402
+from benchmarks.results_paper import SURFACE_FILES, bc_protocol_section, reward_surface_section  # noqa: E402
 from benchmarks.results_paper import section as paper_section  # noqa: E402
 
 out.extend(paper_section(RES, ROOT, f))
@@ -272,6 +272,7 @@ if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
                "~50 pairs per trajectory, hollow all pairs; each side on its own normalised scale, ours at "
                "the budgets of the table above):\n")
     out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
+out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
 out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 
 # ---------------------------------------------------------------- throughput

@@ -523,3 +523,136 @@ def main(argv=None) -> None:
 
 if __name__ == "__main__":
     main()
+
+
+BC_PROTOCOL_TITLE = "Why our BC learns from subsampled demonstrations and the paper's does not"
+BC_VARIANTS = tuple((p, a) for a in ("mean", "noisy", "sampled") for p in ("ours", "gail"))
+BC_VARIANT_NAMES = {(p, a): f"{pn}, {an}" for p, pn in (("ours", "ours"), ("gail", "GAIL's BC"))
+                    for a, an in (("mean", "mean actions"), ("noisy", "noisy labels"),
+                                  ("sampled", "sampled actions"))}
+
+
+def bc_protocol_cells(doc: dict) -> dict[tuple[str, str, str, int], list[float]]:
+    """Per-seed normalised scores of ``benchmarks/results/bc_protocol.json`` by (task,
+    protocol, actions, N)."""
+    cells: dict[tuple[str, str, str, int], list[float]] = {}
+    for r in doc.get("runs", []):
+        if r.get("normalized_score") is not None:
+            cells.setdefault((r["task"], r["protocol"], r["actions"], r["demos"]), []).append(
+                r["normalized_score"])
+    return cells
+
+
+def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
+    """The docs/results.md subsection on the BC protocol ablation (``python -m
+    benchmarks.bc_protocol``): ours beside the paper's BC per N, with GAIL's BC protocol and
+    sampled-action demonstrations, and the computed reading."""
+    if not doc or not doc.get("runs"):
+        return []
+    cells = bc_protocol_cells(doc)
+    st = doc["settings"]
+    g = st["gail_bc"]
+    out = [f"\n### {BC_PROTOCOL_TITLE}\n",
+           f"`python -m benchmarks.bc_protocol` (`benchmarks/results/bc_protocol.json`): BC with the paper's "
+           f"protocol: {_pairs(st['subsample'])}; normalised score, mean ± std over seeds (per-seed "
+           f"50-episode means), beside the paper's BC (Table `tbl:fullexp`, its own scale). Two things vary. "
+           f"*Protocol*: ours (`continuous.train --algo bc`: every pair, 2000 shuffled epochs of minibatches of "
+           f"256, the last parameters) or GAIL's (its code, `openai/imitation`: {g['train_frac']:.0%} of the "
+           f"pairs to train on, the rest held out, {g['steps']:,} Adam steps on minibatches of "
+           f"{g['batch_size']} drawn with replacement, the snapshot of every {g['eval_every']:,} steps with the "
+           f"smallest held-out squared error of the mean action; `continuous.bc.fit_bc_validated`). *Actions*: "
+           f"the expert's mean action (our shipped demonstrations: *mean actions*), actions sampled from the "
+           f"expert's Gaussian (GAIL's pipeline records its demonstrations with `deterministic_expert: "
+           f"false`; here new trajectories of the shipped expert: *sampled actions*, which changes the labels "
+           f"and the trajectories at once), or the shipped trajectories' states with their mean actions plus "
+           f"the expert's Gaussian noise, clipped to the action bounds (*noisy labels*: the states and pair "
+           f"counts of *mean actions*, the label noise of *sampled actions*). Everything else is shared: "
+           f"policy, Adam lr 1e-3, subsampling offsets, the final evaluation of `continuous.train`. N = 50 "
+           f"exists only with sampled actions (25 demonstrations are shipped).\n"]
+    for task in sorted({k[0] for k in cells}):
+        ns = sorted({k[3] for k in cells if k[0] == task})
+        variants = [v for v in BC_VARIANTS if any((task, *v, n) in cells for n in ns)]
+        out.append(f"**{task}**\n")
+        out.append("| N | paper BC | " + " | ".join(BC_VARIANT_NAMES[v] for v in variants) + " |")
+        out.append("|---" * (2 + len(variants)) + "|")
+        for n in ns:
+            paper = (f(pv.paper_normalized(task, "bc", n).mean) if n in pv.paper_demo_counts(task)
+                     else "—")
+            row = []
+            for v in variants:
+                s = cells.get((task, *v, n), [])
+                row.append(f"{f(statistics.fmean(s))} ± {f(statistics.pstdev(s))} ({len(s)})"
+                           if s else "—")
+            out.append(f"| {n} | {paper} | " + " | ".join(row) + " |")
+        out.extend(_bc_protocol_reading(doc, task, cells, ns, variants, res_dir, f))
+    return out
+
+
+def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> list[str]:
+    """The computed sentences under one task's table."""
+    text = []
+    # the (ours, mean) cells re-run the reduced grid's BC runs: same numbers expected
+    grid = {}
+    for p in sorted((res_dir / "reduced_runs").glob(f"{task}__bc__d*__s*__*/results.json")):
+        r = json.loads(p.read_text())
+        grid[(r["demos"], r["seed"])] = r["normalized_score"]
+    ours = [r for r in doc["runs"] if r["task"] == task and r["protocol"] == "ours"
+            and r["actions"] == "mean" and (r["demos"], r["seed"]) in grid]
+    if ours:
+        dev = max(abs(r["normalized_score"] - grid[(r["demos"], r["seed"])]) for r in ours)
+        text.append(f"The {len(ours)} runs of (ours, mean actions) re-run the reduced grid's BC runs of the "
+                    f"same N and seed: largest difference {f(dev)}.")
+    paper_ns = [n for n in ns if n in pv.paper_demo_counts(task)]
+    # distances over the N of (ours, mean actions), for each variant that has all of them (an
+    # unfinished one gets none); N beyond them (50: sampled actions only) get their own line
+    common = [n for n in paper_ns if (task, "ours", "mean", n) in cells]
+    gaps = []
+    for v in variants:
+        if not common or not all((task, *v, n) in cells for n in common):
+            continue
+        d = [(n, statistics.fmean(cells[(task, *v, n)]) - pv.paper_normalized(task, "bc", n).mean)
+             for n in common]
+        gaps.append((max(abs(x) for _, x in d), v, d))
+    if gaps:
+        gaps.sort(key=lambda t: t[0])
+        text.append("Largest distance to the paper's BC over N = " + ", ".join(map(str, common)) + ": "
+                    + "; ".join(f"{BC_VARIANT_NAMES[v]} {f(m)} (at N = {max(d, key=lambda t: abs(t[1]))[0]})"
+                                for m, v, d in gaps) + f"; closest: {BC_VARIANT_NAMES[gaps[0][1]]}.")
+    for n in paper_ns:
+        if n in common:
+            continue
+        have = [v for v in variants if (task, *v, n) in cells]
+        if have:
+            text.append(f"At N = {n} (paper {f(pv.paper_normalized(task, 'bc', n).mean)}): " + "; ".join(
+                f"{BC_VARIANT_NAMES[v]} {f(statistics.fmean(cells[(task, *v, n)]))}" for v in have) + ".")
+    both = [n for n in ns if all((task, pr, a, n) in cells for pr in ("ours", "gail")
+                                 for a in ("mean", "noisy"))]
+    if both:
+        n = both[-1]
+        m = {(pr, a): statistics.fmean(cells[(task, pr, a, n)]) for pr in ("ours", "gail")
+             for a in ("mean", "noisy")}
+        paper = (f", the paper's BC {f(pv.paper_normalized(task, 'bc', n).mean)}"
+                 if n in pv.paper_demo_counts(task) else "")
+        text.append(f"Label noise alone (the same states and pairs) takes BC at N = {n} from "
+                    f"{f(m[('ours', 'mean')])} to {f(m[('ours', 'noisy')])} with our protocol and from "
+                    f"{f(m[('gail', 'mean')])} to {f(m[('gail', 'noisy')])} with GAIL's{paper}.")
+    sd = doc.get("sampled_demos", {}).get(task)
+    if sd:
+        noise = ", ".join(f(x, 2) for x in sd.get("expert_std", []))
+        text.append(f"The {sd.get('n_trajectories', '')} sampled-action demonstrations themselves score "
+                    f"{f(sd['normalized_score'])} (return {f(sd['return_mean'], 1)}, mean length "
+                    f"{f(sd['length_mean'], 1)}; the shipped mean-action ones return "
+                    f"{f(sd['mean_actions_return_mean'], 1)}): with sampled actions BC imitates a weaker "
+                    f"teacher on shorter trajectories (fewer pairs per N)"
+                    + (f"; the expert's σ per action dimension: {noise}." if noise else "."))
+    kept = []
+    for a in ("mean", "noisy", "sampled"):
+        bs = sorted(r["best_step"] for r in doc["runs"] if r["task"] == task
+                    and r["protocol"] == "gail" and r["actions"] == a)
+        if bs:
+            name = {"mean": "mean actions", "noisy": "noisy labels", "sampled": "sampled actions"}[a]
+            kept.append(f"{name} {f(int(statistics.median(bs)))} ({f(bs[0])}–{f(bs[-1])})")
+    if kept:
+        text.append(f"The snapshot GAIL's BC keeps, median Adam step of "
+                    f"{f(doc['settings']['gail_bc']['steps'])} (range): " + "; ".join(kept) + ".")
+    return ["\n" + " ".join(text) + "\n"] if text else []

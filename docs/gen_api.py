@@ -95,6 +95,8 @@ API_OBJECTS: dict[str, dict[str, tuple[str, ...]]] = {
             "algorithms.BC.fit",
             "continuous.bc.bc_loss",
             "continuous.bc.fit_bc",
+            "continuous.bc.fit_bc_validated",
+            "continuous.bc.ValidatedBC",
         ),
     },
     "mce_irl": {

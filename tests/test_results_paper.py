@@ -206,3 +206,72 @@ def test_agreement_compares_default_cells_with_the_paper_and_pairs_protocols():
     assert "(k = 1): 0 of 1 cells agree; not: hopper BC N = 1: ours 0.925" in text
     assert "(k > 1): 1 of 1 cells agree." in text and "every 20th pair" in text
     assert rp.agreement_paragraph(cells[3:], f) == []
+
+
+def _bc_doc(scores: dict) -> dict:
+    """A bc_protocol.json with the given {(protocol, actions, N): [scores...]} on Hopper."""
+    runs = [{"task": "hopper", "protocol": pr, "actions": ac, "demos": n, "seed": s,
+             "normalized_score": x, "best_step": 1000 * (s + 1)}
+            for (pr, ac, n), xs in scores.items() for s, x in enumerate(xs)]
+    return {"settings": {"subsample": 20,
+                         "gail_bc": {"steps": 20000, "batch_size": 128, "train_frac": 0.7,
+                                     "eval_every": 1000}},
+            "sampled_demos": {"hopper": {"normalized_score": 0.5, "return_mean": 1700.0,
+                                         "length_mean": 480.0,
+                                         "mean_actions_return_mean": 3350.0}},
+            "runs": runs}
+
+
+def test_bc_protocol_section_tables_the_variants_and_measures_the_gap_to_the_paper(tmp_path):
+    ns = pv.paper_demo_counts("hopper")[:2]
+    paper = {n: pv.paper_normalized("hopper", "bc", n).mean for n in ns}
+    doc = _bc_doc({("ours", "mean", ns[0]): [0.2, 0.4], ("ours", "mean", ns[1]): [0.9],
+                   ("gail", "mean", ns[0]): [paper[ns[0]] + 0.01],
+                   ("gail", "mean", ns[1]): [paper[ns[1]] - 0.02],
+                   ("gail", "sampled", ns[0]): [0.0]})  # unfinished: no distance for it
+    text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
+    row = next(ln for ln in text.splitlines() if ln.startswith(f"| {ns[0]} |"))
+    assert f"| {f(paper[ns[0]])} | 0.300 ± 0.100 (2) |" in row
+    assert row.endswith(f"| {f(paper[ns[0]] + 0.01)} ± 0.000 (1) | 0.000 ± 0.000 (1) |")
+    assert "ours, sampled actions" not in text  # never ran: no column
+    far = max(abs(0.3 - paper[ns[0]]), abs(0.9 - paper[ns[1]]))
+    assert f"GAIL's BC, mean actions {f(0.02)}" in text
+    assert f"ours, mean actions {f(far)}" in text
+    assert "closest: GAIL's BC, mean actions." in text
+    assert "GAIL's BC, sampled actions 0" not in text.split("Largest distance")[1].split(";")[0]
+    assert "median Adam step of 20,000 (range): mean actions 1,000 (1,000–1,000)" in text
+    assert f"At N = {ns[0]}" not in text and f"At N = {ns[1]}" not in text
+
+
+def test_bc_protocol_section_compares_the_rerun_with_the_grid_runs(tmp_path):
+    d = tmp_path / "reduced_runs" / "hopper__bc__d1__s0__abc"
+    d.mkdir(parents=True)
+    (d / "results.json").write_text(json.dumps({"demos": 1, "seed": 0,
+                                                "normalized_score": 0.25}))
+    doc = _bc_doc({("ours", "mean", 1): [0.2]})
+    text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
+    assert "The 1 runs of (ours, mean actions) re-run" in text
+    assert f"largest difference {f(0.05)}" in text
+    assert rp.bc_protocol_section(None, tmp_path, f) == []
+
+
+def test_bc_protocol_section_states_the_effect_of_label_noise_at_the_largest_common_n(tmp_path):
+    doc = _bc_doc({(pr, a, n): [x] for pr in ("ours", "gail") for a, x in
+                   (("mean", 0.9), ("noisy", 0.1)) for n in (4, 10)}
+                  | {("ours", "mean", 25): [0.95]})  # N = 25 lacks the noisy cells
+    text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
+    paper = f(pv.paper_normalized("hopper", "bc", 10).mean)
+    assert ("Label noise alone (the same states and pairs) takes BC at N = 10 from 0.900 to "
+            f"0.100 with our protocol and from 0.900 to 0.100 with GAIL's, the paper's BC {paper}."
+            ) in text
+
+
+def test_bc_protocol_section_lists_n_beyond_the_baseline_on_its_own_line(tmp_path):
+    ns = pv.paper_demo_counts("hopper")
+    doc = _bc_doc({("ours", "mean", n): [0.5] for n in ns[:-1]}
+                  | {("ours", "sampled", n): [0.1] for n in ns})
+    text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
+    top = ns[-1]
+    assert (f"At N = {top} (paper {f(pv.paper_normalized('hopper', 'bc', top).mean)}): "
+            "ours, sampled actions 0.100.") in text
+    assert "over N = " + ", ".join(map(str, ns[:-1])) + ":" in text

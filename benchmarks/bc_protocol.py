@@ -1,0 +1,188 @@
+r"""BC protocol ablation (issue 12): why our BC learns from 25 subsampled demonstrations and the
+paper's does not.
+
+With the paper's data protocol (every 20th pair of each 1000-step trajectory) our BC scores
+0.921 on Hopper with 25 demonstrations, the paper's 0.097 (Table ``tbl:fullexp``; it reaches
+0.888 only at 50). The paper describes its BC only as "trained via maximizing the
+log-likelihood of the expert demonstrations with Adam" and follows GAIL's setup, whose code
+(``openai/imitation``, Ho & Ermon 2016) differs from ours in two places this benchmark varies:
+
+* **training protocol** -- ours (:func:`continuous.bc.fit_bc`, ``continuous.train --algo bc``):
+  every pair, ``bc_epochs`` = 2000 shuffled passes with minibatches of 256, the last
+  parameters, i.e. 2000 Adam steps at N <= 5 (<= 256 pairs) and 10,000 at N = 25;
+  GAIL's (:func:`continuous.bc.fit_bc_validated`): 70 % of the pairs for training, 30 % held
+  out, 20,000 Adam steps on minibatches of 128 drawn with replacement, the snapshot (every
+  1000 steps) with the smallest held-out squared error of the mean action;
+* **demonstration actions** -- ours: the expert's mean action (the shipped demos, ``mean``);
+  GAIL's pipeline: actions *sampled* from the stochastic expert (``deterministic_expert:
+  false``), here 50 new trajectories of the shipped expert with Gaussian actions
+  (``sampled``, drawn from ``--sampled-seed``; the first N of them are the N-demo set). The
+  sampled trajectories differ from the mean-action ones in two ways at once, noisier labels and
+  other (worse, shorter) trajectories, so a third set separates them: the shipped trajectories'
+  states with labels :math:`\mathrm{clip}(a + \sigma_E\odot\xi)`, :math:`\xi\sim\mathcal
+  N(0, I)` and :math:`\sigma_E` the expert's standard deviation (``noisy``: the same states and
+  pair counts as ``mean``, the label noise of ``sampled``; noise drawn from ``--sampled-seed``).
+
+Both protocols share everything else: the policy (two tanh layers of 100, observation
+normalisation by the kept expert pairs, Adam lr 1e-3), the subsampling (every 20th pair from a
+per-trajectory offset drawn from the run's seed, :func:`continuous.demos.subsample_demos`),
+and the final evaluation of ``continuous.train`` (50 deterministic episodes, env seed
+5,000,000 + seed, normalised by the shipped ``stats.json``). Cell (ours, mean actions) re-runs
+the reduced grid's BC runs; their scores must come out the same.
+
+N = 50 runs only with ``sampled`` (25 demonstrations are shipped). Run from the repository
+root (5-50 CPU-seconds per run, 78 runs per task; finished runs are kept in the JSON and
+skipped on a re-run, so a killed run loses at most one)::
+
+    python -m benchmarks.bc_protocol                    # Hopper, N = 1, 4, 10, 25, 50, seeds 0-2
+    python -m benchmarks.bc_protocol --tasks hopper,walker
+
+Writes ``benchmarks/results/bc_protocol.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from benchmarks._machine import RESULTS_DIR, write_result
+from continuous.bc import fit_bc_validated
+from continuous.demos import Demonstrations, load_demos, shipped_demos_path
+from continuous.envs import env_spec
+from continuous.networks import load_expert_policy
+from continuous.rollout import evaluate
+from continuous.train import TrainConfig, Trainer, expert_reference, normalized_score
+
+NAME = "bc_protocol"
+PROTOCOLS = ("ours", "gail")
+ACTIONS = ("mean", "noisy", "sampled")
+#: GAIL's BC settings (openai/imitation: scripts/imitate_mj.py defaults, im_pipeline.yaml's
+#: --max_iter 20001; the learning rate 1e-3 is also ours)
+GAIL_BC = {"steps": 20_000, "batch_size": 128, "train_frac": 0.7, "eval_every": 1000}
+SUBSAMPLE = 20
+N_SAMPLED = 50
+
+
+def sampled_demos(task: str, seed: int) -> Demonstrations:
+    """``N_SAMPLED`` trajectories of the shipped expert with actions drawn from its Gaussian
+    (episode k: env seed ``seed + k``, actions from a generator seeded by ``seed``)."""
+    spec = env_spec(task)
+    path = shipped_demos_path(task).parent / "expert_policy.pt"
+    return Demonstrations.from_policy(load_expert_policy(str(path), spec), spec, N_SAMPLED,
+                                      seed=seed, deterministic=False)
+
+
+def noisy_labels(demos: Demonstrations, std: np.ndarray, spec, seed: int) -> Demonstrations:
+    r"""``demos`` with every action replaced by :math:`\mathrm{clip}(a + \sigma\odot\xi)`,
+    :math:`\xi\sim\mathcal N(0, I)` from ``numpy.random.default_rng(seed)``, clipped to the
+    action bounds (as the environment clips a sampled action, and as the sampled demos store
+    it); states, rewards and boundaries unchanged."""
+    rng = np.random.default_rng(seed)
+    noisy = demos.actions + rng.standard_normal(demos.actions.shape) * np.asarray(std)
+    noisy = np.clip(noisy, spec.action_low, spec.action_high).astype(demos.actions.dtype)
+    return dataclasses.replace(demos, actions=noisy)
+
+
+def expert_std(task: str) -> np.ndarray:
+    """The shipped expert's Gaussian standard deviation, (act_dim,)."""
+    spec = env_spec(task)
+    pol = load_expert_policy(str(shipped_demos_path(task).parent / "expert_policy.pt"), spec)
+    return pol.log_std.detach().exp().numpy().astype(np.float64)
+
+
+def run_cell(task: str, protocol: str, demos: Demonstrations, n: int, seed: int) -> dict:
+    """One BC run; returns its row of the table."""
+    cfg = TrainConfig(env=task, algo="bc", demos=n, seed=seed, demo_subsample=SUBSAMPLE,
+                      progress=False)
+    t0 = time.process_time()
+    with tempfile.TemporaryDirectory() as tmp:
+        tr = Trainer(cfg, Path(tmp), demos=demos)
+        rows = tr.demo_subsample.rows
+        row = {"pairs": len(rows)}
+        if protocol == "ours":
+            res = tr.run()
+            ret_mean, ret_std, length = (res["eval_return_mean"], res["eval_return_std"],
+                                         res["eval_length_mean"])
+            row["adam_steps"] = tr.bc_epochs_done * -(-len(rows) // tr.cfg.bc_minibatch)
+        else:
+            fit = fit_bc_validated(tr.policy, tr.bc_opt, tr.demos.observations[rows],
+                                   tr.demos.actions[rows], **GAIL_BC,
+                                   generator=torch.Generator().manual_seed(seed))
+            ev = evaluate(tr.policy, tr.spec, tr.cfg.eval_episodes, seed=5_000_000 + seed)
+            ret_mean, ret_std, length = ev.mean, ev.std, float(np.mean(ev.lengths))
+            row.update(adam_steps=GAIL_BC["steps"], train_pairs=len(fit.train_rows),
+                       val_pairs=len(fit.val_rows), best_step=fit.best_step,
+                       best_val_error=min(fit.val_error), first_val_error=fit.val_error[0])
+    row.update(return_mean=ret_mean, return_std=ret_std, length_mean=length,
+               normalized_score=normalized_score(ret_mean, expert_reference(task)),
+               cpu_s=time.process_time() - t0)
+    return row
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--tasks", default="hopper", help="comma-separated MuJoCo tasks")
+    p.add_argument("--demos", default="1,4,10,25,50", help="comma-separated N")
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated run seeds")
+    p.add_argument("--sampled-seed", type=int, default=7_000_000,
+                   help="env / action seed of the sampled-action demonstrations and of the "
+                        "label noise")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    tasks = [t for t in a.tasks.split(",") if t]
+    ns = [int(x) for x in a.demos.split(",")]
+    seeds = [int(x) for x in a.seeds.split(",")]
+    if max(ns) > N_SAMPLED:
+        raise SystemExit(f"error: --demos: at most {N_SAMPLED} (the sampled-action set), got {max(ns)}")
+    out = RESULTS_DIR / f"{NAME}.json"
+    # n_sampled is not a setting: the first N sampled trajectories do not depend on how many
+    # are drawn (episode k has env seed sampled_seed + k, one action generator in order)
+    settings = {"subsample": SUBSAMPLE, "gail_bc": GAIL_BC, "sampled_seed": a.sampled_seed}
+    command = " ".join(["python -m benchmarks.bc_protocol",
+                        *(sys.argv[1:] if argv is None else argv)])
+    old = json.loads(out.read_text()) if out.exists() else {}
+    runs = old.get("runs", []) if old.get("settings") == settings else []
+    done = {(r["task"], r["protocol"], r["actions"], r["demos"], r["seed"]) for r in runs}
+    sampled_info = dict(old.get("sampled_demos", {})) if runs else {}
+    for task in tasks:
+        shipped = load_demos(shipped_demos_path(task), env_spec(task))
+        std = expert_std(task)
+        sets = {"mean": shipped, "noisy": noisy_labels(shipped, std, env_spec(task),
+                                                      a.sampled_seed)}
+        todo = [(pr, ac, n, s) for ac in ACTIONS for pr in PROTOCOLS for n in ns for s in seeds
+                if (task, pr, ac, n, s) not in done
+                and n <= (N_SAMPLED if ac == "sampled" else shipped.n_trajectories)]
+        if any(ac == "sampled" for _, ac, _, _ in todo) or task not in sampled_info:
+            sets["sampled"] = sampled_demos(task, a.sampled_seed)
+            d = sets["sampled"]
+            sampled_info[task] = {
+                "return_mean": float(np.mean(d.returns)),
+                "length_mean": float(np.mean(d.lengths)),
+                "normalized_score": normalized_score(float(np.mean(d.returns)),
+                                                     expert_reference(task)),
+                "mean_actions_return_mean": float(np.mean(shipped.returns)),
+                "n_trajectories": N_SAMPLED, "expert_std": std.tolist()}
+        for pr, ac, n, s in todo:
+            row = {"task": task, "protocol": pr, "actions": ac, "demos": n, "seed": s,
+                   **run_cell(task, pr, sets[ac], n, s)}
+            runs.append(row)
+            print(f"{task} {pr:4s} {ac:7s} N={n:2d} s{s}: normalised "
+                  f"{row['normalized_score']:.3f} ({row['pairs']} pairs, {row['cpu_s']:.0f} s)",
+                  flush=True)
+            write_result(NAME, {"settings": settings, "sampled_demos": sampled_info,
+                                "runs": runs, "command": command})
+    print(write_result(NAME, {"settings": settings, "sampled_demos": sampled_info, "runs": runs,
+                              "command": command}))
+
+
+if __name__ == "__main__":
+    main()
