@@ -30,9 +30,11 @@ and the final evaluation of ``continuous.train`` (50 deterministic episodes, env
 5,000,000 + seed, normalised by the shipped ``stats.json``). Cell (ours, mean actions) re-runs
 the reduced grid's BC runs; their scores must come out the same.
 
-N = 50 runs only with ``sampled`` (25 demonstrations are shipped). Run from the repository
-root (5-50 CPU-seconds per run, 78 runs per task; finished runs are kept in the JSON and
-skipped on a re-run, so a killed run loses at most one)::
+25 demonstrations are shipped; for N = 50 the ``mean`` set (hence ``noisy``) appends 25 new
+trajectories of the same expert with its mean action (env seeds from ``--extra-seed``), so
+its first 25 are the shipped ones. Run from the repository root (5-50 CPU-seconds per run,
+90 runs per task; finished runs are kept in the JSON and skipped on a re-run, so a killed
+run loses at most one)::
 
     python -m benchmarks.bc_protocol                    # Hopper, N = 1, 4, 10, 25, 50, seeds 0-2
     python -m benchmarks.bc_protocol --tasks hopper,walker
@@ -91,6 +93,31 @@ def noisy_labels(demos: Demonstrations, std: np.ndarray, spec, seed: int) -> Dem
     return dataclasses.replace(demos, actions=noisy)
 
 
+def concatenate(a: Demonstrations, b: Demonstrations) -> Demonstrations:
+    """The trajectories of ``a``, then those of ``b`` (same task)."""
+    if a.env_id != b.env_id:
+        raise ValueError(f"demonstrations of {a.env_id} and {b.env_id} cannot be joined")
+    return Demonstrations(
+        np.concatenate([a.observations, b.observations]), np.concatenate([a.actions, b.actions]),
+        np.concatenate([a.rewards, b.rewards]),
+        np.concatenate([a.episode_boundaries, b.episode_boundaries[1:] + a.observations.shape[0]]),
+        np.concatenate([a.terminated, b.terminated]),
+        np.concatenate([a.final_observations, b.final_observations]), a.env_id)
+
+
+def mean_action_demos(task: str, n: int, seed: int) -> Demonstrations:
+    """The shipped demonstrations, extended to ``n`` trajectories (if more) by new ones of the
+    shipped expert with its mean action, episode k with env seed ``seed + k``."""
+    spec = env_spec(task)
+    shipped = load_demos(shipped_demos_path(task), spec)
+    if n <= shipped.n_trajectories:
+        return shipped
+    pol = load_expert_policy(str(shipped_demos_path(task).parent / "expert_policy.pt"), spec)
+    extra = Demonstrations.from_policy(pol, spec, n - shipped.n_trajectories, seed=seed,
+                                       deterministic=True)
+    return concatenate(shipped, extra)
+
+
 def expert_std(task: str) -> np.ndarray:
     """The shipped expert's Gaussian standard deviation, (act_dim,)."""
     spec = env_spec(task)
@@ -133,6 +160,8 @@ def main(argv=None) -> None:
     p.add_argument("--tasks", default="hopper", help="comma-separated MuJoCo tasks")
     p.add_argument("--demos", default="1,4,10,25,50", help="comma-separated N")
     p.add_argument("--seeds", default="0,1,2", help="comma-separated run seeds")
+    p.add_argument("--extra-seed", type=int, default=7_100_000,
+                   help="env seed of the mean-action trajectories added beyond the shipped ones")
     p.add_argument("--sampled-seed", type=int, default=7_000_000,
                    help="env / action seed of the sampled-action demonstrations and of the "
                         "label noise")
@@ -146,7 +175,8 @@ def main(argv=None) -> None:
     out = RESULTS_DIR / f"{NAME}.json"
     # n_sampled is not a setting: the first N sampled trajectories do not depend on how many
     # are drawn (episode k has env seed sampled_seed + k, one action generator in order)
-    settings = {"subsample": SUBSAMPLE, "gail_bc": GAIL_BC, "sampled_seed": a.sampled_seed}
+    settings = {"subsample": SUBSAMPLE, "gail_bc": GAIL_BC, "sampled_seed": a.sampled_seed,
+                "extra_seed": a.extra_seed}
     command = " ".join(["python -m benchmarks.bc_protocol",
                         *(sys.argv[1:] if argv is None else argv)])
     old = json.loads(out.read_text()) if out.exists() else {}
@@ -154,13 +184,15 @@ def main(argv=None) -> None:
     done = {(r["task"], r["protocol"], r["actions"], r["demos"], r["seed"]) for r in runs}
     sampled_info = dict(old.get("sampled_demos", {})) if runs else {}
     for task in tasks:
-        shipped = load_demos(shipped_demos_path(task), env_spec(task))
+        shipped = mean_action_demos(task, max(ns), a.extra_seed)
         std = expert_std(task)
         sets = {"mean": shipped, "noisy": noisy_labels(shipped, std, env_spec(task),
                                                       a.sampled_seed)}
         todo = [(pr, ac, n, s) for ac in ACTIONS for pr in PROTOCOLS for n in ns for s in seeds
                 if (task, pr, ac, n, s) not in done
                 and n <= (N_SAMPLED if ac == "sampled" else shipped.n_trajectories)]
+        # the shipped demonstrations' mean return, whatever was appended for larger N
+        shipped_return = float(np.mean(load_demos(shipped_demos_path(task), env_spec(task)).returns))
         if any(ac == "sampled" for _, ac, _, _ in todo) or task not in sampled_info:
             sets["sampled"] = sampled_demos(task, a.sampled_seed)
             d = sets["sampled"]
@@ -169,7 +201,7 @@ def main(argv=None) -> None:
                 "length_mean": float(np.mean(d.lengths)),
                 "normalized_score": normalized_score(float(np.mean(d.returns)),
                                                      expert_reference(task)),
-                "mean_actions_return_mean": float(np.mean(shipped.returns)),
+                "mean_actions_return_mean": shipped_return,
                 "n_trajectories": N_SAMPLED, "expert_std": std.tolist()}
         for pr, ac, n, s in todo:
             row = {"task": task, "protocol": pr, "actions": ac, "demos": n, "seed": s,

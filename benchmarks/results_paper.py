@@ -567,8 +567,9 @@ def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
            f"and the trajectories at once), or the shipped trajectories' states with their mean actions plus "
            f"the expert's Gaussian noise, clipped to the action bounds (*noisy labels*: the states and pair "
            f"counts of *mean actions*, the label noise of *sampled actions*). Everything else is shared: "
-           f"policy, Adam lr 1e-3, subsampling offsets, the final evaluation of `continuous.train`. N = 50 "
-           f"exists only with sampled actions (25 demonstrations are shipped).\n"]
+           f"policy, Adam lr 1e-3, subsampling offsets, the final evaluation of `continuous.train`. 25 "
+           f"demonstrations are shipped: at N = 50 the mean-action set (and with it the noisy-label one) "
+           f"appends 25 new mean-action trajectories of the same expert.\n"]
     for task in sorted({k[0] for k in cells}):
         ns = sorted({k[3] for k in cells if k[0] == task})
         variants = [v for v in BC_VARIANTS if any((task, *v, n) in cells for n in ns)]
@@ -603,39 +604,46 @@ def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> li
         text.append(f"The {len(ours)} runs of (ours, mean actions) re-run the reduced grid's BC runs of the "
                     f"same N and seed: largest difference {f(dev)}.")
     paper_ns = [n for n in ns if n in pv.paper_demo_counts(task)]
-    # distances over the N of (ours, mean actions), for each variant that has all of them (an
-    # unfinished one gets none); N beyond them (50: sampled actions only) get their own line
-    common = [n for n in paper_ns if (task, "ours", "mean", n) in cells]
-    gaps = []
-    for v in variants:
-        if not common or not all((task, *v, n) in cells for n in common):
-            continue
-        d = [(n, statistics.fmean(cells[(task, *v, n)]) - pv.paper_normalized(task, "bc", n).mean)
-             for n in common]
-        gaps.append((max(abs(x) for _, x in d), v, d))
-    if gaps:
-        gaps.sort(key=lambda t: t[0])
-        text.append("Largest distance to the paper's BC over N = " + ", ".join(map(str, common)) + ": "
-                    + "; ".join(f"{BC_VARIANT_NAMES[v]} {f(m)} (at N = {max(d, key=lambda t: abs(t[1]))[0]})"
-                                for m, v, d in gaps) + f"; closest: {BC_VARIANT_NAMES[gaps[0][1]]}.")
+    paper = {n: pv.paper_normalized(task, "bc", n).mean for n in paper_ns}
+    # per N, the variant nearest the paper's BC (every variant with that N)
+    near = []
     for n in paper_ns:
-        if n in common:
-            continue
-        have = [v for v in variants if (task, *v, n) in cells]
+        have = [(abs(statistics.fmean(cells[(task, *v, n)]) - paper[n]), v) for v in variants
+                if (task, *v, n) in cells]
         if have:
-            text.append(f"At N = {n} (paper {f(pv.paper_normalized(task, 'bc', n).mean)}): " + "; ".join(
-                f"{BC_VARIANT_NAMES[v]} {f(statistics.fmean(cells[(task, *v, n)]))}" for v in have) + ".")
+            dist, v = min(have, key=lambda t: t[0])
+            near.append(f"N = {n} {BC_VARIANT_NAMES[v]} ({f(dist)} away)")
+    if near:
+        text.append("Nearest to the paper's BC: " + "; ".join(near) + ".")
+    for v in variants:
+        ok = [n for n in paper_ns if (task, *v, n) in cells]
+        if len(ok) < 2:
+            continue
+        d = {n: abs(statistics.fmean(cells[(task, *v, n)]) - paper[n]) for n in ok}
+        # the longest run of N from the smallest on within AGREE_TOL of the paper
+        run = []
+        for n in ok:
+            if d[n] > AGREE_TOL:
+                break
+            run.append(n)
+        if len(run) >= 2:
+            rest = [n for n in ok if n not in run]
+            text.append(f"{BC_VARIANT_NAMES[v][0].upper() + BC_VARIANT_NAMES[v][1:]} is within "
+                        f"{AGREE_TOL} of the paper at N = {', '.join(map(str, run))} (largest "
+                        f"distance {f(max(d[n] for n in run))})"
+                        + ("" if not rest else "; not at N = " + ", ".join(
+                            f"{n} ({f(statistics.fmean(cells[(task, *v, n)]))} against "
+                            f"{f(paper[n])})" for n in rest)) + ".")
     both = [n for n in ns if all((task, pr, a, n) in cells for pr in ("ours", "gail")
                                  for a in ("mean", "noisy"))]
     if both:
-        n = both[-1]
-        m = {(pr, a): statistics.fmean(cells[(task, pr, a, n)]) for pr in ("ours", "gail")
-             for a in ("mean", "noisy")}
-        paper = (f", the paper's BC {f(pv.paper_normalized(task, 'bc', n).mean)}"
-                 if n in pv.paper_demo_counts(task) else "")
-        text.append(f"Label noise alone (the same states and pairs) takes BC at N = {n} from "
-                    f"{f(m[('ours', 'mean')])} to {f(m[('ours', 'noisy')])} with our protocol and from "
-                    f"{f(m[('gail', 'mean')])} to {f(m[('gail', 'noisy')])} with GAIL's{paper}.")
+        m = {(pr, a, n): statistics.fmean(cells[(task, pr, a, n)]) for pr in ("ours", "gail")
+             for a in ("mean", "noisy") for n in both}
+        text.append("Label noise alone (the same states and pairs), mean actions → noisy labels: "
+                    + "; ".join(f"N = {n}: ours {f(m[('ours', 'mean', n)])} → {f(m[('ours', 'noisy', n)])}, "
+                                f"GAIL's {f(m[('gail', 'mean', n)])} → {f(m[('gail', 'noisy', n)])}"
+                                + (f" (paper {f(paper[n])})" if n in paper else "")
+                                for n in both) + ".")
     sd = doc.get("sampled_demos", {}).get(task)
     if sd:
         noise = ", ".join(f(x, 2) for x in sd.get("expert_std", []))

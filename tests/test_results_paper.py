@@ -223,24 +223,29 @@ def _bc_doc(scores: dict) -> dict:
 
 
 def test_bc_protocol_section_tables_the_variants_and_measures_the_gap_to_the_paper(tmp_path):
-    ns = pv.paper_demo_counts("hopper")[:2]
+    ns = pv.paper_demo_counts("hopper")[:3]
     paper = {n: pv.paper_normalized("hopper", "bc", n).mean for n in ns}
     doc = _bc_doc({("ours", "mean", ns[0]): [0.2, 0.4], ("ours", "mean", ns[1]): [0.9],
                    ("gail", "mean", ns[0]): [paper[ns[0]] + 0.01],
                    ("gail", "mean", ns[1]): [paper[ns[1]] - 0.02],
-                   ("gail", "sampled", ns[0]): [0.0]})  # unfinished: no distance for it
+                   ("gail", "mean", ns[2]): [paper[ns[2]] + 0.5],
+                   ("gail", "sampled", ns[0]): [0.0]})
     text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
     row = next(ln for ln in text.splitlines() if ln.startswith(f"| {ns[0]} |"))
     assert f"| {f(paper[ns[0]])} | 0.300 ± 0.100 (2) |" in row
     assert row.endswith(f"| {f(paper[ns[0]] + 0.01)} ± 0.000 (1) | 0.000 ± 0.000 (1) |")
     assert "ours, sampled actions" not in text  # never ran: no column
-    far = max(abs(0.3 - paper[ns[0]]), abs(0.9 - paper[ns[1]]))
-    assert f"GAIL's BC, mean actions {f(0.02)}" in text
-    assert f"ours, mean actions {f(far)}" in text
-    assert "closest: GAIL's BC, mean actions." in text
-    assert "GAIL's BC, sampled actions 0" not in text.split("Largest distance")[1].split(";")[0]
+    cands = {"ours, mean actions": abs(0.3 - paper[ns[0]]), "GAIL's BC, mean actions": 0.01,
+             "GAIL's BC, sampled actions": abs(0.0 - paper[ns[0]])}
+    name = min(cands, key=cands.get)
+    assert f"N = {ns[0]} {name} ({f(cands[name])} away)" in text
+    assert f"N = {ns[2]} GAIL's BC, mean actions ({f(0.5)} away)" in text
+    # within AGREE_TOL from the smallest N on, then the first N where it is not
+    assert (f"GAIL's BC, mean actions is within {rp.AGREE_TOL} of the paper at N = {ns[0]}, {ns[1]} "
+            f"(largest distance {f(0.02)}); not at N = {ns[2]} ({f(paper[ns[2]] + 0.5)} against "
+            f"{f(paper[ns[2]])}).") in text
+    assert "Ours, mean actions is within" not in text  # 0.3 is not within 0.1 of the paper
     assert "median Adam step of 20,000 (range): mean actions 1,000 (1,000–1,000)" in text
-    assert f"At N = {ns[0]}" not in text and f"At N = {ns[1]}" not in text
 
 
 def test_bc_protocol_section_compares_the_rerun_with_the_grid_runs(tmp_path):
@@ -255,23 +260,24 @@ def test_bc_protocol_section_compares_the_rerun_with_the_grid_runs(tmp_path):
     assert rp.bc_protocol_section(None, tmp_path, f) == []
 
 
-def test_bc_protocol_section_states_the_effect_of_label_noise_at_the_largest_common_n(tmp_path):
+def test_bc_protocol_section_states_the_effect_of_label_noise_at_every_common_n(tmp_path):
     doc = _bc_doc({(pr, a, n): [x] for pr in ("ours", "gail") for a, x in
                    (("mean", 0.9), ("noisy", 0.1)) for n in (4, 10)}
                   | {("ours", "mean", 25): [0.95]})  # N = 25 lacks the noisy cells
     text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
-    paper = f(pv.paper_normalized("hopper", "bc", 10).mean)
-    assert ("Label noise alone (the same states and pairs) takes BC at N = 10 from 0.900 to "
-            f"0.100 with our protocol and from 0.900 to 0.100 with GAIL's, the paper's BC {paper}."
-            ) in text
+    p4, p10 = (f(pv.paper_normalized("hopper", "bc", n).mean) for n in (4, 10))
+    assert ("Label noise alone (the same states and pairs), mean actions → noisy labels: "
+            f"N = 4: ours 0.900 → 0.100, GAIL's 0.900 → 0.100 (paper {p4}); "
+            f"N = 10: ours 0.900 → 0.100, GAIL's 0.900 → 0.100 (paper {p10}).") in text
 
 
-def test_bc_protocol_section_lists_n_beyond_the_baseline_on_its_own_line(tmp_path):
+def test_bc_protocol_section_names_the_nearest_variant_at_every_n(tmp_path):
     ns = pv.paper_demo_counts("hopper")
-    doc = _bc_doc({("ours", "mean", n): [0.5] for n in ns[:-1]}
-                  | {("ours", "sampled", n): [0.1] for n in ns})
+    paper = {n: pv.paper_normalized("hopper", "bc", n).mean for n in ns}
+    doc = _bc_doc({("ours", "mean", n): [paper[n] + 0.3] for n in ns[:-1]}
+                  | {("ours", "sampled", n): [paper[n] - 0.05] for n in ns})
     text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
-    top = ns[-1]
-    assert (f"At N = {top} (paper {f(pv.paper_normalized('hopper', 'bc', top).mean)}): "
-            "ours, sampled actions 0.100.") in text
-    assert "over N = " + ", ".join(map(str, ns[:-1])) + ":" in text
+    assert "Nearest to the paper's BC: " + "; ".join(
+        f"N = {n} ours, sampled actions ({f(0.05)} away)" for n in ns) + "." in text
+    assert (f"Ours, sampled actions is within {rp.AGREE_TOL} of the paper at N = "
+            + ", ".join(map(str, ns)) + f" (largest distance {f(0.05)}).") in text
