@@ -53,3 +53,26 @@ def test_concatenate_keeps_every_trajectory_in_order():
     np.testing.assert_array_equal(c.final_observations[2], b.final_observations[0])
     with pytest.raises(ValueError, match="cannot be joined"):
         concatenate(a, _demos([2], env_id="Walker2d-v5"))
+
+
+def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
+    # GAIL's protocol shortened to 40 steps (the benchmark takes 20,000): the split, the kept
+    # snapshot and the evaluation of continuous.train on the shipped Hopper demonstrations
+    import benchmarks.bc_protocol as bp
+    from continuous.demos import load_demos, shipped_demos_path
+
+    monkeypatch.setitem(bp.GAIL_BC, "steps", 40)
+    monkeypatch.setitem(bp.GAIL_BC, "eval_every", 10)
+    demos = load_demos(shipped_demos_path("hopper"), env_spec("hopper"))
+    row = bp.run_cell("hopper", "gail", demos, 1, 0)
+    assert row["pairs"] == 50 and (row["train_pairs"], row["val_pairs"]) == (35, 15)
+    assert row["best_step"] in (0, 10, 20, 30, 40) and row["adam_steps"] == 40
+    assert row["best_val_error"] <= row["first_val_error"]
+    assert np.isfinite(row["return_mean"]) and row["normalized_score"] is not None
+
+
+def test_cli_refuses_more_demonstrations_than_the_sampled_set():
+    import benchmarks.bc_protocol as bp
+
+    with pytest.raises(SystemExit, match="--demos: at most 50"):
+        bp.main(["--demos", "1,60"])
