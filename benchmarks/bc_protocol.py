@@ -118,6 +118,33 @@ def mean_action_demos(task: str, n: int, seed: int) -> Demonstrations:
     return concatenate(shipped, extra)
 
 
+def write_noisy_demos(task: str, out_dir: Path, seed: int) -> Path:
+    """Write :func:`noisy_labels` of ``task``'s shipped demonstrations (the expert's standard
+    deviation, noise from ``seed``: the benchmark's ``noisy`` set for N <= 25) to
+    ``out_dir/demos.npz`` with a ``stats.json`` that says how it was made."""
+    from continuous._io import atomic_write_json
+    from continuous.demos import save_demos
+
+    spec = env_spec(task)
+    shipped = load_demos(shipped_demos_path(task), spec)
+    std = expert_std(task)
+    noisy = noisy_labels(shipped, std, spec, seed)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    save_demos(noisy, out_dir / "demos.npz")
+    atomic_write_json({
+        "env_id": spec.env_id,
+        "how": f"the shipped demonstrations (continuous/data/{task}/demos.npz) with every action "
+               "replaced by clip(a + sigma * xi), xi ~ N(0, I), sigma = the shipped expert's "
+               "Gaussian standard deviation (benchmarks.bc_protocol.noisy_labels)",
+        "command": f"python -m benchmarks.bc_protocol --tasks {task} --write-demos "
+                   f"{out_dir.parent.as_posix()} --sampled-seed {seed}",
+        "source": f"continuous/data/{task}/demos.npz", "seed": seed, "expert_std": std.tolist(),
+        "n_trajectories": noisy.n_trajectories,
+        "return_mean": float(np.mean(noisy.returns)),
+    }, out_dir / "stats.json")
+    return out_dir
+
+
 def expert_std(task: str) -> np.ndarray:
     """The shipped expert's Gaussian standard deviation, (act_dim,)."""
     spec = env_spec(task)
@@ -165,8 +192,16 @@ def main(argv=None) -> None:
     p.add_argument("--sampled-seed", type=int, default=7_000_000,
                    help="env / action seed of the sampled-action demonstrations and of the "
                         "label noise")
+    p.add_argument("--write-demos", type=Path, metavar="DIR",
+                   help="only write the noisy-label version of each task's shipped "
+                        "demonstrations to DIR/{task}_noisy_labels/ (demos.npz, stats.json), for "
+                        "runs of continuous.train --demo-file; no BC runs")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
+    if a.write_demos is not None:
+        for task in [t for t in a.tasks.split(",") if t]:
+            print(write_noisy_demos(task, a.write_demos / f"{task}_noisy_labels", a.sampled_seed))
+        return
     tasks = [t for t in a.tasks.split(",") if t]
     ns = [int(x) for x in a.demos.split(",")]
     seeds = [int(x) for x in a.seeds.split(",")]

@@ -76,3 +76,21 @@ def test_cli_refuses_more_demonstrations_than_the_sampled_set():
 
     with pytest.raises(SystemExit, match="--demos: at most 50"):
         bp.main(["--demos", "1,60"])
+
+
+def test_written_noisy_demos_are_the_benchmarks_noisy_set_and_say_how(tmp_path):
+    import json
+
+    from benchmarks.bc_protocol import expert_std, write_noisy_demos
+    from continuous.demos import load_demos, shipped_demos_path
+
+    spec = env_spec("hopper")
+    out = write_noisy_demos("hopper", tmp_path / "hopper_noisy_labels", seed=11)
+    got = load_demos(out / "demos.npz", spec)
+    shipped = load_demos(shipped_demos_path("hopper"), spec)
+    np.testing.assert_array_equal(got.observations, shipped.observations)
+    np.testing.assert_array_equal(got.actions, noisy_labels(shipped, expert_std("hopper"),
+                                                            spec, seed=11).actions)
+    st = json.loads((out / "stats.json").read_text())
+    assert st["seed"] == 11 and st["n_trajectories"] == shipped.n_trajectories
+    assert "--write-demos" in st["command"] and "--sampled-seed 11" in st["command"]
