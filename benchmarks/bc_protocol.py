@@ -73,12 +73,16 @@ SUBSAMPLE = 20
 N_SAMPLED = 50
 
 
+def shipped_expert(task: str) -> torch.nn.Module:
+    """The policy of ``continuous/data/{task}/expert_policy.pt``."""
+    path = shipped_demos_path(task).parent / "expert_policy.pt"
+    return load_expert_policy(str(path), env_spec(task))
+
+
 def sampled_demos(task: str, seed: int) -> Demonstrations:
     """``N_SAMPLED`` trajectories of the shipped expert with actions drawn from its Gaussian
     (episode k: env seed ``seed + k``, actions from a generator seeded by ``seed``)."""
-    spec = env_spec(task)
-    path = shipped_demos_path(task).parent / "expert_policy.pt"
-    return Demonstrations.from_policy(load_expert_policy(str(path), spec), spec, N_SAMPLED,
+    return Demonstrations.from_policy(shipped_expert(task), env_spec(task), N_SAMPLED,
                                       seed=seed, deterministic=False)
 
 
@@ -112,9 +116,8 @@ def mean_action_demos(task: str, n: int, seed: int) -> Demonstrations:
     shipped = load_demos(shipped_demos_path(task), spec)
     if n <= shipped.n_trajectories:
         return shipped
-    pol = load_expert_policy(str(shipped_demos_path(task).parent / "expert_policy.pt"), spec)
-    extra = Demonstrations.from_policy(pol, spec, n - shipped.n_trajectories, seed=seed,
-                                       deterministic=True)
+    extra = Demonstrations.from_policy(shipped_expert(task), spec, n - shipped.n_trajectories,
+                                       seed=seed, deterministic=True)
     return concatenate(shipped, extra)
 
 
@@ -147,9 +150,7 @@ def write_noisy_demos(task: str, out_dir: Path, seed: int) -> Path:
 
 def expert_std(task: str) -> np.ndarray:
     """The shipped expert's Gaussian standard deviation, (act_dim,)."""
-    spec = env_spec(task)
-    pol = load_expert_policy(str(shipped_demos_path(task).parent / "expert_policy.pt"), spec)
-    return pol.log_std.detach().exp().numpy().astype(np.float64)
+    return shipped_expert(task).log_std.detach().exp().numpy().astype(np.float64)
 
 
 def run_cell(task: str, protocol: str, demos: Demonstrations, n: int, seed: int) -> dict:

@@ -115,6 +115,9 @@ def fit_bc_validated(policy: torch.nn.Module, optimizer: torch.optim.Optimizer,
         raise ValueError(f"train_frac must lie in (0, 1), got {train_frac!r}")
     if a.shape[0] != n:
         raise ValueError(f"obs has {n} rows but actions has {a.shape[0]}")
+    for name, x in (("obs", o), ("actions", a)):
+        if x.is_floating_point() and not torch.isfinite(x).all():
+            raise ValueError(f"{name} contains {int((~torch.isfinite(x)).sum())} NaN/inf entries")
     n_train = int(train_frac * n)
     if n_train < 1 or n_train == n:
         raise ValueError(f"a train/validation split with train_frac={train_frac} needs more "

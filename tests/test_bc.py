@@ -107,3 +107,7 @@ def test_too_few_pairs_or_mismatched_rows_are_named():
         fit_bc_validated(pol, opt, np.zeros((1, 3)), np.zeros((1, 2)))
     with pytest.raises(ValueError, match="obs has 4 rows but actions has 3"):
         fit_bc_validated(pol, opt, np.zeros((4, 3)), np.zeros((3, 2)))
+    bad = np.zeros((4, 2))
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="actions contains 1 NaN/inf entries"):
+        fit_bc_validated(pol, opt, np.zeros((4, 3)), bad)
