@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import inspect
 import json
 import sys
 import tempfile
@@ -60,15 +61,16 @@ from continuous.bc import fit_bc_validated
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import load_expert_policy
-from continuous.rollout import evaluate
 from continuous.train import TrainConfig, Trainer, expert_reference, normalized_score
 
 NAME = "bc_protocol"
 PROTOCOLS = ("ours", "gail")
 ACTIONS = ("mean", "noisy", "sampled")
 #: GAIL's BC settings (openai/imitation: scripts/imitate_mj.py defaults, im_pipeline.yaml's
-#: --max_iter 20001; the learning rate 1e-3 is also ours)
-GAIL_BC = {"steps": 20_000, "batch_size": 128, "train_frac": 0.7, "eval_every": 1000}
+#: --max_iter 20001; the learning rate 1e-3 is also ours): fit_bc_validated's defaults, which
+#: ``continuous.train --bc-protocol gail`` runs
+GAIL_BC = {k: inspect.signature(fit_bc_validated).parameters[k].default
+           for k in ("steps", "batch_size", "train_frac", "eval_every")}
 SUBSAMPLE = 20
 N_SAMPLED = 50
 
@@ -154,30 +156,26 @@ def expert_std(task: str) -> np.ndarray:
 
 
 def run_cell(task: str, protocol: str, demos: Demonstrations, n: int, seed: int) -> dict:
-    """One BC run; returns its row of the table."""
+    """One BC run (``continuous.train``'s Trainer with ``bc_protocol`` 'epochs' for ours,
+    'gail' for GAIL's); returns its row of the table."""
     cfg = TrainConfig(env=task, algo="bc", demos=n, seed=seed, demo_subsample=SUBSAMPLE,
-                      progress=False)
+                      bc_protocol="epochs" if protocol == "ours" else "gail", progress=False)
     t0 = time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
         tr = Trainer(cfg, Path(tmp), demos=demos)
         rows = tr.demo_subsample.rows
-        row = {"pairs": len(rows)}
-        if protocol == "ours":
-            res = tr.run()
-            ret_mean, ret_std, length = (res["eval_return_mean"], res["eval_return_std"],
-                                         res["eval_length_mean"])
-            row["adam_steps"] = tr.bc_epochs_done * -(-len(rows) // tr.cfg.bc_minibatch)
-        else:
-            fit = fit_bc_validated(tr.policy, tr.bc_opt, tr.demos.observations[rows],
-                                   tr.demos.actions[rows], **GAIL_BC,
-                                   generator=torch.Generator().manual_seed(seed))
-            ev = evaluate(tr.policy, tr.spec, tr.cfg.eval_episodes, seed=5_000_000 + seed)
-            ret_mean, ret_std, length = ev.mean, ev.std, float(np.mean(ev.lengths))
-            row.update(adam_steps=GAIL_BC["steps"], train_pairs=len(fit.train_rows),
-                       val_pairs=len(fit.val_rows), best_step=fit.best_step,
-                       best_val_error=min(fit.val_error), first_val_error=fit.val_error[0])
-    row.update(return_mean=ret_mean, return_std=ret_std, length_mean=length,
-               normalized_score=normalized_score(ret_mean, expert_reference(task)),
+        res = tr.run()
+        last = json.loads((Path(tmp) / "metrics.jsonl").read_text().splitlines()[-1])
+    row = {"pairs": len(rows)}
+    if protocol == "ours":
+        row["adam_steps"] = tr.bc_epochs_done * -(-len(rows) // tr.cfg.bc_minibatch)
+    else:
+        row.update(adam_steps=last["bc/steps"], train_pairs=last["bc/train_pairs"],
+                   val_pairs=last["bc/val_pairs"], best_step=last["bc/best_step"],
+                   best_val_error=last["bc/val_error"],
+                   first_val_error=last["bc/val_error_initial"])
+    row.update(return_mean=res["eval_return_mean"], return_std=res["eval_return_std"],
+               length_mean=res["eval_length_mean"], normalized_score=res["normalized_score"],
                cpu_s=time.process_time() - t0)
     return row
 

@@ -560,7 +560,7 @@ def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
            f"256, the last parameters) or GAIL's (its code, `openai/imitation`: {g['train_frac']:.0%} of the "
            f"pairs to train on, the rest held out, {g['steps']:,} Adam steps on minibatches of "
            f"{g['batch_size']} drawn with replacement, the snapshot of every {g['eval_every']:,} steps with the "
-           f"smallest held-out squared error of the mean action; `continuous.bc.fit_bc_validated`). *Actions*: "
+           f"smallest held-out squared error of the mean action; `continuous.train --algo bc --bc-protocol gail`, i.e. `continuous.bc.fit_bc_validated`). *Actions*: "
            f"the expert's mean action (our shipped demonstrations: *mean actions*), actions sampled from the "
            f"expert's Gaussian (GAIL's pipeline records its demonstrations with `deterministic_expert: "
            f"false`; here new trajectories of the shipped expert: *sampled actions*, which changes the labels "

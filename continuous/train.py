@@ -84,7 +84,7 @@ from continuous._io import (
     seed_everything,
     set_rng_state,
 )
-from continuous.bc import fit_bc
+from continuous.bc import fit_bc, fit_bc_validated
 from continuous.demos import load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import (
     RunningMeanStd,
@@ -111,6 +111,8 @@ from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
 
 ALGOS = ("wail", "gail", "bc", "rl")
+#: TrainConfig.bc_protocol values (continuous.bc: fit_bc, fit_bc_validated)
+BC_PROTOCOLS = ("epochs", "gail")
 
 
 @dataclass
@@ -212,6 +214,13 @@ class TrainConfig:
     """BC: Adam learning rate."""
     bc_minibatch: int = 256
     """BC: minibatch size."""
+    bc_protocol: str = "epochs"
+    """BC: 'epochs' (bc_epochs shuffled passes over every kept pair, the last parameters) or
+    'gail' (GAIL's experiments: 70/30 train / held-out split, 20,000 Adam steps on minibatches
+    of 128 drawn with replacement, the snapshot with the smallest held-out squared error of the
+    mean action, scored every 1000 steps; continuous.bc.fit_bc_validated, split and minibatches
+    from seed; bc_epochs and bc_minibatch unused). algo bc only: BC initialisation of WAIL/GAIL
+    always runs bc_init_epochs epochs."""
     bc_init_epochs: int | None = None
     """WAIL/GAIL: BC pre-training epochs of the initial policy weights theta^(0), an input of
     Algorithm 1 (0 = random initialisation as in the paper's experiments). On Hopper with one
@@ -313,6 +322,12 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         raise ValueError(f"algo must be one of {', '.join(ALGOS)}; got {cfg.algo!r}")
     if cfg.regularization not in ("l2", "entropic"):
         raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
+    if cfg.bc_protocol not in BC_PROTOCOLS:
+        raise ValueError(f"bc_protocol must be one of {', '.join(BC_PROTOCOLS)}; got "
+                         f"{cfg.bc_protocol!r}")
+    if cfg.bc_protocol != "epochs" and cfg.algo != "bc":
+        raise ValueError(f"bc_protocol {cfg.bc_protocol!r} is for algo bc; the BC "
+                         f"initialisation of {cfg.algo} runs bc_init_epochs epochs")
     for name in ("demos", "n_envs", "steps_per_env", "reward_steps", "reward_minibatch",
                  "vf_minibatch", "bc_minibatch", "eval_episodes", "checkpoint_every",
                  "fvp_stride", "monitor_every", "demo_subsample"):
@@ -684,8 +699,18 @@ class Trainer:
         return out
 
     def bc_iteration(self, epochs: int) -> dict:
-        """``epochs`` epochs of behaviour cloning."""
+        """``epochs`` epochs of behaviour cloning (``bc_protocol`` 'gail': the whole protocol,
+        once; ``epochs`` unused)."""
         rows = self.demo_subsample.rows
+        if self.cfg.bc_protocol == "gail":
+            fit = fit_bc_validated(self.policy, self.bc_opt, self.demos.observations[rows],
+                                   self.demos.actions[rows],
+                                   generator=torch.Generator().manual_seed(self.cfg.seed))
+            self.bc_epochs_done = 1  # the protocol ran
+            return {"bc/loss": fit.losses[-1], "bc/epochs": 1, "bc/steps": len(fit.losses),
+                    "bc/best_step": fit.best_step, "bc/val_error": min(fit.val_error),
+                    "bc/val_error_initial": fit.val_error[0],
+                    "bc/train_pairs": len(fit.train_rows), "bc/val_pairs": len(fit.val_rows)}
         losses = fit_bc(self.policy, self.bc_opt, self.demos.observations[rows],
                         self.demos.actions[rows], epochs, self.cfg.bc_minibatch)
         self.bc_epochs_done += epochs
@@ -706,7 +731,9 @@ class Trainer:
         is_bc = cfg.algo == "bc"
         bc_chunk = max(1, cfg.bc_epochs // 20)
         batch = cfg.n_envs * cfg.steps_per_env
-        total = cfg.bc_epochs if is_bc else -(-cfg.steps // batch) * batch  # whole iterations
+        # whole iterations; BC: epochs, or one run of GAIL's protocol
+        total = ((1 if cfg.bc_protocol == "gail" else cfg.bc_epochs) if is_bc
+                 else -(-cfg.steps // batch) * batch)
         if not is_bc and total != cfg.steps:
             print(f"note: steps={cfg.steps} is rounded up to {total}: training runs whole "
                   f"iterations of n_envs * steps_per_env = {batch} steps", file=sys.stderr)
@@ -744,11 +771,12 @@ class Trainer:
             from tqdm import tqdm
 
             bar = tqdm(total=total, initial=self.bc_epochs_done if is_bc else self.steps_done,
-                       unit="epoch" if is_bc else "step", dynamic_ncols=True,
+                       unit=("run" if cfg.bc_protocol == "gail" else "epoch") if is_bc
+                       else "step", dynamic_ncols=True,
                        desc=f"{short_name(self.spec.env_id)} {cfg.algo}")
         try:
             with open(metrics_path, "a") as mf:
-                while (self.bc_epochs_done < cfg.bc_epochs) if is_bc else (
+                while (self.bc_epochs_done < total) if is_bc else (
                         self.steps_done < cfg.steps):
                     t0 = time.time()
                     s0 = self.steps_done

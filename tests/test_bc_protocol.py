@@ -56,13 +56,18 @@ def test_concatenate_keeps_every_trajectory_in_order():
 
 
 def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
-    # GAIL's protocol shortened to 40 steps (the benchmark takes 20,000): the split, the kept
-    # snapshot and the evaluation of continuous.train on the shipped Hopper demonstrations
+    # GAIL's protocol (continuous.train --bc-protocol gail) shortened to 40 steps (the benchmark
+    # takes 20,000): the split, the kept snapshot and the evaluation of continuous.train on the
+    # shipped Hopper demonstrations
+    import functools
+
     import benchmarks.bc_protocol as bp
+    import continuous.train as train_mod
+    from continuous.bc import fit_bc_validated
     from continuous.demos import load_demos, shipped_demos_path
 
-    monkeypatch.setitem(bp.GAIL_BC, "steps", 40)
-    monkeypatch.setitem(bp.GAIL_BC, "eval_every", 10)
+    monkeypatch.setattr(train_mod, "fit_bc_validated",
+                        functools.partial(fit_bc_validated, steps=40, eval_every=10))
     demos = load_demos(shipped_demos_path("hopper"), env_spec("hopper"))
     row = bp.run_cell("hopper", "gail", demos, 1, 0)
     assert row["pairs"] == 50 and (row["train_pairs"], row["val_pairs"]) == (35, 15)

@@ -195,6 +195,38 @@ def test_demo_subsample_feeds_the_expert_occupancy_and_bc(tmp_path, demo_files, 
     with pytest.raises(ValueError, match="demo_subsample"):
         train_mod.Trainer(dataclasses.replace(cfg, demo_subsample=0), tmp_path)
 
+def test_bc_protocol_gail_runs_fit_bc_validated_once_on_the_kept_pairs(tmp_path, demo_files,
+                                                                        monkeypatch):
+    """--bc-protocol gail: one iteration of GAIL's protocol (shortened here) on the subsampled
+    pairs, its split and kept snapshot in the metrics, then the usual evaluation."""
+    import functools
+
+    from continuous.bc import fit_bc_validated
+    from continuous.demos import subsample_demos
+
+    calls = []
+
+    def spy(policy, opt, obs, act, **kw):
+        calls.append((np.array(obs), kw))
+        return functools.partial(fit_bc_validated, steps=30, eval_every=10)(policy, opt, obs,
+                                                                              act, **kw)
+
+    monkeypatch.setattr(train_mod, "fit_bc_validated", spy)
+    cfg = _tiny("hopper", "bc", demo_files["hopper"], tmp_path, demos=2, demo_subsample=2,
+                bc_protocol="gail")
+    tr = train_mod.Trainer(cfg, tmp_path)
+    res = tr.run()
+    assert len(calls) == 1
+    sub = subsample_demos(tr.demos, 2, seed=cfg.seed)
+    np.testing.assert_array_equal(calls[0][0], tr.demos.observations[sub.rows])
+    lines = (tmp_path / "metrics.jsonl").read_text().splitlines()
+    m = json.loads(lines[-1])
+    assert len(lines) == 1 and m["bc/steps"] == 30 and m["bc/best_step"] in (0, 10, 20, 30)
+    assert m["bc/train_pairs"] + m["bc/val_pairs"] == sub.rows.size
+    assert m["bc/val_error"] <= m["bc/val_error_initial"]
+    assert res["steps"] == 0 and np.isfinite(res["eval_return_mean"])
+
+
 def _main_error(argv, capsys) -> str:
     """Run the CLI in-process; assert exit code 2 and one ``error:`` line; return it."""
     with pytest.raises(SystemExit) as exc:
@@ -232,6 +264,9 @@ BAD_CLI = [
     (["--demos", "5"], r"asked for 5 demonstrations, the file has only 2"),
     (["--gamma", "1"], r"need 0 < gamma < 1"),
     (["--demo-subsample", "0"], r"demo_subsample must be >= 1, got 0"),
+    (["--bc-protocol", "best"], r"bc_protocol must be one of epochs, gail; got 'best'"),
+    (["--bc-protocol", "gail"], r"bc_protocol 'gail' is for algo bc; the BC initialisation of "
+                                r"wail runs bc_init_epochs epochs"),
     (["--resume", "MISSING"], r"resume: .*missing\.npz does not exist"),
 ]
 
