@@ -151,8 +151,14 @@ def write_noisy_demos(task: str, out_dir: Path, seed: int) -> Path:
 
 
 def expert_std(task: str) -> np.ndarray:
-    """The shipped expert's Gaussian standard deviation, (act_dim,)."""
-    return shipped_expert(task).log_std.detach().exp().numpy().astype(np.float64)
+    """The shipped expert's Gaussian standard deviation, (act_dim,); ``ValueError`` for an
+    expert whose noise depends on the state (a SAC expert's squashed Gaussian)."""
+    log_std = getattr(shipped_expert(task), "log_std", None)
+    if not isinstance(log_std, torch.nn.Parameter):
+        raise ValueError(f"{task}: the shipped expert has no state-independent standard "
+                         "deviation (a SAC expert's depends on the state), so its noisy-label "
+                         "set is not defined; use a task with a TRPO expert")
+    return log_std.detach().exp().numpy().astype(np.float64)
 
 
 def run_cell(task: str, protocol: str, demos: Demonstrations, n: int, seed: int) -> dict:
@@ -197,13 +203,21 @@ def main(argv=None) -> None:
                         "runs of continuous.train --demo-file; no BC runs")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
+    tasks = [t for t in a.tasks.split(",") if t]
+    try:
+        ns = [int(x) for x in a.demos.split(",")]
+        seeds = [int(x) for x in a.seeds.split(",")]
+        for task in tasks:
+            env_spec(task)
+            expert_std(task)
+    except ValueError as e:
+        raise SystemExit(f"error: {e}") from None
+    if not tasks or min(ns) < 1 or min(seeds) < 0:
+        raise SystemExit("error: --tasks must name a task, --demos be >= 1, --seeds >= 0")
     if a.write_demos is not None:
-        for task in [t for t in a.tasks.split(",") if t]:
+        for task in tasks:
             print(write_noisy_demos(task, a.write_demos / f"{task}_noisy_labels", a.sampled_seed))
         return
-    tasks = [t for t in a.tasks.split(",") if t]
-    ns = [int(x) for x in a.demos.split(",")]
-    seeds = [int(x) for x in a.seeds.split(",")]
     if max(ns) > N_SAMPLED:
         raise SystemExit(f"error: --demos: at most {N_SAMPLED} (the sampled-action set), got {max(ns)}")
     out = RESULTS_DIR / f"{NAME}.json"

@@ -99,3 +99,16 @@ def test_written_noisy_demos_are_the_benchmarks_noisy_set_and_say_how(tmp_path):
     st = json.loads((out / "stats.json").read_text())
     assert st["seed"] == 11 and st["n_trajectories"] == shipped.n_trajectories
     assert "--write-demos" in st["command"] and "--sampled-seed 11" in st["command"]
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--tasks", "foo"], "unknown env 'foo'"),
+    (["--tasks", "halfcheetah"], "no state-independent standard deviation"),
+    (["--demos", "1,x"], "invalid literal"),
+    (["--demos", "0"], "--demos be >= 1"),
+])
+def test_cli_bad_arguments_end_in_one_error_line(argv, msg):
+    import benchmarks.bc_protocol as bp
+
+    with pytest.raises(SystemExit, match=msg):
+        bp.main(argv)
