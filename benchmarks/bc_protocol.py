@@ -231,6 +231,10 @@ def main(argv=None) -> None:
     runs = old.get("runs", []) if old.get("settings") == settings else []
     done = {(r["task"], r["protocol"], r["actions"], r["demos"], r["seed"]) for r in runs}
     sampled_info = dict(old.get("sampled_demos", {})) if runs else {}
+    # every invocation that added runs to this file, in order
+    commands = list(old.get("commands", [])) if runs else []
+    if command not in commands:
+        commands.append(command)
     for task in tasks:
         shipped = mean_action_demos(task, max(ns), a.extra_seed)
         std = expert_std(task)
@@ -259,9 +263,9 @@ def main(argv=None) -> None:
                   f"{row['normalized_score']:.3f} ({row['pairs']} pairs, {row['cpu_s']:.0f} s)",
                   flush=True)
             write_result(NAME, {"settings": settings, "sampled_demos": sampled_info,
-                                "runs": runs, "command": command})
+                                "runs": runs, "commands": commands})
     print(write_result(NAME, {"settings": settings, "sampled_demos": sampled_info, "runs": runs,
-                              "command": command}))
+                              "commands": commands}))
 
 
 if __name__ == "__main__":
