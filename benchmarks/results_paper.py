@@ -546,7 +546,7 @@ def bc_protocol_cells(doc: dict) -> dict[tuple[str, str, str, int], list[float]]
 def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
     """The docs/results.md subsection on the BC protocol ablation (``python -m
     benchmarks.bc_protocol``): ours beside the paper's BC per N, with GAIL's BC protocol and
-    sampled-action demonstrations, and the computed reading."""
+    noisy-label and sampled-action demonstrations, and the computed reading."""
     if not doc or not doc.get("runs"):
         return []
     cells = bc_protocol_cells(doc)
@@ -620,13 +620,8 @@ def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> li
         if len(ok) < 2:
             continue
         d = {n: abs(statistics.fmean(cells[(task, *v, n)]) - paper[n]) for n in ok}
-        # the longest run of N from the smallest on within AGREE_TOL of the paper
-        run = []
-        for n in ok:
-            if d[n] > AGREE_TOL:
-                break
-            run.append(n)
-        if len(run) >= 2:
+        run = [n for n in ok if d[n] <= AGREE_TOL]  # the N where it agrees with the paper
+        if run:
             rest = [n for n in ok if n not in run]
             text.append(f"{BC_VARIANT_NAMES[v][0].upper() + BC_VARIANT_NAMES[v][1:]} is within "
                         f"{AGREE_TOL} of the paper at N = {', '.join(map(str, run))} (largest "

@@ -281,3 +281,13 @@ def test_bc_protocol_section_names_the_nearest_variant_at_every_n(tmp_path):
         f"N = {n} ours, sampled actions ({f(0.05)} away)" for n in ns) + "." in text
     assert (f"Ours, sampled actions is within {rp.AGREE_TOL} of the paper at N = "
             + ", ".join(map(str, ns)) + f" (largest distance {f(0.05)}).") in text
+
+
+def test_bc_protocol_section_lists_agreement_at_non_adjacent_n(tmp_path):
+    ns = pv.paper_demo_counts("hopper")[:3]
+    paper = {n: pv.paper_normalized("hopper", "bc", n).mean for n in ns}
+    doc = _bc_doc({("gail", "mean", ns[0]): [paper[ns[0]]], ("gail", "mean", ns[1]): [0.9],
+                   ("gail", "mean", ns[2]): [paper[ns[2]] + 0.05]})
+    text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
+    assert (f"GAIL's BC, mean actions is within {rp.AGREE_TOL} of the paper at N = {ns[0]}, {ns[2]} "
+            f"(largest distance {f(0.05)}); not at N = {ns[1]} (0.900 against {f(paper[ns[1]])}).") in text
