@@ -526,10 +526,10 @@ if __name__ == "__main__":
 
 
 BC_PROTOCOL_TITLE = "Why our BC learns from subsampled demonstrations and the paper's does not"
-BC_VARIANTS = tuple((p, a) for a in ("mean", "noisy", "sampled") for p in ("ours", "gail"))
+BC_ACTION_NAMES = {"mean": "mean actions", "noisy": "noisy labels", "sampled": "sampled actions"}
+BC_VARIANTS = tuple((p, a) for a in BC_ACTION_NAMES for p in ("ours", "gail"))
 BC_VARIANT_NAMES = {(p, a): f"{pn}, {an}" for p, pn in (("ours", "ours"), ("gail", "GAIL's BC"))
-                    for a, an in (("mean", "mean actions"), ("noisy", "noisy labels"),
-                                  ("sampled", "sampled actions"))}
+                    for a, an in BC_ACTION_NAMES.items()}
 
 
 def bc_protocol_cells(doc: dict) -> dict[tuple[str, str, str, int], list[float]]:
@@ -649,11 +649,10 @@ def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> li
                     f"teacher on shorter trajectories (fewer pairs per N)"
                     + (f"; the expert's σ per action dimension: {noise}." if noise else "."))
     kept = []
-    for a in ("mean", "noisy", "sampled"):
+    for a, name in BC_ACTION_NAMES.items():
         bs = sorted(r["best_step"] for r in doc["runs"] if r["task"] == task
                     and r["protocol"] == "gail" and r["actions"] == a)
         if bs:
-            name = {"mean": "mean actions", "noisy": "noisy labels", "sampled": "sampled actions"}[a]
             kept.append(f"{name} {f(int(statistics.median(bs)))} ({f(bs[0])}–{f(bs[-1])})")
     if kept:
         text.append(f"The snapshot GAIL's BC keeps, median Adam step of "
