@@ -111,11 +111,10 @@ def concatenate(a: Demonstrations, b: Demonstrations) -> Demonstrations:
         np.concatenate([a.final_observations, b.final_observations]), a.env_id)
 
 
-def mean_action_demos(task: str, n: int, seed: int) -> Demonstrations:
-    """The shipped demonstrations, extended to ``n`` trajectories (if more) by new ones of the
-    shipped expert with its mean action, episode k with env seed ``seed + k``."""
+def mean_action_demos(task: str, shipped: Demonstrations, n: int, seed: int) -> Demonstrations:
+    """``task``'s ``shipped`` demonstrations, extended to ``n`` trajectories (if more) by new
+    ones of the shipped expert with its mean action, episode k with env seed ``seed + k``."""
     spec = env_spec(task)
-    shipped = load_demos(shipped_demos_path(task), spec)
     if n <= shipped.n_trajectories:
         return shipped
     extra = Demonstrations.from_policy(shipped_expert(task), spec, n - shipped.n_trajectories,
@@ -207,9 +206,7 @@ def main(argv=None) -> None:
     try:
         ns = [int(x) for x in a.demos.split(",")]
         seeds = [int(x) for x in a.seeds.split(",")]
-        for task in tasks:
-            env_spec(task)
-            expert_std(task)
+        stds = {task: expert_std(task) for task in tasks}  # also names an unknown task
     except ValueError as e:
         raise SystemExit(f"error: {e}") from None
     if not tasks or min(ns) < 1 or min(seeds) < 0:
@@ -236,15 +233,15 @@ def main(argv=None) -> None:
     if command not in commands:
         commands.append(command)
     for task in tasks:
-        shipped = mean_action_demos(task, max(ns), a.extra_seed)
-        std = expert_std(task)
-        sets = {"mean": shipped, "noisy": noisy_labels(shipped, std, env_spec(task),
-                                                      a.sampled_seed)}
+        shipped = load_demos(shipped_demos_path(task), env_spec(task))
+        mean_set = mean_action_demos(task, shipped, max(ns), a.extra_seed)
+        std = stds[task]
+        sets = {"mean": mean_set, "noisy": noisy_labels(mean_set, std, env_spec(task),
+                                                       a.sampled_seed)}
         todo = [(pr, ac, n, s) for ac in ACTIONS for pr in PROTOCOLS for n in ns for s in seeds
                 if (task, pr, ac, n, s) not in done
-                and n <= (N_SAMPLED if ac == "sampled" else shipped.n_trajectories)]
-        # the shipped demonstrations' mean return, whatever was appended for larger N
-        shipped_return = float(np.mean(load_demos(shipped_demos_path(task), env_spec(task)).returns))
+                and n <= (N_SAMPLED if ac == "sampled" else mean_set.n_trajectories)]
+        shipped_return = float(np.mean(shipped.returns))
         if any(ac == "sampled" for _, ac, _, _ in todo) or task not in sampled_info:
             sets["sampled"] = sampled_demos(task, a.sampled_seed)
             d = sets["sampled"]

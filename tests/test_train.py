@@ -195,12 +195,11 @@ def test_demo_subsample_feeds_the_expert_occupancy_and_bc(tmp_path, demo_files, 
     with pytest.raises(ValueError, match="demo_subsample"):
         train_mod.Trainer(dataclasses.replace(cfg, demo_subsample=0), tmp_path)
 
+
 def test_bc_protocol_gail_runs_fit_bc_validated_once_on_the_kept_pairs(tmp_path, demo_files,
                                                                         monkeypatch):
     """--bc-protocol gail: one iteration of GAIL's protocol (shortened here) on the subsampled
     pairs, its split and kept snapshot in the metrics, then the usual evaluation."""
-    import functools
-
     from continuous.bc import fit_bc_validated
     from continuous.demos import subsample_demos
 
@@ -208,8 +207,7 @@ def test_bc_protocol_gail_runs_fit_bc_validated_once_on_the_kept_pairs(tmp_path,
 
     def spy(policy, opt, obs, act, **kw):
         calls.append((np.array(obs), kw))
-        return functools.partial(fit_bc_validated, steps=30, eval_every=10)(policy, opt, obs,
-                                                                              act, **kw)
+        return fit_bc_validated(policy, opt, obs, act, steps=30, eval_every=10, **kw)
 
     monkeypatch.setattr(train_mod, "fit_bc_validated", spy)
     cfg = _tiny("hopper", "bc", demo_files["hopper"], tmp_path, demos=2, demo_subsample=2,
