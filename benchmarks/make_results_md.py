@@ -273,6 +273,9 @@ if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
                "the budgets of the table above):\n")
     out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
 out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
+from benchmarks.results_bc import bc_generalisation_section  # noqa: E402
+
+out.extend(bc_generalisation_section(load("bc_generalisation.json"), f))
 out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 
 # ---------------------------------------------------------------- throughput
