@@ -365,9 +365,9 @@ class FrozenReward:
     WAIL / GAIL training, or a frozen one for re-training a fresh policy on it (``--algo rl``).
 
     ``kind`` is ``"wail"`` (the potential :math:`r_w`), ``"gail"`` (:math:`-\log D =
-    \operatorname{softplus}(-f)`) or ``"survival"`` (1 per real step, 0 in the absorbing state:
+    \operatorname{softplus}(-f)`), ``"survival"`` (1 per real step, 0 in the absorbing state:
     the return is the episode length, the baseline that shows how much of a learned reward
-    is survival). The paper (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential
+    is survival) or ``"env"`` (the environment's reward: :meth:`environment`). The paper (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential
     is a valid reward after training while GAIL's surrogate becomes constant; re-training
     from scratch on each measures that claim.
     """
@@ -409,8 +409,20 @@ class FrozenReward:
         """1 per real step, 0 in the absorbing state."""
         return FrozenReward("survival", None, None, True)
 
+    @staticmethod
+    def environment() -> FrozenReward:
+        """The environment's own reward and a terminal value of 0 (TRPO on the true task: the
+        return a policy step reaches at a given budget, the ceiling of imitation at that
+        budget). Not a function of the features: the trainer reads it from the rollout
+        (``RolloutBatch.rewards``); calling it is an error. ``absorbing`` is ``False``: the
+        MDP's own termination, whatever the run's absorbing setting."""
+        return FrozenReward("env", None, None, False)
+
     def __call__(self, features: torch.Tensor, absorbing: torch.Tensor) -> np.ndarray:
         """Rewards (B,) of feature rows (B, D) with absorbing flags (B,) (no gradient)."""
+        if self.kind == "env":
+            raise ValueError("the environment's reward is not a function of state-action "
+                             "features: read it from the rollout (RolloutBatch.rewards)")
         if self.kind == "survival":
             return (~absorbing).double().numpy()
         with torch.no_grad():

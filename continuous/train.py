@@ -238,7 +238,9 @@ class TrainConfig:
     reward_from: str = ""
     """algo rl: a finished wail/gail RUN_DIR whose final learned reward is frozen and used as
     the reward of a fresh, randomly initialised policy (no reward updates, no demonstrations),
-    or 'survival' (1 per step alive, 0 absorbed)."""
+    'survival' (1 per step alive, 0 absorbed), or 'env' (the environment's own reward with the
+    MDP's termination: TRPO on the true task, what the policy step reaches at the run's budget;
+    the absorbing setting has no effect)."""
     demo_subsample: int = 1
     """Keep every k-th state-action pair of each demonstration, from a random per-trajectory
     offset drawn from seed; a kept pair stands for k real steps in the expert occupancy (the
@@ -345,7 +347,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
     if cfg.algo == "rl":
         if not cfg.reward_from:
             raise ValueError("algo rl needs reward_from (a finished wail/gail run "
-                             "directory, or 'survival')")
+                             "directory, 'survival' or 'env')")
         if cfg.bc_init_epochs:
             raise ValueError("algo rl trains a fresh policy: bc_init_epochs must be 0")
     elif cfg.reward_from:
@@ -472,8 +474,9 @@ class Trainer:
         self.frozen: FrozenReward | None = None
         if cfg.algo == "rl":
             self.frozen = (FrozenReward.survival() if cfg.reward_from == "survival"
+                           else FrozenReward.environment() if cfg.reward_from == "env"
                            else FrozenReward.from_run(cfg.reward_from))
-            if self.frozen.absorbing != cfg.absorbing:
+            if self.frozen.kind != "env" and self.frozen.absorbing != cfg.absorbing:
                 raise ValueError(f"absorbing={cfg.absorbing} but the reward of "
                                  f"{cfg.reward_from} was learned with absorbing="
                                  f"{self.frozen.absorbing}")
@@ -634,8 +637,13 @@ class Trainer:
         m: dict = {}
         if self.frozen is None:
             m.update(self._reward_step(batch))
-        rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
-                                                  cfg.absorbing)
+        if self.frozen is not None and self.frozen.kind == "env":
+            # the true task: the rollout's own rewards, value 0 after termination
+            rewards = batch.rewards.astype(np.float64)
+            terminal_values = np.zeros_like(rewards)
+        else:
+            rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
+                                                      cfg.absorbing)
         m["reward/mean"] = float(rewards.mean())
         m["reward/absorbing_value"] = float(terminal_values.flat[0]) if cfg.absorbing else 0.0
         if cfg.entropy_weight > 0:

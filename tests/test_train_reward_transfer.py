@@ -42,9 +42,9 @@ def test_frozen_reward_equals_the_trained_network(wail_run):
     assert fr.kind == "wail" and fr.absorbing
 
 
-@pytest.mark.parametrize("source", ["run", "survival"])
+@pytest.mark.parametrize("source", ["run", "survival", "env"])
 def test_rl_on_frozen_reward_trains_without_reward_updates(wail_run, tmp_path, source):
-    reward_from = str(wail_run) if source == "run" else "survival"
+    reward_from = str(wail_run) if source == "run" else source
     cfg = TrainConfig(algo="rl", reward_from=reward_from, out=str(tmp_path), **TINY)
     tr = Trainer(cfg, tmp_path)
     w0 = [p.clone() for p in tr.frozen.net.parameters()] if tr.frozen.net is not None else []
@@ -57,6 +57,30 @@ def test_rl_on_frozen_reward_trains_without_reward_updates(wail_run, tmp_path, s
     tr.sampler.close()
     res = train(TrainConfig(algo="rl", reward_from=reward_from, out=str(tmp_path / "o"), **TINY))
     assert res["algo"] == "rl" and np.isfinite(res["eval_return_mean"])
+
+
+@pytest.mark.parametrize("absorbing", [True, False])
+def test_env_reward_is_the_rollouts_own_reward(tmp_path, absorbing):
+    """reward_from env: the policy step's rewards are the environment's (route 2: the rollout
+    batch's rewards, captured as the sampler returns them; MountainCar's -1 per step tells them
+    from survival's +1), the terminal value is 0, whatever the absorbing setting."""
+    cfg = TrainConfig(algo="rl", reward_from="env", out=str(tmp_path), absorbing=absorbing,
+                      **{**TINY, "env": "mountaincar"})
+    tr = Trainer(cfg, tmp_path)
+    seen = []
+    collect = tr.sampler.collect
+
+    def spy(*a, **k):
+        seen.append(collect(*a, **k))
+        return seen[-1]
+
+    tr.sampler.collect = spy
+    m = tr.adversarial_iteration()
+    tr.sampler.close()
+    assert m["reward/mean"] == pytest.approx(float(np.mean(seen[0].rewards)), abs=0.0)
+    assert m["reward/mean"] == -1.0 and m["reward/absorbing_value"] == 0.0
+    with pytest.raises(ValueError, match="not a function of state-action"):
+        tr.frozen(torch.zeros(1, 3), torch.zeros(1, dtype=torch.bool))
 
 
 def test_survival_reward_is_one_per_real_step():
