@@ -106,3 +106,15 @@ def test_find_runs_keeps_finished_bc_runs_on_the_shipped_demonstrations(tmp_path
     (unfinished / "final_model.pt").unlink()
     assert find_runs(res) == [keep]
     assert find_runs(res, {"walker"}) == []
+
+
+@pytest.mark.parametrize("argv, msg", [
+    (["--tasks", "foo"], "--tasks: unknown env 'foo'"),
+    (["--tasks", ","], "--tasks must name at least one task"),
+    (["--episodes", "0"], "--episodes must be >= 1"),
+])
+def test_cli_bad_arguments_end_in_one_error_line(argv, msg):
+    import benchmarks.bc_generalisation as bg
+
+    with pytest.raises(SystemExit, match=msg):
+        bg.main(argv)
