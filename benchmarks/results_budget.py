@@ -11,14 +11,19 @@ from benchmarks.results_paper import METHOD_NAMES, OurCell, steps_text
 TITLE = "What TRPO itself reaches at our budget: the policy step's ceiling"
 
 
+#: the settings of an algo-rl cell on the environment's reward (the sweep tables the frozen
+#: reward as a column: ``continuous.sweep.DATA_COLUMNS``)
+ENV_REWARD = 'reward_from="env"'
+
+
 def ceiling_cells(cells: list[OurCell]) -> dict[str, OurCell]:
-    """Per task, the algo-rl cell on the true reward (method ``rl``, default settings), pooled
-    over files; ``None`` entries left out."""
+    """Per task, the algo-rl cells on the true reward (settings :data:`ENV_REWARD`), pooled
+    over files."""
     out: dict[str, list[OurCell]] = {}
     for c in cells:
-        if c.method == "rl" and not c.settings:
+        if c.method == "rl" and c.settings == ENV_REWARD:
             out.setdefault(c.task, []).append(c)
-    return {t: OurCell(t, "rl", cs[0].demos, cs[0].demo_subsample, "", ", ".join(sorted(
+    return {t: OurCell(t, "rl", cs[0].demos, cs[0].demo_subsample, ENV_REWARD, ", ".join(sorted(
         {c.source for c in cs})), tuple(x for c in cs for x in c.scores), max(c.steps for c in cs))
         for t, cs in out.items()}
 

@@ -54,7 +54,8 @@ that every node sees at the same path (a shared filesystem), since the runs writ
 started at all.
 
 **Output** (in ``{out}``): ``sweep_results.json`` and ``sweep_results.csv``, one row per grid
-point (:data:`COLUMNS`, then the values of the grid's extra axes), and
+point (:data:`COLUMNS`, then the values of the grid's extra axes and, where a point sets them,
+its :data:`DATA_COLUMNS` -- the demonstration file, the frozen reward -- axis or not), and
 ``sweep_normalized_score.png``: normalised score (expert 1, random 0; paper Fig. 2) against the
 number of demonstrations, one panel per task, one line per algorithm (and extra-axis value), mean
 +- std over seeds. The table and the figure are rewritten after every finished run (a run still to
@@ -104,10 +105,14 @@ RESERVED = {"env": "list the tasks under 'tasks'", "algo": "use 'algos'", "seed"
             "progress": "the sweep shows one progress bar; runs never show theirs"}
 #: Fields that do not change a run's result: left out of the hash and of the config match.
 NOT_COMPARED = ("out", "progress")
-#: Columns of the results table (then the grid's extra axes).
+#: Columns of the results table (then the grid's extra axes and the DATA_COLUMNS set).
 COLUMNS = ("task", "env_id", "algo", "demos", "seed", "demo_subsample", "steps",
            "return_mean", "return_std", "episode_length", "normalized_score", "wall_time_s",
            "status", "error", "run_dir")
+#: settings that change what a run learns from (its demonstrations, a frozen reward): tabled
+#: whenever a point sets them, axis or not, so that no reader of the table takes a run on other
+#: data for one on the shipped demonstrations
+DATA_COLUMNS = ("demo_file", "reward_from")
 
 def _base_type(t):
     """``X`` for ``X | None`` (task-dependent fields default to None: the sweep sets values)."""
@@ -455,7 +460,8 @@ def execute_point(point: GridPoint, run_dir: str | Path) -> dict:
 
 # ---------------------------------------------------------------------------- the table
 def result_row(point: GridPoint, record: dict, out: Path) -> dict:
-    """One table row (:data:`COLUMNS` and the point's extra axes) of a finished record."""
+    """One table row (:data:`COLUMNS`, the point's extra axes and its :data:`DATA_COLUMNS`
+    where set) of a finished record."""
     ov = dict(point.overrides)
     run_dir = out / "runs" / point.name
     row = {"task": short_name(point.env_id), "env_id": point.env_id, "algo": point.algo,
@@ -471,12 +477,18 @@ def result_row(point: GridPoint, record: dict, out: Path) -> dict:
                wall_time_s=res.get("wall_time_s"))
     for k in point.axes:
         row[k] = ov[k]
+    cfg = point.config()
+    for k in DATA_COLUMNS:
+        if getattr(cfg, k):
+            row[k] = getattr(cfg, k)
     return row
 
 
 def write_table(rows: list[dict], axes: tuple[str, ...], out: Path, source: str) -> list[Path]:
     """``sweep_results.json`` and ``sweep_results.csv`` in ``out``."""
-    cols = [*COLUMNS[:6], *[a for a in axes if a not in COLUMNS], *COLUMNS[6:]]
+    extra = [a for a in axes if a not in COLUMNS]
+    extra += [k for k in DATA_COLUMNS if k not in extra and any(r.get(k) for r in rows)]
+    cols = [*COLUMNS[:6], *extra, *COLUMNS[6:]]
     full = [{c: r.get(c) for c in cols} for r in rows]
     doc = {"sweep": source, "n_runs": len(rows),
            "n_ok": sum(r["status"] == "ok" for r in rows),

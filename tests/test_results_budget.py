@@ -14,7 +14,10 @@ def _cell(method, demos, scores, steps=1_000_000, k=20, settings="", src="a.json
     return OurCell(task, method, demos, k, settings, src, tuple(scores), steps)
 
 
-CELLS = [_cell("rl", 1, (0.3, 0.5), src="rl.json"), _cell("rl", 1, (0.4,), src="rl2.json"),
+ENV = 'reward_from="env"'
+CELLS = [_cell("rl", 1, (0.3, 0.5), settings=ENV, src="rl.json"),
+         _cell("rl", 1, (0.4,), settings=ENV, src="rl2.json"),
+         _cell("rl", 1, (0.99,), settings='reward_from="runs/x"'),  # a learned reward: not it
          _cell("wail", 1, (0.1, 0.2)), _cell("wail", 25, (0.25, 0.35)),
          _cell("gail", 4, (0.2,)), _cell("bc", 1, (0.0,), steps=0),
          _cell("wail", 1, (0.456,), settings="epsilon=0.1"),  # an ablation: not shown

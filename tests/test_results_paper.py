@@ -291,3 +291,16 @@ def test_bc_protocol_section_lists_agreement_at_non_adjacent_n(tmp_path):
     text = "\n".join(rp.bc_protocol_section(doc, tmp_path, f))
     assert (f"GAIL's BC, mean actions is within {rp.AGREE_TOL} of the paper at N = {ns[0]}, {ns[2]} "
             f"(largest distance {f(0.05)}); not at N = {ns[1]} (0.900 against {f(paper[ns[1]])}).") in text
+
+
+def test_a_sweep_row_on_other_demonstrations_is_not_a_default_cell():
+    # continuous.sweep tables demo_file / reward_from whenever set (DATA_COLUMNS)
+    from continuous.sweep import COLUMNS
+
+    cols = [*COLUMNS[:6], "demo_file", *COLUMNS[6:]]
+    base = dict.fromkeys(cols)
+    doc = {"sweep": "s.toml", "columns": cols, "rows": [
+        {**base, "task": "hopper", "algo": "bc", "demos": 1, "seed": 0, "demo_subsample": 1,
+         "steps": 0, "normalized_score": 0.5, "status": "ok", "demo_file": "x/demos.npz"}]}
+    (row,) = rp.read_runs(doc)
+    assert row["settings"] == 'demo_file="x/demos.npz"'

@@ -305,6 +305,25 @@ def test_only_tasks_runs_part_of_the_grid_and_tabulates_all(local_ray, tmp_path,
         assert e.value.code == 2 and msg in capsys.readouterr().err
 
 
+def test_the_table_names_a_runs_demonstrations_and_frozen_reward_axis_or_not(tmp_path):
+    """A fixed demo_file / reward_from (not an axis) still gets its column, so a reader of the
+    table (benchmarks.results_paper) cannot take those runs for runs on the shipped demos."""
+    s = parse_sweep({"tasks": ["cartpole"], "algos": ["bc", "rl"], "demo_file": "x/demos.npz",
+                     "per_task": {}})
+    ok = {"status": "ok", "results": {"steps": 0, "normalized_score": 0.5}}
+    rows = [sw.result_row(p, ok, tmp_path) for p in s.points if p.algo == "bc"]
+    sw.write_table(rows, s.axes, tmp_path, "s.toml")
+    doc = json.loads((tmp_path / "sweep_results.json").read_text())
+    assert s.axes == () and "demo_file" in doc["columns"] and "reward_from" not in doc["columns"]
+    assert doc["rows"][0]["demo_file"] == "x/demos.npz"
+    rl = parse_sweep({"tasks": ["cartpole"], "algos": ["rl"], "reward_from": "env"}).points[0]
+    assert sw.result_row(rl, ok, tmp_path)["reward_from"] == "env"
+    plain = parse_sweep({"tasks": ["cartpole"], "algos": ["bc"]}).points[0]
+    sw.write_table([sw.result_row(plain, ok, tmp_path)], (), tmp_path, "s.toml")
+    doc = json.loads((tmp_path / "sweep_results.json").read_text())
+    assert doc["columns"] == list(sw.COLUMNS)  # a grid on the shipped demos: as before
+
+
 def test_grid_point_cli_args_reproduce_the_config():
     """The command recorded in config.json gives the same TrainConfig through the CLI parser."""
     import argparse
