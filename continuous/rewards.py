@@ -367,9 +367,10 @@ class FrozenReward:
     ``kind`` is ``"wail"`` (the potential :math:`r_w`), ``"gail"`` (:math:`-\log D =
     \operatorname{softplus}(-f)`), ``"survival"`` (1 per real step, 0 in the absorbing state:
     the return is the episode length, the baseline that shows how much of a learned reward
-    is survival) or ``"env"`` (the environment's reward: :meth:`environment`). The paper (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential
-    is a valid reward after training while GAIL's surrogate becomes constant; re-training
-    from scratch on each measures that claim.
+    is survival) or ``"env"`` (the environment's reward: :meth:`environment`). The paper
+    (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential is a valid reward after
+    training while GAIL's surrogate becomes constant; re-training from scratch on each
+    measures that claim.
     """
 
     kind: str
