@@ -309,7 +309,9 @@ SURFACE_TITLE = "Reward surfaces (the paper's Fig. 3 method)"
 
 #: The reward-surface files the page quotes, in order (``python -m continuous.plot
 #: reward-surface RUN_DIR... --json benchmarks/results/NAME``).
-SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.json")
+SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.json",
+                 "reward_surface_hopper_k20_seeds12.json", "reward_surface_walker_k20.json",
+                 "reward_surface_walker_k20_seeds12.json")
 
 
 def _surface_heading(d: dict) -> str:
@@ -317,25 +319,39 @@ def _surface_heading(d: dict) -> str:
     envs = ", ".join(sorted({r["env_id"] for r in runs}))
     ns = ", ".join(str(n) for n in sorted({r["demos"] for r in runs}))
     pairs = "; ".join(_pairs(k) for k in sorted({r.get("demo_subsample", 1) for r in runs}))
-    return f"### {envs}, N = {ns}, {pairs}"
+    seeds = sorted({r.get("seed", 0) for r in runs})
+    return (f"### {envs}, N = {ns}, {pairs}, run seed{'s' if len(seeds) > 1 else ''} "
+            + ", ".join(map(str, seeds)))
 
 
 def surface_comparison(runs: list[dict], f) -> list[str]:
-    """Per (task, N, pairs): WAIL's and GAIL's Lipschitz p95 on the picture's [0, 1] scale and
-    which surface is the smoother by that number (the paper's claim: WAIL's)."""
-    groups: dict[tuple, dict[str, dict]] = {}
+    """Per (task, N, pairs): WAIL's and GAIL's Lipschitz p95 on the picture's [0, 1] scale,
+    paired by run seed, and which surface is the smoother by that number (the paper's claim:
+    WAIL's); with several seeds, their means, the per-seed values and in how many seeds WAIL's
+    is the smoother. A seed with only one of the two methods is left out."""
+    groups: dict[tuple, dict[int, dict[str, dict]]] = {}
     for r in runs:
         key = (r["env_id"], r["demos"], r.get("demo_subsample", 1))
-        groups.setdefault(key, {})[r["algo"]] = r
+        groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = r
     out = []
-    for (env, n, k), by in sorted(groups.items()):
-        if not {"wail", "gail"} <= by.keys():
+    for (env, n, k), by_seed in sorted(groups.items()):
+        pairs = [(s, by["wail"]["lipschitz_scaled"]["p95"], by["gail"]["lipschitz_scaled"]["p95"])
+                 for s, by in sorted(by_seed.items()) if {"wail", "gail"} <= by.keys()]
+        if not pairs:
             continue
-        w, g = (by[a]["lipschitz_scaled"]["p95"] for a in ("wail", "gail"))
-        verdict = ("WAIL's surface is the smoother" if w < g else
-                   "GAIL's surface is the smoother" if g < w else "equal")
-        out.append(f"{env}, N = {n}, {_pairs(k)}: p95 on the [0, 1] scale WAIL {f(w)}, "
-                   f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w) if w else '—'})")
+        if len(pairs) == 1:
+            _, w, g = pairs[0]
+            verdict = ("WAIL's surface is the smoother" if w < g else
+                       "GAIL's surface is the smoother" if g < w else "equal")
+            out.append(f"{env}, N = {n}, {_pairs(k)}: p95 on the [0, 1] scale WAIL {f(w)}, "
+                       f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w) if w else '—'})")
+            continue
+        ws, gs = [w for _, w, _ in pairs], [g for _, _, g in pairs]
+        wins = sum(w < g for _, w, g in pairs)
+        out.append(f"{env}, N = {n}, {_pairs(k)}, {len(pairs)} seeds: p95 on the [0, 1] scale "
+                   f"WAIL {f(statistics.fmean(ws))} ({', '.join(f(w) for w in ws)}), GAIL "
+                   f"{f(statistics.fmean(gs))} ({', '.join(f(g) for g in gs)}); WAIL's surface is "
+                   f"the smoother in {wins} of {len(pairs)} seeds")
     return out
 
 
@@ -390,7 +406,7 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
     comp = surface_comparison(runs, f)
     if comp:
         out.append("**Smoothness, computed** (the Lipschitz p95 of each WAIL / GAIL pair of the "
-                   "same task, N and pairs; one run each, so no spread over seeds): " + "; ".join(comp)
+                   "same task, N, pairs and seed, over every board above): " + "; ".join(comp)
                    + ".\n")
     wail = [r for r in runs if r["algo"] == "wail"]
     over = [r for r in wail if r["lipschitz"]["max"] > 1.0]
@@ -414,7 +430,8 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
     if missing:
         out.append("**Not drawn yet.** " + "; ".join(missing) + ". The surfaces above are of "
                    + ", ".join(sorted(envs)) + " (N = " + ", ".join(map(str, sorted(ns)))
-                   + "), seed 0 of the runs named in each table.\n")
+                   + "; run seeds " + ", ".join(map(str, sorted({r.get("seed", 0) for r in runs})))
+                   + ", as named in each table).\n")
     return out
 
 

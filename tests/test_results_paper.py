@@ -145,6 +145,19 @@ def test_surface_comparison_names_the_smoother_reward_per_task_and_n():
     assert "N = 25," in lines[1] and "GAIL's surface is the smoother" in lines[1]
 
 
+def test_surface_comparison_pairs_the_methods_by_seed():
+    def run(algo, seed, p95):
+        return {"algo": algo, "demos": 1, "env_id": "Walker2d-v5", "demo_subsample": 20,
+                "seed": seed, "lipschitz_scaled": {"p95": p95}}
+    (line,) = rp.surface_comparison([run("wail", 0, 0.1), run("gail", 0, 0.3),
+                                     run("wail", 1, 0.5), run("gail", 1, 0.2),
+                                     run("wail", 2, 0.2), run("gail", 2, 0.4),
+                                     run("wail", 3, 0.0)], f)  # seed 3 has no GAIL: left out
+    assert "3 seeds" in line and "smoother in 2 of 3 seeds" in line
+    assert f"WAIL {f((0.1 + 0.5 + 0.2) / 3)} ({f(0.1)}, {f(0.5)}, {f(0.2)})" in line
+    assert f"GAIL {f(0.3)} ({f(0.3)}, {f(0.2)}, {f(0.4)})" in line
+
+
 def test_figure_series_pools_default_cells_by_protocol_and_skips_ablations(tmp_path):
     cell = lambda demos, k, scores, settings="", src="a.json": rp.OurCell(  # noqa: E731
         "hopper", "wail", demos, k, settings, src, tuple(scores), 1000)
