@@ -1,9 +1,9 @@
 r"""BC's generalisation error on the expert's states (issue 12): why BC's score rises with N on
-Hopper and Walker2d and stays at ≈ 0 on HalfCheetah.
+Hopper and Walker2d and stays at ≈ 0 on HalfCheetah with the paper's protocol.
 
-With the paper's protocol (every 20th pair) our BC reaches 0.92 on Hopper with 25
-demonstrations and 0.016 on HalfCheetah (``reduced.json``), although both fit their training
-pairs almost exactly. This benchmark measures, for every committed finished BC run of a
+With every 20th pair our BC reaches 0.92 on Hopper with 25 demonstrations and 0.016 on
+HalfCheetah (``reduced.json``; with all pairs, ``issue12_bc_all_pairs.json``, HalfCheetah's
+rises to 0.66 at N = 25), although every run fits its training pairs almost exactly. This benchmark measures, for every committed finished BC run of a
 continuous-action task trained on the shipped demonstrations, how well the fitted policy's mean
 action :math:`\mu_\theta` predicts the expert's :math:`a_E` on states it was *not* trained on,
 as the fraction of the expert's action variance it leaves unexplained,

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from benchmarks.results_paper import _pairs
 
-TITLE = ("Why BC's score rises with N on Hopper and Walker2d and not on HalfCheetah: its error "
-         "off the kept pairs")
+TITLE = ("Why BC needs far more pairs on HalfCheetah than on Hopper and Walker2d: its error off "
+         "the kept pairs")
 TASK_NAMES = {"hopper": "Hopper", "walker": "Walker2d", "halfcheetah": "HalfCheetah",
               "ant": "Ant", "humanoid": "Humanoid"}
 
@@ -99,7 +99,11 @@ def _reading(doc: dict, f) -> list[str]:
                     + (f"; per task {'; '.join(per)}" if per else "") + ".")
     k1 = sorted((t, n) for (t, k, n) in cells if k == 1)
     if k1:
-        text.append("With all pairs (k = 1): " + "; ".join(
-            f"{_name(t)} N = {n}: score {f(cells[(t, 1, n)]['normalized_score'])}, own-states error "
-            f"{f(cells[(t, 1, n)]['errors']['on_policy'])}" for t, n in k1) + ".")
+        def k1_cell(t, n):
+            c = cells[(t, 1, n)]
+            other = c["errors"]["held_out_other"]
+            return (f"{_name(t)} N = {n}: score {f(c['normalized_score'])}, "
+                    + ("" if other is None else f"other-trajectory error {f(other)}, ")
+                    + f"own-states error {f(c['errors']['on_policy'])}")
+        text.append("With all pairs (k = 1): " + "; ".join(k1_cell(t, n) for t, n in k1) + ".")
     return ["\n" + " ".join(text) + "\n"] if text else []

@@ -50,7 +50,8 @@ def test_the_reading_is_computed_from_the_file():
     assert (f"HalfCheetah's error at N = 25 ({f(0.09)}) is nearest to Hopper at N = 25 "
             f"({f(0.005)}, score {f(statistics.fmean([0.9, 0.95, 0.8]))})") in text
     assert f"{f(-0.8123)} over all 9 runs" in text and "Hopper -0.500 (3 runs)" in text
-    assert f"HalfCheetah N = 1: score {f(0.02)}, own-states error {f(2.0)}" in text
+    assert (f"HalfCheetah N = 1: score {f(0.02)}, other-trajectory error {f(0.4)}, own-states "
+            f"error {f(2.0)}") in text
 
 
 def test_no_file_no_section():
