@@ -275,7 +275,7 @@ if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
 from benchmarks.results_budget import budget_ceiling_section  # noqa: E402
 from benchmarks.results_paper import collect as collect_cells  # noqa: E402
 
-out.extend(budget_ceiling_section(collect_cells(RES), f))
+out.extend(budget_ceiling_section(collect_cells(RES), f, RES))
 out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
 from benchmarks.results_bc import bc_generalisation_section  # noqa: E402
 

@@ -5,6 +5,10 @@ the paper's WAIL at its own."""
 
 from __future__ import annotations
 
+import json
+import statistics
+from pathlib import Path
+
 import benchmarks.paper_values as pv
 from benchmarks.results_paper import METHOD_NAMES, OurCell, steps_text
 
@@ -28,7 +32,49 @@ def ceiling_cells(cells: list[OurCell]) -> dict[str, OurCell]:
         for t, cs in out.items()}
 
 
-def budget_ceiling_section(cells: list[OurCell], f) -> list[str]:
+def late_gain(metrics: list[dict], expert: float, random: float, frac: float = 0.25) -> float | None:
+    r"""How much a run's training return still rose over the last ``frac`` of its steps:
+    :math:`(\bar R_\text{end} - \bar R_\text{before}) / (R_E - R_\text{rand})`, with
+    :math:`\bar R` the mean of ``train/episode_return`` (the stochastic policy's true return,
+    mean of its last 20 episodes) over the iterations in the last 5 % of the steps and over those
+    in the 5 % before the last ``frac``. ``metrics``: the rows of a run's ``metrics.jsonl``;
+    ``None`` if either window is empty."""
+    rows = [(r["steps"], r["train/episode_return"]) for r in metrics
+            if r.get("train/episode_return") is not None]
+    if not rows:
+        return None
+    total = rows[-1][0]
+
+    def window(hi):
+        v = [x for st, x in rows if hi - 0.05 * total < st <= hi]
+        return statistics.fmean(v) if v else None
+    end, before = window(total), window((1.0 - frac) * total)
+    if end is None or before is None:
+        return None
+    return (end - before) / (expert - random)
+
+
+def late_gains(res_dir: Path, task: str) -> dict[tuple[str, int, int], list[float]]:
+    """:func:`late_gain` of every committed finished run of ``task`` under ``res_dir`` (``*_runs``
+    directories with ``metrics.jsonl`` and ``results.json``; the normalisation of its
+    ``results.json``), by (algo, N, k)."""
+    out: dict[tuple[str, int, int], list[float]] = {}
+    for p in sorted(res_dir.glob("*_runs/*/results.json")):
+        res = json.loads(p.read_text())
+        cfg = json.loads((p.parent / "config.json").read_text())["config"]
+        if cfg.get("env") != task or res.get("algo") == "bc" or cfg.get("demo_file"):
+            continue
+        ref = res.get("reference") or {}
+        if ref.get("expert") is None or ref.get("random") is None:
+            continue
+        g = late_gain([json.loads(ln) for ln in (p.parent / "metrics.jsonl").read_text().splitlines()
+                       if ln.strip()], ref["expert"], ref["random"])
+        if g is not None:
+            out.setdefault((res["algo"], cfg["demos"], cfg.get("demo_subsample", 1)), []).append(g)
+    return out
+
+
+def budget_ceiling_section(cells: list[OurCell], f, res_dir: Path | None = None) -> list[str]:
     """The subsection: per task with a ceiling run, TRPO on the true reward against our
     imitation cells of the same step budget (default settings; every N) and the paper's WAIL."""
     ceil = ceiling_cells(cells)
@@ -39,9 +85,13 @@ def budget_ceiling_section(cells: list[OurCell], f) -> list[str]:
            "environment's own reward (`continuous.train --algo rl --reward-from env`: every TRPO setting "
            "of the imitation runs, a random initial policy, no demonstrations) for the imitation runs' "
            "step budget. Its score, on the same normalised scale, is what our policy step reaches on the "
-           "true task in that many steps; an imitation run can beat it only through its BC "
-           "initialisation. Mean ± std over seeds; imitation cells with default settings, "
-           "N (pairs kept per trajectory) as in the tables above.\n",
+           "true task in that many steps from scratch; an imitation run can exceed it (it starts from "
+           "BC, and its learned reward can be easier to climb than the true one). Mean ± std over "
+           "seeds; imitation cells with default settings, N (pairs kept per trajectory) as in the "
+           "tables above. *Late gain*: how much the training return (the stochastic policy's true "
+           "return) still rose over the last quarter of the budget, normalised (`late_gain`: the "
+           "last 5 % of the steps against the 5 % before the last quarter), mean over seeds — "
+           "clearly above 0 means the run was still improving when the budget ended.\n",
            "| task | steps | TRPO on the true reward | method | ours at the same budget: N = score | "
            "paper (its steps) |",
            "|---|---|---|---|---|---|"]
@@ -69,6 +119,15 @@ def budget_ceiling_section(cells: list[OurCell], f) -> list[str]:
             first = False
         adv = [x for x in cells if x.task == task and x.method in ("wail", "gail")
                and not x.settings and x.steps == c.steps]
+        if res_dir is not None:
+            gains = late_gains(res_dir, task)
+            if gains:
+                text.append(f"{task}, late gain: " + "; ".join(
+                    f"{'TRPO on the true reward' if a == 'rl' else METHOD_NAMES.get(a, a)}"
+                    + ("" if a == "rl" else f" N = {n}" + ("" if k == 1 else f" (k = {k})"))
+                    + f" {f(statistics.fmean(v))} ({len(v)})"
+                    for (a, n, k), v in sorted(gains.items(), key=lambda kv: (kv[0][0] != "rl", kv[0])))
+                    + ".")
         if adv:
             best = max(adv, key=lambda x: x.mean)
             text.append(f"{task}: TRPO on the true reward reaches {f(c.mean)} in "

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import statistics
 
+import pytest
+
 import benchmarks.paper_values as pv
 from benchmarks.make_results_md import f
 from benchmarks.results_budget import budget_ceiling_section, ceiling_cells
@@ -42,3 +44,32 @@ def test_the_section_compares_the_same_budget_only():
 
 def test_no_ceiling_run_no_section():
     assert budget_ceiling_section([c for c in CELLS if c.method != "rl"], f) == []
+
+
+def test_late_gain_is_the_normalised_rise_over_the_last_quarter():
+    from benchmarks.results_budget import late_gain
+
+    # training return = steps / 10 at steps 10, 20, ..., 1000 (expert 100, random 0)
+    rows = [{"steps": s, "train/episode_return": s / 10} for s in range(10, 1001, 10)]
+    end = statistics.fmean(s / 10 for s in range(960, 1001, 10))      # (950, 1000]
+    before = statistics.fmean(s / 10 for s in range(710, 751, 10))    # (700, 750]
+    assert late_gain(rows, 100.0, 0.0) == pytest.approx((end - before) / 100.0)
+    assert late_gain(rows, 200.0, 100.0) == pytest.approx((end - before) / 100.0)
+    flat = [{"steps": s, "train/episode_return": 5.0} for s in range(10, 1001, 10)]
+    assert late_gain(flat, 100.0, 0.0) == 0.0
+    assert late_gain([{"steps": 10, "train/episode_return": None}], 1.0, 0.0) is None
+
+
+def test_the_section_reads_the_late_gain_of_committed_runs(tmp_path):
+    import json
+
+    d = tmp_path / "x_runs" / "halfcheetah__wail__d1__s0"
+    d.mkdir(parents=True)
+    (d / "config.json").write_text(json.dumps({"config": {"env": "halfcheetah", "demos": 1,
+                                                          "demo_subsample": 20}}))
+    (d / "results.json").write_text(json.dumps({"algo": "wail", "reference": {
+        "expert": 100.0, "random": 0.0}}))
+    (d / "metrics.jsonl").write_text("\n".join(json.dumps(
+        {"steps": s, "train/episode_return": s / 10}) for s in range(10, 1001, 10)))
+    text = "\n".join(budget_ceiling_section(CELLS, f, tmp_path))
+    assert f"WAIL N = 1 (k = 20) {f(0.25)} (1)" in text
