@@ -1,5 +1,4 @@
-"""docs/results.md's subsection on the policy step's ceiling at our budget: TRPO on the
-environment's own reward (``continuous.train --algo rl --reward-from env``, the sweep
+"""docs/results.md's subsection on our step budget: TRPO on the environment's own reward (``continuous.train --algo rl --reward-from env``, the sweep
 ``continuous/sweeps/issue12_rl_ceiling.toml``) beside our imitation cells at the same budget and
 the paper's WAIL at its own."""
 
@@ -12,7 +11,7 @@ from pathlib import Path
 import benchmarks.paper_values as pv
 from benchmarks.results_paper import METHOD_NAMES, OurCell, steps_text
 
-TITLE = "What TRPO itself reaches at our budget: the policy step's ceiling"
+TITLE = "What TRPO reaches on the true reward at our budget, and whether the runs were still improving"
 
 
 #: the settings of an algo-rl cell on the environment's reward (the sweep tables the frozen
