@@ -1,6 +1,7 @@
-"""docs/results.md's subsection on our step budget: TRPO on the environment's own reward (``continuous.train --algo rl --reward-from env``, the sweep
+"""docs/results.md's subsection on our step budget: TRPO on the environment's own reward
+(``continuous.train --algo rl --reward-from env``, the sweep
 ``continuous/sweeps/issue12_rl_ceiling.toml``) beside our imitation cells at the same budget and
-the paper's WAIL at its own."""
+the paper's WAIL at its own, and how much every committed run was still improving at its end."""
 
 from __future__ import annotations
 
