@@ -665,6 +665,18 @@ def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> li
                     f"{f(sd['mean_actions_return_mean'], 1)}): with sampled actions BC imitates a weaker "
                     f"teacher on shorter trajectories (fewer pairs per N)"
                     + (f"; the expert's σ per action dimension: {noise}." if noise else "."))
+    # runs of continuous.train on the noisy-label file that `--write-demos benchmarks/data`
+    # writes, with every pair (issue12_bc_noisy_all_pairs.toml): do more pairs average the noise?
+    noisy_file = f'demo_file="benchmarks/data/{task}_noisy_labels/demos.npz"'
+    allp = sorted((c for c in collect(res_dir) if c.task == task and c.method == "bc"
+                   and c.demo_subsample == 1 and c.settings == noisy_file), key=lambda c: c.demos)
+    if allp:
+        text.append("With every pair of the same noisy-label trajectories (k = 1, "
+                    + ", ".join(sorted({f"`{c.source}`" for c in allp})) + "), ours: "
+                    + "; ".join(f"N = {c.demos} {f(c.mean)} ± {f(c.std)} ({len(c.scores)})"
+                                + (f" (paper, ~50 pairs: {f(pv.paper_normalized(task, 'bc', c.demos).mean)})"
+                                   if c.demos in pv.paper_demo_counts(task) else "")
+                                for c in allp) + ".")
     kept = []
     for a, name in BC_ACTION_NAMES.items():
         bs = sorted(r["best_step"] for r in doc["runs"] if r["task"] == task

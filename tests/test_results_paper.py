@@ -317,3 +317,21 @@ def test_a_sweep_row_on_other_demonstrations_is_not_a_default_cell():
          "steps": 0, "normalized_score": 0.5, "status": "ok", "demo_file": "x/demos.npz"}]}
     (row,) = rp.read_runs(doc)
     assert row["settings"] == 'demo_file="x/demos.npz"'
+
+
+def test_bc_protocol_section_quotes_the_all_pairs_runs_on_the_noisy_labels(tmp_path):
+    from continuous.sweep import COLUMNS
+
+    cols = [*COLUMNS[:6], "demo_file", *COLUMNS[6:]]
+    rows = [{**dict.fromkeys(cols), "task": "hopper", "algo": "bc", "demos": n, "seed": s,
+             "demo_subsample": 1, "steps": 0, "normalized_score": x, "status": "ok",
+             "demo_file": demo}
+            for demo in ("benchmarks/data/hopper_noisy_labels/demos.npz", "other/demos.npz")
+            for n, xs in ((1, (0.05, 0.03)), (25, (0.8, 0.9))) for s, x in enumerate(xs)]
+    (tmp_path / "noisy.json").write_text(json.dumps({"sweep": "s.toml", "columns": cols,
+                                                     "rows": rows}))
+    text = "\n".join(rp.bc_protocol_section(_bc_doc({("ours", "noisy", 1): [0.0]}), tmp_path, f))
+    p25 = f(pv.paper_normalized("hopper", "bc", 25).mean)
+    assert ("With every pair of the same noisy-label trajectories (k = 1, `noisy.json`), ours: "
+            f"N = 1 {f(0.04)} ± {f(0.01)} (2)") in text
+    assert f"N = 25 {f(0.85)} ± {f(0.05)} (2) (paper, ~50 pairs: {p25})." in text
