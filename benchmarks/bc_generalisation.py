@@ -3,8 +3,9 @@ Hopper and Walker2d and stays at ≈ 0 on HalfCheetah with the paper's protocol.
 
 With every 20th pair our BC reaches 0.92 on Hopper with 25 demonstrations and 0.016 on
 HalfCheetah (``reduced.json``; with all pairs, ``issue12_bc_all_pairs.json``, HalfCheetah's
-rises to 0.66 at N = 25), although every run fits its training pairs almost exactly. This benchmark measures, for every committed finished BC run of a
-continuous-action task trained on the shipped demonstrations, how well the fitted policy's mean
+rises to 0.66 at N = 25), although every run fits its training pairs almost exactly. This
+benchmark measures, for every committed finished BC run of a MuJoCo locomotion task
+(``--tasks``) trained on the shipped demonstrations, how well the fitted policy's mean
 action :math:`\mu_\theta` predicts the expert's :math:`a_E` on states it was *not* trained on,
 as the fraction of the expert's action variance it leaves unexplained,
 
@@ -61,8 +62,8 @@ from continuous.train import TrainConfig
 NAME = "bc_generalisation"
 ROOT = RESULTS_DIR.parent.parent
 #: the default tasks: MuJoCo locomotion, where a BC policy's errors compound along one long
-#: episode (Reacher is left out: its goal is part of the state and changes every episode, so one
-#: demonstration says nothing about another goal's actions and the error sets measure that)
+#: episode (Reacher is left out: its goal is part of the state and changes every episode, so its
+#: held-out errors would measure generalisation to new goals, not compounding)
 LOCOMOTION = ("hopper", "walker", "halfcheetah", "ant", "humanoid")
 #: the committed run directories searched (each ``{config,results}.json`` + ``final_model.pt``)
 RUN_GLOBS = ("*_runs/*/results.json", "*_runs/*/runs/*/results.json")

@@ -3,16 +3,16 @@ benchmarks.bc_generalisation``): the table per task and N and the computed readi
 
 from __future__ import annotations
 
+import benchmarks.paper_values as pv
 from benchmarks.results_paper import _pairs
 
 TITLE = ("Why BC needs far more pairs on HalfCheetah than on Hopper and Walker2d: its error off "
          "the kept pairs")
-TASK_NAMES = {"hopper": "Hopper", "walker": "Walker2d", "halfcheetah": "HalfCheetah",
-              "ant": "Ant", "humanoid": "Humanoid"}
 
 
 def _name(task: str) -> str:
-    return TASK_NAMES.get(task, task)
+    """The task's name as the paper's tables write it (``walker`` -> ``Walker2d``)."""
+    return pv.PAPER_ENV_IDS[task].split("-")[0] if task in pv.PAPER_ENV_IDS else task
 
 
 def _e(x, f) -> str:
