@@ -54,12 +54,15 @@ def late_gain(metrics: list[dict], expert: float, random: float, frac: float = 0
     return (end - before) / (expert - random)
 
 
-def late_gains(res_dir: Path, task: str) -> dict[tuple[str, int, int], list[float]]:
-    """:func:`late_gain` of every committed finished run of ``task`` under ``res_dir`` (``*_runs``
-    directories with ``metrics.jsonl`` and ``results.json``; the normalisation of its
-    ``results.json``), by (algo, N, k)."""
+def late_gains(res_dir: Path, task: str, sources: set[str]) -> dict[tuple[str, int, int],
+                                                                    list[float]]:
+    """:func:`late_gain` of every committed finished run of ``task`` from the result files
+    ``sources`` (``X.json``: its runs in ``res_dir/X_runs/``, each with ``metrics.jsonl`` and the
+    normalisation of its ``results.json``), by (algo, N, k); BC runs (no training return) and
+    runs on other demonstrations are left out."""
     out: dict[tuple[str, int, int], list[float]] = {}
-    for p in sorted(res_dir.glob("*_runs/*/results.json")):
+    paths = sorted(p for src in sources for p in res_dir.glob(f"{Path(src).stem}_runs/*/results.json"))
+    for p in paths:
         res = json.loads(p.read_text())
         cfg = json.loads((p.parent / "config.json").read_text())["config"]
         if cfg.get("env") != task or res.get("algo") == "bc" or cfg.get("demo_file"):
@@ -120,7 +123,8 @@ def budget_ceiling_section(cells: list[OurCell], f, res_dir: Path | None = None)
         adv = [x for x in cells if x.task == task and x.method in ("wail", "gail")
                and not x.settings and x.steps == c.steps]
         if res_dir is not None:
-            gains = late_gains(res_dir, task)
+            # the runs of the cells in the table: the reference's files and the imitation cells'
+            gains = late_gains(res_dir, task, {*c.source.split(", "), *(x.source for x in adv)})
             if gains:
                 text.append(f"{task}, late gain: " + "; ".join(
                     f"{'TRPO on the true reward' if a == 'rl' else METHOD_NAMES.get(a, a)}"
@@ -133,7 +137,7 @@ def budget_ceiling_section(cells: list[OurCell], f, res_dir: Path | None = None)
             text.append(f"{task}: TRPO on the true reward reaches {f(c.mean)} in "
                         f"{steps_text(c.steps)} steps; the best imitation cell at that budget "
                         f"({METHOD_NAMES[best.method]}, N = {best.demos}) {f(best.mean)}, "
-                        f"{f(best.mean / c.mean, 2) if c.mean > 0 else '—'} of it; the paper's "
+                        f"{f(best.mean / c.mean, 2) + ' times that' if c.mean > 0 else '—'}; the paper's "
                         f"WAIL ranges {f(min(pv.paper_normalized(task, 'wail', d).mean for d in pv.paper_demo_counts(task)))}"
                         f"–{f(max(pv.paper_normalized(task, 'wail', d).mean for d in pv.paper_demo_counts(task)))} "
                         f"at {steps_text(pv.paper_budget(task, 'wail'))}.")

@@ -39,7 +39,7 @@ def test_the_section_compares_the_same_budget_only():
     assert "0.456" not in wail and "10 (k = 20)" not in wail
     assert f"1: {f(pv.paper_normalized('halfcheetah', 'wail', 1).mean)}" in wail
     # the best imitation cell (WAIL N = 25, 0.30) as a fraction of the ceiling (0.40)
-    assert f"(WAIL, N = 25) {f(0.3)}, {f(0.75, 2)} of it" in text
+    assert f"(WAIL, N = 25) {f(0.3)}, {f(0.75, 2)} times that" in text
 
 
 def test_no_ceiling_run_no_section():
@@ -63,7 +63,7 @@ def test_late_gain_is_the_normalised_rise_over_the_last_quarter():
 def test_the_section_reads_the_late_gain_of_committed_runs(tmp_path):
     import json
 
-    d = tmp_path / "x_runs" / "halfcheetah__wail__d1__s0"
+    d = tmp_path / "a_runs" / "halfcheetah__wail__d1__s0"  # the runs of CELLS' a.json
     d.mkdir(parents=True)
     (d / "config.json").write_text(json.dumps({"config": {"env": "halfcheetah", "demos": 1,
                                                           "demo_subsample": 20}}))
@@ -73,3 +73,5 @@ def test_the_section_reads_the_late_gain_of_committed_runs(tmp_path):
         {"steps": s, "train/episode_return": s / 10}) for s in range(10, 1001, 10)))
     text = "\n".join(budget_ceiling_section(CELLS, f, tmp_path))
     assert f"WAIL N = 1 (k = 20) {f(0.25)} (1)" in text
+    (tmp_path / "a_runs").rename(tmp_path / "z_runs")  # a file no cell of the table comes from
+    assert "late gain" not in "\n".join(budget_ceiling_section(CELLS, f, tmp_path))
