@@ -413,8 +413,8 @@ class FrozenReward:
     @staticmethod
     def environment() -> FrozenReward:
         """The environment's own reward and a terminal value of 0 (TRPO on the true task: the
-        return a policy step reaches at a given budget, the ceiling of imitation at that
-        budget). Not a function of the features: the trainer reads it from the rollout
+        return the policy step reaches from scratch at a given budget, the reference for
+        imitation runs of that budget). Not a function of the features: the trainer reads it from the rollout
         (``RolloutBatch.rewards``); calling it is an error. ``absorbing`` is ``False``: the
         MDP's own termination, whatever the run's absorbing setting."""
         return FrozenReward("env", None, None, False)
