@@ -272,10 +272,10 @@ if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
                "~50 pairs per trajectory, hollow all pairs; each side on its own normalised scale, ours at "
                "the budgets of the table above):\n")
     out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
-from benchmarks.results_budget import budget_ceiling_section  # noqa: E402
+from benchmarks.results_budget import budget_section  # noqa: E402
 from benchmarks.results_paper import collect as collect_cells  # noqa: E402
 
-out.extend(budget_ceiling_section(collect_cells(RES), f, RES))
+out.extend(budget_section(collect_cells(RES), f, RES))
 out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
 from benchmarks.results_bc import bc_generalisation_section  # noqa: E402
 

@@ -20,7 +20,7 @@ TITLE = "What TRPO reaches on the true reward at our budget, and whether the run
 ENV_REWARD = 'reward_from="env"'
 
 
-def ceiling_cells(cells: list[OurCell]) -> dict[str, OurCell]:
+def rl_reference_cells(cells: list[OurCell]) -> dict[str, OurCell]:
     """Per task, the algo-rl cells on the true reward (settings :data:`ENV_REWARD`), pooled
     over files."""
     out: dict[str, list[OurCell]] = {}
@@ -77,11 +77,11 @@ def late_gains(res_dir: Path, task: str, sources: set[str]) -> dict[tuple[str, i
     return out
 
 
-def budget_ceiling_section(cells: list[OurCell], f, res_dir: Path | None = None) -> list[str]:
-    """The subsection: per task with a ceiling run, TRPO on the true reward against our
+def budget_section(cells: list[OurCell], f, res_dir: Path | None = None) -> list[str]:
+    """The subsection: per task with an RL reference run, TRPO on the true reward against our
     imitation cells of the same step budget (default settings; every N) and the paper's WAIL."""
-    ceil = ceiling_cells(cells)
-    if not ceil:
+    ref = rl_reference_cells(cells)
+    if not ref:
         return []
     out = [f"\n### {TITLE}\n",
            "`python -m continuous.sweep continuous/sweeps/issue12_rl_ceiling.toml` trains TRPO on the "
@@ -100,9 +100,9 @@ def budget_ceiling_section(cells: list[OurCell], f, res_dir: Path | None = None)
            "|---|---|---|---|---|---|"]
     text = []
     for task in pv.TASKS:
-        if task not in ceil:
+        if task not in ref:
             continue
-        c = ceil[task]
+        c = ref[task]
         first = True
         for m in ("wail", "gail", "bc"):
             ours = sorted((x for x in cells if x.task == task and x.method == m

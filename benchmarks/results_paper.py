@@ -457,7 +457,7 @@ def figure_series(cells: list[OurCell]) -> dict[str, list[dict]]:
             series.append({"side": "paper", "method": m, "demo_subsample": None,
                            "points": [(d, s.mean, s.std, None) for d, s in pts]})
         ours: dict[tuple, list] = {}
-        for c in cells:  # the paper's methods only (not e.g. algo rl's budget ceiling)
+        for c in cells:  # the paper's methods only (not e.g. algo rl's reference runs)
             if c.task == task and not c.settings and c.method in pv.paper_methods(task):
                 ours.setdefault((c.method, c.demo_subsample), []).append(c)
         for (m, k), cs in sorted(ours.items()):

@@ -1,4 +1,4 @@
-"""``benchmarks.results_budget``: the policy step's ceiling subsection, from synthetic cells."""
+"""``benchmarks.results_budget``: the step-budget subsection (TRPO on the true reward beside the imitation cells), from synthetic cells."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import pytest
 
 import benchmarks.paper_values as pv
 from benchmarks.make_results_md import f
-from benchmarks.results_budget import budget_ceiling_section, ceiling_cells
+from benchmarks.results_budget import budget_section, rl_reference_cells
 from benchmarks.results_paper import OurCell
 
 
@@ -26,24 +26,24 @@ CELLS = [_cell("rl", 1, (0.3, 0.5), settings=ENV, src="rl.json"),
          _cell("wail", 10, (0.8,), steps=2_000_000)]  # another budget: not shown
 
 
-def test_ceiling_pools_the_rl_cells_of_a_task():
-    c = ceiling_cells(CELLS)["halfcheetah"]
+def test_the_rl_reference_pools_the_rl_cells_of_a_task():
+    c = rl_reference_cells(CELLS)["halfcheetah"]
     assert sorted(c.scores) == [0.3, 0.4, 0.5] and c.source == "rl.json, rl2.json"
 
 
 def test_the_section_compares_the_same_budget_only():
-    text = "\n".join(budget_ceiling_section(CELLS, f))
+    text = "\n".join(budget_section(CELLS, f))
     assert f"{f(0.4)} ± {f(statistics.pstdev([0.3, 0.5, 0.4]))} (3)" in text
     wail = next(ln for ln in text.splitlines() if "| WAIL |" in ln)
     assert f"1 (k = 20): {f(0.15)}, 25 (k = 20): {f(0.3)}" in wail
     assert "0.456" not in wail and "10 (k = 20)" not in wail
     assert f"1: {f(pv.paper_normalized('halfcheetah', 'wail', 1).mean)}" in wail
-    # the best imitation cell (WAIL N = 25, 0.30) as a fraction of the ceiling (0.40)
+    # the best imitation cell (WAIL N = 25, 0.30) as a multiple of the RL reference (0.40)
     assert f"(WAIL, N = 25) {f(0.3)}, {f(0.75, 2)} times that" in text
 
 
-def test_no_ceiling_run_no_section():
-    assert budget_ceiling_section([c for c in CELLS if c.method != "rl"], f) == []
+def test_no_rl_reference_run_no_section():
+    assert budget_section([c for c in CELLS if c.method != "rl"], f) == []
 
 
 def test_late_gain_is_the_normalised_rise_over_the_last_quarter():
@@ -71,7 +71,7 @@ def test_the_section_reads_the_late_gain_of_committed_runs(tmp_path):
         "expert": 100.0, "random": 0.0}}))
     (d / "metrics.jsonl").write_text("\n".join(json.dumps(
         {"steps": s, "train/episode_return": s / 10}) for s in range(10, 1001, 10)))
-    text = "\n".join(budget_ceiling_section(CELLS, f, tmp_path))
+    text = "\n".join(budget_section(CELLS, f, tmp_path))
     assert f"WAIL N = 1 (k = 20) {f(0.25)} (1)" in text
     (tmp_path / "a_runs").rename(tmp_path / "z_runs")  # a file no cell of the table comes from
-    assert "late gain" not in "\n".join(budget_ceiling_section(CELLS, f, tmp_path))
+    assert "late gain" not in "\n".join(budget_section(CELLS, f, tmp_path))
