@@ -53,9 +53,10 @@ import numpy as np
 import torch
 
 from benchmarks._machine import RESULTS_DIR, write_result
+from benchmarks.bc_protocol import shipped_expert
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import EnvSpec, env_spec
-from continuous.networks import load_expert_policy, make_policy
+from continuous.networks import make_policy
 from continuous.rollout import env_action
 from continuous.train import TrainConfig
 
@@ -112,7 +113,7 @@ def find_runs(res_dir: Path, tasks: set[str] | None = None) -> list[Path]:
     """Committed finished BC run directories of continuous-action tasks under ``res_dir``
     trained on the shipped demonstrations (no ``demo_file``), sorted; of several with the same
     (task, N, k, seed) -- a sweep that re-ran another's cell -- the first in that order."""
-    out = []
+    found: dict[Path, tuple] = {}
     for g in RUN_GLOBS:
         for p in res_dir.glob(g):
             d = p.parent
@@ -125,13 +126,11 @@ def find_runs(res_dir: Path, tasks: set[str] | None = None) -> list[Path]:
                 continue
             if env_spec(cfg["env"]).discrete:
                 continue
-            out.append(d)
+            found[d] = (cfg["env"], cfg["demos"], cfg.get("demo_subsample", 1), cfg["seed"])
     seen, kept = set(), []
-    for d in sorted(set(out)):
-        c = json.loads((d / "config.json").read_text())["config"]
-        key = (c["env"], c["demos"], c.get("demo_subsample", 1), c["seed"])
-        if key not in seen:
-            seen.add(key)
+    for d in sorted(found):
+        if found[d] not in seen:
+            seen.add(found[d])
             kept.append(d)
     return kept
 
@@ -245,8 +244,7 @@ def main(argv=None) -> None:
         if task not in shipped_cache:
             spec = env_spec(task)
             shipped = load_demos(shipped_demos_path(task), spec)
-            expert = load_expert_policy(str(shipped_demos_path(task).parent / "expert_policy.pt"),
-                                        spec)
+            expert = shipped_expert(task)
             shipped_cache[task] = (shipped, expert)
             label_check[task] = float(np.abs(
                 mean_action(expert, shipped.observations, spec)

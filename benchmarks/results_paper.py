@@ -587,6 +587,7 @@ def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
            f"policy, Adam lr 1e-3, subsampling offsets, the final evaluation of `continuous.train`. 25 "
            f"demonstrations are shipped: at N = 50 the mean-action set (and with it the noisy-label one) "
            f"appends 25 new mean-action trajectories of the same expert.\n"]
+    ours_cells = collect(res_dir)  # every committed result file, for the all-pairs runs
     for task in sorted({k[0] for k in cells}):
         ns = sorted({k[3] for k in cells if k[0] == task})
         variants = [v for v in BC_VARIANTS if any((task, *v, n) in cells for n in ns)]
@@ -602,11 +603,12 @@ def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
                 row.append(f"{f(statistics.fmean(s))} ± {f(statistics.pstdev(s))} ({len(s)})"
                            if s else "—")
             out.append(f"| {n} | {paper} | " + " | ".join(row) + " |")
-        out.extend(_bc_protocol_reading(doc, task, cells, ns, variants, res_dir, f))
+        out.extend(_bc_protocol_reading(doc, task, cells, ns, variants, res_dir, ours_cells, f))
     return out
 
 
-def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> list[str]:
+def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path,
+                         ours_cells: list[OurCell], f) -> list[str]:
     """The computed sentences under one task's table."""
     text = []
     # the (ours, mean) cells re-run the reduced grid's BC runs: same numbers expected
@@ -668,7 +670,7 @@ def _bc_protocol_reading(doc, task, cells, ns, variants, res_dir: Path, f) -> li
     # runs of continuous.train on the noisy-label file that `--write-demos benchmarks/data`
     # writes, with every pair (issue12_bc_noisy_all_pairs.toml): do more pairs average the noise?
     noisy_file = f'demo_file="benchmarks/data/{task}_noisy_labels/demos.npz"'
-    allp = sorted((c for c in collect(res_dir) if c.task == task and c.method == "bc"
+    allp = sorted((c for c in ours_cells if c.task == task and c.method == "bc"
                    and c.demo_subsample == 1 and c.settings == noisy_file), key=lambda c: c.demos)
     if allp:
         text.append("With every pair of the same noisy-label trajectories (k = 1, "

@@ -338,12 +338,17 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
 
     Returns
     -------
-    rewards : (T, N) :math:`\hat r(s_t, a_t)`.
+    rewards : (T, N) :math:`\hat r(s_t, a_t)`; for :meth:`FrozenReward.environment` the
+        rollout's own rewards ``batch.rewards``.
     terminal_values : (T, N) value after a terminal step: :math:`\hat r(s_\text{abs})/(1-\gamma)`
-        with absorbing states, else 0.
+        with absorbing states, else 0 (always 0 for the environment's reward: the MDP's own
+        termination).
     """
     from continuous.rollout import env_action
 
+    if getattr(reward_fn, "kind", None) == "env":
+        rewards = np.array(batch.rewards, dtype=np.float64)  # a copy, as the learned rewards are
+        return rewards, np.zeros_like(rewards)
     t_, n_ = batch.rewards.shape
     obs = batch.obs.reshape(t_ * n_, spec.obs_dim)
     act = env_action(spec, batch.actions.reshape(t_ * n_, *batch.actions.shape[2:]))
@@ -414,9 +419,10 @@ class FrozenReward:
     def environment() -> FrozenReward:
         """The environment's own reward and a terminal value of 0 (TRPO on the true task: the
         return the policy step reaches from scratch at a given budget, the reference for
-        imitation runs of that budget). Not a function of the features: the trainer reads it from the rollout
-        (``RolloutBatch.rewards``); calling it is an error. ``absorbing`` is ``False``: the
-        MDP's own termination, whatever the run's absorbing setting."""
+        imitation runs of that budget). Not a function of the features: :func:`policy_rewards`
+        reads it from the rollout (``RolloutBatch.rewards``); calling it is an error.
+        ``absorbing`` is ``False``: the MDP's own termination, whatever the run's absorbing
+        setting."""
         return FrozenReward("env", None, None, False)
 
     def __call__(self, features: torch.Tensor, absorbing: torch.Tensor) -> np.ndarray:

@@ -463,10 +463,11 @@ def result_row(point: GridPoint, record: dict, out: Path) -> dict:
     """One table row (:data:`COLUMNS`, the point's extra axes and its :data:`DATA_COLUMNS`
     where set) of a finished record."""
     ov = dict(point.overrides)
+    cfg = point.config()
     run_dir = out / "runs" / point.name
     row = {"task": short_name(point.env_id), "env_id": point.env_id, "algo": point.algo,
            "demos": point.demos, "seed": point.seed,
-           "demo_subsample": point.config().demo_subsample,
+           "demo_subsample": cfg.demo_subsample,
            "status": record["status"], "error": record.get("error"),
            "run_dir": str(run_dir.relative_to(out))}
     res = record.get("results") or {}
@@ -477,7 +478,6 @@ def result_row(point: GridPoint, record: dict, out: Path) -> dict:
                wall_time_s=res.get("wall_time_s"))
     for k in point.axes:
         row[k] = ov[k]
-    cfg = point.config()
     for k in DATA_COLUMNS:
         if getattr(cfg, k):
             row[k] = getattr(cfg, k)

@@ -637,13 +637,8 @@ class Trainer:
         m: dict = {}
         if self.frozen is None:
             m.update(self._reward_step(batch))
-        if self.frozen is not None and self.frozen.kind == "env":
-            # the true task: the rollout's own rewards, value 0 after termination
-            rewards = batch.rewards.astype(np.float64)
-            terminal_values = np.zeros_like(rewards)
-        else:
-            rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
-                                                      cfg.absorbing)
+        rewards, terminal_values = policy_rewards(self._reward_fn(), batch, spec, cfg.gamma,
+                                                  cfg.absorbing)
         m["reward/mean"] = float(rewards.mean())
         m["reward/absorbing_value"] = float(terminal_values.flat[0]) if cfg.absorbing else 0.0
         if cfg.entropy_weight > 0:

@@ -17,9 +17,10 @@ from benchmarks.bc_generalisation import (
     nearest_neighbour_actions,
     relative_error,
 )
+from benchmarks.bc_protocol import shipped_expert
 from continuous.demos import load_demos, shipped_demos_path
 from continuous.envs import env_spec
-from continuous.networks import load_expert_policy, make_policy
+from continuous.networks import make_policy
 from continuous.rollout import env_action
 from continuous.train import TrainConfig
 
@@ -56,10 +57,7 @@ def _run_dir(tmp_path, state_dict, demos=2, k=20, seed=3):
 
 
 def _shipped():
-    spec = env_spec("hopper")
-    path = shipped_demos_path("hopper")
-    return (load_demos(path, spec),
-            load_expert_policy(str(path.parent / "expert_policy.pt"), spec))
+    return load_demos(shipped_demos_path("hopper"), env_spec("hopper")), shipped_expert("hopper")
 
 
 def test_the_expert_as_its_own_bc_policy_has_no_error(tmp_path):
