@@ -36,13 +36,22 @@ Checkpoints and resume. ``checkpoint.pt`` is written atomically (temporary file,
 every ``--checkpoint-every`` environment steps and when the run is stopped: the SAC networks
 (actor, twin critics, target critics), the Adam states of actor, critics and entropy
 coefficient, :math:`\\log\\alpha`, the step and update counters, the episode statistics window
-and the python / numpy / torch RNG states, a few MB. The replay buffer (up to 1M transitions,
-gigabytes) is **not** saved: a resumed run first refills it by running the current stochastic
-policy for ``learning_starts`` steps with no gradient update (uniform random actions if the
-checkpoint was taken before the first update, as in the original warm-up), then continues the
-updates. A resumed run is therefore not bit-identical to an uninterrupted one; the refill steps
-are environment steps and count toward ``--steps``, and ``stats.json`` lists every resume
-(``resumes``, ``refill_steps_total``). A resume refuses hyper-parameters that differ from the
+and the python / numpy / torch RNG states, a few MB: the small state a training that outlives a
+session commits. The replay buffer (up to 1M transitions, gigabytes) is not in it. When training
+stops (a signal, or the end of ``--steps``) the buffer is also written, atomically, to
+``replay_buffer.pkl`` in the run directory (stable-baselines3's ``save_replay_buffer``; skip with
+``--no-keep-replay-buffer``); a resume that finds it, written at the checkpoint's step, loads it
+and goes on with the buffer it had, without a refill (a new episode starts, so the run is still
+not bit-identical to an uninterrupted one). Otherwise (a fresh
+machine, a ``kill -9`` after a later periodic checkpoint) the resumed run first refills the
+buffer by running the current stochastic policy for ``--refill-steps`` steps (default
+``learning_starts``) with no gradient update (uniform random actions if the checkpoint was
+taken before the first update, as in the original warm-up), then continues the updates. A
+short refill is measured to hurt: Humanoid resumed at 490k steps with a 10k-step refill fell
+from an evaluation return of 3,844 to 784 within 30k steps (``docs/results.md``, "Shipped
+experts"). The refill steps are environment steps and count toward ``--steps``, and
+``stats.json`` lists every resume (``resumes``: step, updates, how the buffer came back,
+refill steps; ``refill_steps_total``). A resume refuses hyper-parameters that differ from the
 checkpoint's, and drops the ``log.jsonl`` records and temporary files that a ``kill -9`` after
 the last checkpoint left behind. SIGINT (Ctrl-C) and SIGTERM stop training at the next step boundary, write the
 checkpoint, print the resume command and exit with 130 / 143 (= 128 + signal number).
@@ -77,6 +86,7 @@ from continuous._io import (
     atomic_torch_save,
     atomic_write_bytes,
     atomic_write_json,
+    atomic_write_with,
     check_fields,
     check_seed,
     dataclass_from_args,
@@ -177,8 +187,15 @@ class SACConfig:
     gradient_steps: int = 1
     """Gradient steps per phase."""
     learning_starts: int = 10_000
-    """Steps of uniform random actions before the first update; also the refill length after a
-    resume."""
+    """Steps of uniform random actions before the first update."""
+    refill_steps: int | None = None
+    """Steps of the current policy, with no gradient update, that refill the replay buffer after
+    a resume that cannot load ``replay_buffer.pkl`` (default: ``learning_starts``). A resume may
+    change it."""
+    keep_replay_buffer: bool = True
+    """When training stops, also write the replay buffer to ``run_dir/replay_buffer.pkl`` (up to
+    ``buffer_size`` x (2 obs_dim + act_dim + 3) x 4 bytes: never commit it), which a resume then
+    loads instead of refilling."""
     ent_coef: str = "auto"
     """Entropy coefficient alpha: 'auto' (learned to the target entropy -dim(A)), 'auto_X'
     (learned, starting at X) or a fixed positive number."""
@@ -208,6 +225,8 @@ class SACConfig:
 
     def __post_init__(self):
         fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
+        if self.refill_steps is None:
+            self.refill_steps = self.learning_starts
 
     @property
     def hidden(self) -> tuple[int, ...]:
@@ -247,8 +266,8 @@ def _ent_coef(text: str) -> str | float:
 
 def check_sac_config(cfg: SACConfig) -> None:
     """Raise ``ValueError`` naming the field of ``cfg`` that is wrong: a type, NaN / inf, the env
-    (unknown, or without a Box action space), the seed, a count below 1 (``learning_starts``
-    below 0), a rate or discount out of range, ``ent_coef``, ``net_arch``, ``demo_actions``, or
+    (unknown, or without a Box action space), the seed, a count below 1 (``learning_starts``,
+    ``refill_steps`` below 0), a rate or discount out of range, ``ent_coef``, ``net_arch``, ``demo_actions``, or
     ``replace_shipped`` together with ``out_dir``."""
     if not isinstance(cfg, SACConfig):
         raise TypeError(f"cfg must be a SACConfig, got {type(cfg).__name__}")
@@ -259,8 +278,9 @@ def check_sac_config(cfg: SACConfig) -> None:
                  "eval_every", "eval_episodes", "checkpoint_every", "n_demos", "final_episodes"):
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
-    if cfg.learning_starts < 0:
-        raise ValueError(f"learning_starts must be >= 0, got {cfg.learning_starts}")
+    for name in ("learning_starts", "refill_steps"):
+        if getattr(cfg, name) < 0:
+            raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
     if not cfg.learning_rate > 0:
         raise ValueError(f"learning_rate must be > 0, got {cfg.learning_rate}")
     if not (0 < cfg.tau <= 1 and 0 < cfg.gamma < 1):
@@ -468,9 +488,10 @@ class SACRun:
         prepare_dir(self.run_dir, "run_dir")
         check_run_dir(self.run_dir, self.spec)
         self.ckpt_path = self.run_dir / "checkpoint.pt"
+        self.buffer_path = self.run_dir / "replay_buffer.pkl"
         self.model = make_model(cfg, self.spec)
         self.best_eval, self.resumes, self.wall_s = -np.inf, [], 0.0
-        self.refill, self.phase = 0, "train"
+        self.refill, self.phase, self.buffer_at = 0, "train", None
         if self.ckpt_path.exists():
             ck = _load(self.ckpt_path, "params")
             _check_resume(cfg, ck, self.ckpt_path)
@@ -479,18 +500,21 @@ class SACRun:
             truncate_log(self.run_dir / "log.jsonl", ck["num_timesteps"])
             self.best_eval, self.resumes, self.wall_s = ck["best_eval"], ck["resumes"], ck["wall_s"]
             if self.model.num_timesteps < cfg.steps:
-                self.refill = min(cfg.learning_starts, cfg.steps - self.model.num_timesteps)
+                buffer = self._restore_buffer(ck)
+                if buffer != "restored":
+                    self.refill = min(cfg.refill_steps, cfg.steps - self.model.num_timesteps)
                 # new episodes, not a replay of the first segment's
                 self.model.env.seed(cfg.seed + 1000 * (len(self.resumes) + 1))
                 self.resumes.append({"at_step": self.model.num_timesteps,
                                      "gradient_updates": self.model._n_updates,
+                                     "replay_buffer": buffer,
                                      "refill_steps": self.refill,
                                      "refill_actions": "policy" if self.model._n_updates
                                      else "uniform random",
                                      "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
-            log(f"resumed from {self.ckpt_path} at step {self.model.num_timesteps} "
-                f"({self.model._n_updates} updates); refilling the replay buffer for "
-                f"{self.refill} steps")
+                log(f"resumed from {self.ckpt_path} at step {self.model.num_timesteps} "
+                    f"({self.model._n_updates} updates); replay buffer {buffer}; refilling it "
+                    f"for {self.refill} steps")
         self.command = command or _command(cfg)
         atomic_write_json(dataclasses.asdict(cfg) | {"env_id": self.spec.env_id, "learner": "sac",
                                                      "command": self.command},
@@ -505,8 +529,39 @@ class SACRun:
     def _elapsed(self) -> float:
         return self._wall0 + time.time() - self._t0
 
-    def save(self) -> None:
-        """Write ``checkpoint.pt`` atomically."""
+    def _restore_buffer(self, ck: dict) -> str:
+        """Load ``replay_buffer.pkl`` when the checkpoint says it was written at its own step and
+        the buffer's fill (position, full, capacity) is the one the checkpoint recorded; returns
+        how the buffer comes back: ``"restored"``, or why it is refilled instead."""
+        from stable_baselines3.common.buffers import ReplayBuffer
+        from stable_baselines3.common.save_util import load_from_pkl
+
+        n, fill = int(ck["num_timesteps"]), ck.get("replay_buffer_fill")
+        if not self.buffer_path.is_file():
+            return "refilled (no replay_buffer.pkl)"
+        if ck.get("replay_buffer_steps") != n:
+            return (f"refilled (the checkpoint of step {n} was written after replay_buffer.pkl, "
+                    "by a periodic checkpoint or a kill)")
+        try:
+            rb = load_from_pkl(self.buffer_path)
+        except Exception as e:  # a torn or foreign file: refill rather than fail the resume
+            return f"refilled (replay_buffer.pkl unreadable: {type(e).__name__}: {e})"
+        got = [type(rb).__name__, getattr(rb, "buffer_size", None), getattr(rb, "pos", None),
+               getattr(rb, "full", None)]
+        if not isinstance(rb, ReplayBuffer) or got[1:] != fill:
+            return (f"refilled (replay_buffer.pkl holds {got}, the checkpoint recorded "
+                    f"ReplayBuffer {fill})")
+        self.model.replay_buffer = rb
+        self.buffer_at = n
+        return "restored"
+
+    def save(self, with_buffer: bool = False) -> None:
+        """Write ``checkpoint.pt`` atomically; ``with_buffer`` (and ``keep_replay_buffer``):
+        first ``replay_buffer.pkl``, and record its step in the checkpoint."""
+        n, rb = int(self.model.num_timesteps), self.model.replay_buffer
+        if with_buffer and self.cfg.keep_replay_buffer:
+            atomic_write_with(self.buffer_path, self.model.save_replay_buffer)
+            self.buffer_at = n
         atomic_torch_save(
             model_state(self.model) | {
                 "format": _CHECKPOINT_FORMAT, "learner": "sac",
@@ -514,6 +569,8 @@ class SACRun:
                 "config": dataclasses.asdict(self.cfg), "policy": self.policy().state_dict(),
                 "hidden": list(self.cfg.hidden), "steps": int(self.model.num_timesteps),
                 "best_eval": self.best_eval, "resumes": self.resumes, "wall_s": self._elapsed(),
+                "replay_buffer_steps": self.buffer_at if self.buffer_at == n else None,
+                "replay_buffer_fill": [rb.buffer_size, rb.pos, rb.full],
             },
             self.ckpt_path)
 
@@ -571,7 +628,7 @@ class SACRun:
             self.phase = "train"
             if stop.signum is None and m.num_timesteps < cfg.steps:
                 m.learn(cfg.steps - m.num_timesteps, callback=hook, reset_num_timesteps=False)
-            self.save()
+            self.save(with_buffer=True)
             if stop.signum is not None:
                 name = signal.Signals(stop.signum).name
                 print(f"\n{name} during training: checkpoint saved at step {m.num_timesteps}; "

@@ -55,13 +55,15 @@ def _ck(run):
 
 @pytest.fixture(scope="module")
 def sac_run(tmp_path_factory):
-    """A run trained to S1 steps, its checkpoint kept, then resumed to S2 (copy before use)."""
+    """A run trained to S1 steps, its checkpoint kept, then resumed to S2 with a refill (no
+    replay_buffer.pkl kept) (copy before use)."""
     base = tmp_path_factory.mktemp("sac")
     run = base / "run"
-    cfg, _ = build_config(_args(run, "--steps", str(S1)))
+    cfg, _ = build_config(_args(run, "--steps", str(S1), "--no-keep-replay-buffer"))
     train_sac_expert(cfg, **QUIET)
+    assert not (run / "replay_buffer.pkl").exists()
     shutil.copytree(run, base / "at_s1")
-    cfg, _ = build_config(_args(run, "--steps", str(S2)))
+    cfg, _ = build_config(_args(run, "--steps", str(S2), "--no-keep-replay-buffer"))
     train_sac_expert(cfg, **QUIET)
     return base
 
@@ -83,6 +85,7 @@ def test_steps_and_updates_count_as_stated(sac_run):
     (r,) = ck2["resumes"]
     assert (r["at_step"], r["gradient_updates"], r["refill_steps"]) == (S1, S1 - LS, LS)
     assert r["refill_actions"] == "policy"
+    assert r["replay_buffer"] == "refilled (no replay_buffer.pkl)"
     assert ck2["n_updates"] == (S1 - LS) + (S2 - S1 - LS)
     assert ck2["sb3_version"] == __import__("stable_baselines3").__version__
     log = [json.loads(x) for x in (sac_run / "run" / "log.jsonl").read_text().splitlines()]
@@ -119,6 +122,51 @@ def test_resume_loads_the_saved_weights_and_optimiser_states(sac_run, tmp_path):
     pol = r.policy()
     for k, v in ck["policy"].items():
         assert torch.equal(pol.state_dict()[k], v), k
+
+
+def test_resume_loads_the_replay_buffer_saved_at_the_stop(tmp_path):
+    """With keep_replay_buffer (the default) the stop writes replay_buffer.pkl; the resume
+    loads it (the stopped run's transitions, no refill: every later step updates). A checkpoint
+    written after it (a periodic one), a file with another fill or a torn file make the resume
+    refill for refill_steps instead, which a resume may change."""
+    run = tmp_path / "run"
+    cfg, _ = build_config(_args(run, "--steps", str(S1)))
+    r1 = SACRun(cfg, **QUIET)
+    r1.train()
+    saved = r1.model.replay_buffer
+    assert (run / "replay_buffer.pkl").is_file() and _ck(run)["replay_buffer_steps"] == S1
+    cfg, _ = build_config(_args(run, "--steps", str(S2)))
+    r2 = SACRun(cfg, **QUIET)
+    assert r2.refill == 0 and r2.resumes[-1]["replay_buffer"] == "restored"
+    rb = r2.model.replay_buffer
+    assert rb is not saved and (rb.pos, rb.full) == (saved.pos, saved.full) == (S1, False)
+    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+        np.testing.assert_array_equal(getattr(rb, name), getattr(saved, name), err_msg=name)
+    r2.train()
+    assert _ck(run)["n_updates"] == (S1 - LS) + (S2 - S1)
+    assert r2.model.replay_buffer.pos == S2
+
+    cfg, _ = build_config(_args(run, "--steps", str(S2 + 200), "--refill-steps", "30"))
+    ck = _ck(run)
+    ck["replay_buffer_steps"] = None  # what a periodic checkpoint after the stop's records
+    torch.save(ck, run / "checkpoint.pt")
+    r = SACRun(cfg, **QUIET)
+    assert r.refill == 30 and r.resumes[-1]["replay_buffer"] == (
+        f"refilled (the checkpoint of step {S2} was written after replay_buffer.pkl, by a "
+        "periodic checkpoint or a kill)")
+    ck["replay_buffer_steps"], ck["replay_buffer_fill"] = S2, [2000, 7, False]
+    torch.save(ck, run / "checkpoint.pt")
+    r = SACRun(cfg, **QUIET)
+    assert r.refill == 30 and r.resumes[-1]["replay_buffer"] == (
+        f"refilled (replay_buffer.pkl holds ['ReplayBuffer', 2000, {S2}, False], the "
+        "checkpoint recorded ReplayBuffer [2000, 7, False])")
+    ck["replay_buffer_fill"] = [2000, S2, False]
+    torch.save(ck, run / "checkpoint.pt")
+    assert SACRun(cfg, **QUIET).resumes[-1]["replay_buffer"] == "restored"
+    (run / "replay_buffer.pkl").write_bytes(b"torn")
+    r = SACRun(cfg, **QUIET)
+    assert r.refill == 30 and r.resumes[-1]["replay_buffer"].startswith(
+        "refilled (replay_buffer.pkl unreadable: ")
 
 
 def test_resume_refuses_other_hyperparameters(sac_run, tmp_path, capsys):
@@ -274,7 +322,9 @@ def test_sigterm_saves_a_checkpoint_that_resumes(tmp_path):
     train_sac_expert(cfg, **QUIET)
     ck2 = _ck(run)
     assert ck2["num_timesteps"] == steps + LS + 20
-    assert ck2["n_updates"] == ck["n_updates"] + 20
+    # the stop wrote the replay buffer too: no refill, every step after the resume updates
+    assert ck["replay_buffer_steps"] == steps and ck2["resumes"][0]["replay_buffer"] == "restored"
+    assert ck2["n_updates"] == ck["n_updates"] + LS + 20
     assert ck2["resumes"][0]["at_step"] == steps
 
 
@@ -289,6 +339,7 @@ BAD_CLI = [
     (["--learner", "sac", "--net-arch", "64,x"], r"net_arch must be comma-separated positive"),
     (["--learner", "sac", "--tau", "0"], r"need 0 < tau <= 1"),
     (["--learner", "sac", "--learning-starts", "-1"], r"learning_starts must be >= 0"),
+    (["--learner", "sac", "--refill-steps", "-1"], r"refill_steps must be >= 0"),
     (["--learner", "sac", "--demo-actions", "median"], r"demo_actions must be 'mean' or"),
     (["--learner", "sac", "--export-only", "--run-dir", "EMPTY"],
      r"run_dir: no final\.pt, best\.pt or checkpoint\.pt in .*: nothing to export"),
