@@ -313,6 +313,9 @@ if rows:
     out.append("")
 else:
     out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
+from benchmarks.results_experts import sac_resume_section  # noqa: E402
+
+out.extend(sac_resume_section(load("sac_resume.json"), f, todo))
 
 out.append("\n## Training throughput (Hopper-v5)\n")
 out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous --env hopper`. File: "

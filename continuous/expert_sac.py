@@ -763,10 +763,12 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
         "training_wall_s": meta.get("wall_s"),
         "resumes": resumes,
         "refill_steps_total": int(sum(r["refill_steps"] for r in resumes)),
-        "resume_note": "the replay buffer is not checkpointed: each resume refilled it by "
-                       "running the current policy for refill_steps environment steps (counted "
-                       "in training_steps_total) with no gradient update, so a resumed run is "
-                       "not bit-identical to an uninterrupted one",
+        "resume_note": "the replay buffer is not in checkpoint.pt: a resume loaded it from "
+                       "replay_buffer.pkl when the stop had written it at the checkpoint's step "
+                       "(replay_buffer 'restored'), else refilled it by running the current "
+                       "policy for refill_steps environment steps (counted in "
+                       "training_steps_total) with no gradient update; a resumed run is not "
+                       "bit-identical to an uninterrupted one",
         "expert_return": _return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},

@@ -322,9 +322,10 @@ def test_sigterm_saves_a_checkpoint_that_resumes(tmp_path):
     train_sac_expert(cfg, **QUIET)
     ck2 = _ck(run)
     assert ck2["num_timesteps"] == steps + LS + 20
-    # the stop wrote the replay buffer too: no refill, every step after the resume updates
+    # the stop wrote the replay buffer too: no refill, every step after the resume updates once
+    # learning_starts is reached (the stop may come before it: the warm-up then goes on)
     assert ck["replay_buffer_steps"] == steps and ck2["resumes"][0]["replay_buffer"] == "restored"
-    assert ck2["n_updates"] == ck["n_updates"] + LS + 20
+    assert ck2["n_updates"] == ck["n_updates"] + (steps + LS + 20) - max(steps, LS)
     assert ck2["resumes"][0]["at_step"] == steps
 
 
