@@ -263,9 +263,11 @@ out.extend(conclusion_section(load("issue11_ablation.json"), load("reward_transf
 
 # ---------------------------------------------------------------- issue 12: ours beside the paper
 from benchmarks.results_paper import SURFACE_FILES, bc_protocol_section, reward_surface_section  # noqa: E402
+from benchmarks.results_paper import collect as collect_cells  # noqa: E402
 from benchmarks.results_paper import section as paper_section  # noqa: E402
 
-out.extend(paper_section(RES, ROOT, f))
+CELLS = collect_cells(RES)
+out.extend(paper_section(RES, ROOT, f, CELLS))
 if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
     out.append("**Fig. 2 beside ours** (`python -m benchmarks.results_paper`, drawn from the same files "
                "and `benchmarks/paper_values.py`; dashed the paper, solid ours, filled markers the paper's "
@@ -273,9 +275,8 @@ if (ROOT / "docs" / "figures" / "fig2_ours_beside_paper.png").exists():
                "the budgets of the table above):\n")
     out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
 from benchmarks.results_budget import budget_section  # noqa: E402
-from benchmarks.results_paper import collect as collect_cells  # noqa: E402
 
-out.extend(budget_section(collect_cells(RES), f, RES))
+out.extend(budget_section(CELLS, f, RES))
 out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
 from benchmarks.results_bc import bc_generalisation_section  # noqa: E402
 

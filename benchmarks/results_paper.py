@@ -174,9 +174,10 @@ def _ours_stats(task: str, root: Path) -> str:
             f"(`continuous/data/{task}/stats.json`)")
 
 
-def section(res_dir: Path, root: Path, f) -> list[str]:
-    """Markdown lines of the section; ``f`` is make_results_md's number formatter."""
-    cells = collect(res_dir)
+def section(res_dir: Path, root: Path, f, cells: list[OurCell] | None = None) -> list[str]:
+    """Markdown lines of the section; ``f`` is make_results_md's number formatter; ``cells``:
+    :func:`collect` of ``res_dir`` when the caller has it already."""
+    cells = collect(res_dir) if cells is None else cells
     by_cell: dict[tuple, list[OurCell]] = {}
     for c in cells:
         by_cell.setdefault((c.task, c.method, c.demos), []).append(c)
