@@ -12,6 +12,12 @@ def _evals(s: dict, f: Callable) -> str:
     return ", ".join(f(e[1], 0) for e in s["evals"]) or "—"
 
 
+def _actions(r: dict) -> str:
+    """How a resume's refill acted: "the policy" or "uniform random actions"."""
+    a = r.get("refill_actions", "policy")
+    return "the policy" if a == "policy" else f"{a} actions"
+
+
 def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]:
     """Markdown lines: one row per measured resume (task, step, how the buffer came back, the
     evaluations and training return before and after), then what the rows show."""
@@ -33,7 +39,9 @@ def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]
     for r in d["resumes"]:
         b, a = r["before"], r["after"]
         cut = " (cut by the next resume)" if r.get("after_cut_by_next_resume") else ""
-        out.append(f"| {r['env_id']} | {f(r['at_step'])} | {r['replay_buffer']}, {f(r['refill_steps'])} refill steps | "
+        how = "" if r["replay_buffer"] == "restored" else (
+            f", {f(r['refill_steps'])} refill steps of {_actions(r)}")
+        out.append(f"| {r['env_id']} | {f(r['at_step'])} | {r['replay_buffer']}{how} | "
                    f"{f(r['window'])} | {_evals(b, f)} (mean {f(b['eval_mean'], 0)}) | "
                    f"{_evals(a, f)} (mean {f(a['eval_mean'], 0)}){cut} | "
                    f"{f(b['train_return_last'], 0)} → {f(a['train_return_last'], 0)} |")

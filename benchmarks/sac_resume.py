@@ -60,6 +60,7 @@ def resume_windows(log: list[dict], resumes: list[dict], window: int) -> list[di
                     "train_return_last": tr[-1] if tr else None, "steps_covered":
                     (rs[-1]["steps"] - rs[0]["steps"]) if rs else 0}
         out.append({"at_step": a, "refill_steps": fill,
+                    "refill_actions": r.get("refill_actions", "policy"),
                     "replay_buffer": r.get("replay_buffer") or "refilled (before replay_buffer.pkl existed)",
                     "gradient_updates": r.get("gradient_updates"), "time": r.get("time"),
                     "before": summary(before), "after": summary(after),
@@ -83,9 +84,10 @@ def measure(run_dir: Path, window: int) -> list[dict]:
 
 
 def merge(old: list[dict], new: list[dict]) -> list[dict]:
-    """``old`` entries whose (env_id, at_step, refill_steps) ``new`` does not hold, then ``new``;
-    sorted by task and step."""
-    key = lambda r: (r["env_id"], r["at_step"], r["refill_steps"])  # noqa: E731
+    """``old`` entries whose (env_id, at_step, refill_steps, refill_actions) ``new`` does not
+    hold, then ``new``; sorted by task and step."""
+    key = lambda r: (r["env_id"], r["at_step"], r["refill_steps"],  # noqa: E731
+                     r.get("refill_actions", "policy"))
     have = {key(r) for r in new}
     return sorted([r for r in old if key(r) not in have] + new, key=key)
 

@@ -55,12 +55,16 @@ def test_cli_merges_with_the_entries_already_measured(tmp_path):
     out = tmp_path / "sac_resume.json"
     kept = {"env_id": "Humanoid-v5", "at_step": 7, "refill_steps": 3, "window": 30}
     replaced = {"env_id": "Ant-v5", "at_step": 35, "refill_steps": 20, "window": 1}
-    out.write_text(json.dumps({"resumes": [replaced, kept]}))
+    # the same resume point refilled another way (another run directory): a separate entry
+    other = {"env_id": "Ant-v5", "at_step": 35, "refill_steps": 20, "window": 1,
+             "refill_actions": "uniform random"}
+    out.write_text(json.dumps({"resumes": [replaced, kept, other]}))
     sac_resume.main([str(run), "--window", "30", "--out", str(out)])
     got = json.loads(out.read_text())["resumes"]
-    assert [(r["env_id"], r["at_step"]) for r in got] == [("Ant-v5", 35), ("Ant-v5", 75),
-                                                         ("Humanoid-v5", 7)]
-    assert got[0]["window"] == 30 and got[0]["run_steps"] == 110 and got[2] == kept
+    assert [(r["env_id"], r["at_step"]) for r in got] == [("Ant-v5", 35), ("Ant-v5", 35),
+                                                         ("Ant-v5", 75), ("Humanoid-v5", 7)]
+    assert got[0]["window"] == 30 and got[0]["run_steps"] == 110 and got[0]["refill_actions"] == "policy"
+    assert got[1] == other and got[3] == kept
 
 
 @pytest.mark.parametrize("argv, msg", [(["--window", "0"], "--window must be >= 1"),
@@ -79,7 +83,7 @@ def test_section_quotes_the_file():
         r |= {"env_id": "Ant-v5", "window": 30}
     recs[0]["during_refill"]["evals"] *= 3  # six refill evaluations: the noise sentence
     text = "\n".join(sac_resume_section({"resumes": recs}, f, todo))
-    assert "| Ant-v5 | 35 | refilled (before replay_buffer.pkl existed), 20 refill steps | 30 | " \
+    assert "| Ant-v5 | 35 | refilled (before replay_buffer.pkl existed), 20 refill steps of the policy | 30 | " \
            "10, 20, 30 (mean 20) | -60, -70 (mean -65) (cut by the next resume) | 31 → -71 |" in text
     assert "evaluated 6 times there and scored 1040 to 1050 (mean 1045)" in text
     assert "TODO" in "\n".join(sac_resume_section(None, f, todo))

@@ -1,0 +1,104 @@
+"""``benchmarks.sac_refill_probe`` on a tiny InvertedPendulum-v5 SAC run: each variant fills the
+buffer as stated (sizes, sources), its update schedule moves only the networks it says (a frozen
+critic stays bit-equal; a critic warm-up leaves the actor, hence its evaluation, unchanged), the
+first evaluation equals the checkpoint's actor evaluated on its own, results merge by variant, and
+bad arguments are one ``error:`` line."""
+
+import json
+import shutil
+
+import pytest
+import torch
+
+pytest.importorskip("stable_baselines3")
+
+from benchmarks import sac_refill_probe
+from continuous.envs import env_spec
+from continuous.expert_sac import build_config, train_sac_expert
+from continuous.networks import SquashedGaussianPolicy
+from continuous.rollout import evaluate
+
+torch.set_num_threads(1)
+ENV = "InvertedPendulum-v5"
+
+
+def _args(run_dir, steps):
+    return ["--env", ENV, "--learning-starts", "100", "--batch-size", "32", "--net-arch", "32,32",
+            "--buffer-size", "2000", "--eval-every", "100", "--eval-episodes", "2",
+            "--checkpoint-every", "100", "--final-episodes", "3", "--run-dir", str(run_dir),
+            "--steps", str(steps), "--no-keep-replay-buffer"]
+
+
+@pytest.fixture(scope="module")
+def probed(tmp_path_factory):
+    base = tmp_path_factory.mktemp("probe")
+    run = base / "run"
+    train_sac_expert(build_config(_args(run, 200))[0], log=lambda *_: None)
+    shutil.copy(run / "checkpoint.pt", base / "older.pt")
+    train_sac_expert(build_config(_args(run, 300))[0], log=lambda *_: None)
+    out = base / "probe.json"
+    sac_refill_probe.main([str(run), "--older", str(base / "older.pt"), "--refill", "100",
+                           "--eval-at", "5,10", "--episodes", "2", "--out", str(out), "--variants",
+                           "policy,older_actors,policy_large,frozen_critic,critic_warmup"])
+    recs = {r["variant"]: r for r in json.loads(out.read_text())["records"]}
+    return base, run, out, recs
+
+
+def test_fills_have_the_stated_size_and_sources(probed):
+    _, _, _, recs = probed
+    assert recs["policy"]["fill"]["transitions"] == 100
+    assert recs["policy_large"]["fill"]["transitions"] == 800
+    assert recs["older_actors"]["fill"]["transitions"] == 100
+    assert recs["older_actors"]["older_steps"] == [200] and recs["policy"]["older_steps"] == []
+    assert all(r["checkpoint_step"] == 300 and r["env_id"] == ENV for r in recs.values())
+
+
+def test_schedules_move_only_the_networks_they_name(probed):
+    _, _, _, recs = probed
+    fc = recs["frozen_critic"]["rows"]
+    assert [r["updates"] for r in fc] == [0, 5, 10]
+    assert all(r["critic_moved"] == 0.0 for r in fc) and fc[-1]["actor_moved"] > 0
+    cw = recs["critic_warmup"]["rows"]
+    assert [r["updates"] for r in cw] == [0, 5, 10, 15, 20]
+    # warm-up: critic moves, actor bit-equal, so the deterministic evaluation is the same
+    assert all(r["actor_moved"] == 0.0 and r["return"] == cw[0]["return"] for r in cw[:3])
+    assert cw[2]["critic_moved"] > 0 and cw[-1]["actor_moved"] > 0
+    st = recs["policy"]["rows"]
+    assert st[0]["actor_moved"] == st[0]["critic_moved"] == 0.0
+    assert st[-1]["actor_moved"] > 0 and st[-1]["critic_moved"] > 0
+    assert st[-1]["critic_loss"] is not None and st[0]["critic_loss"] is None
+
+
+def test_first_evaluation_is_the_checkpoints_actor(probed):
+    """Route 2: the actor saved in checkpoint.pt, as a SquashedGaussianPolicy, evaluated here."""
+    _, run, _, recs = probed
+    ck = torch.load(run / "checkpoint.pt", weights_only=False)
+    spec = env_spec(ENV)
+    pol = SquashedGaussianPolicy(spec.obs_dim, spec.act_dim, spec.action_low, spec.action_high,
+                                 tuple(ck["hidden"]))
+    pol.load_state_dict(ck["policy"])
+    ev = evaluate(pol, spec, 2, seed=sac_refill_probe.EVAL_SEED)
+    for r in recs.values():
+        assert r["rows"][0]["return"] == pytest.approx(ev.mean, rel=1e-9)
+
+
+def test_rerun_replaces_only_its_variant(probed, tmp_path):
+    base, run, out, recs = probed
+    out2 = tmp_path / "p.json"
+    shutil.copy(out, out2)
+    sac_refill_probe.main([str(run), "--refill", "50", "--eval-at", "5", "--episodes", "2",
+                           "--out", str(out2), "--variants", "policy"])
+    got = json.loads(out2.read_text())["records"]
+    assert sorted(r["variant"] for r in got) == sorted(recs)
+    assert next(r for r in got if r["variant"] == "policy")["refill"] == 50
+
+
+@pytest.mark.parametrize("argv, msg", [(["--variants", "nope"], "unknown ['nope']"),
+                                       (["--eval-at", "0"], "must be >= 1")])
+def test_errors(probed, tmp_path, capsys, argv, msg):
+    _, run, _, _ = probed
+    with pytest.raises(SystemExit) as e:
+        sac_refill_probe.main([str(run), "--out", str(tmp_path / "o.json"), *argv])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and msg in err
