@@ -23,7 +23,13 @@ Variants (``--variants``; the fill size ``R`` is ``--refill``):
   learning rate 0, target critics frozen);
 * ``critic_warmup``: the policy's ``R`` steps; first ``max(eval_at)`` updates of the critics only
   (actor and alpha learning rate 0), then as many standard updates;
-* ``lr_x0.1``: the policy's ``R`` steps; standard updates at a tenth of every learning rate.
+* ``lr_x0.1``: the policy's ``R`` steps; standard updates at a tenth of every learning rate;
+* ``restored`` (needs ``--saved-buffer``, the ``replay_buffer.pkl`` written at the stop that
+  wrote ``checkpoint.pt``): the buffer the run had, then standard updates (the control: a resume
+  that loads it);
+* ``saved_sample``: ``R / 5`` transitions drawn uniformly from the saved buffer, then ``R``
+  steps of the policy: does a small remnant of the data the critic was trained on prevent the
+  collapse?
 
 Run: ``python -m benchmarks.sac_refill_probe RUN_DIR [--older CK.pt ...]`` (``RUN_DIR`` with
 ``checkpoint.pt``; an older checkpoint of the same run can be taken from git, e.g. ``git show
@@ -56,7 +62,8 @@ EVAL_SEED = 7
 
 #: name -> (fill plan [(source, multiple of R)], update phases [(learning-rate scales of actor,
 #: critic, alpha; scale of the target critics' tau)], each phase ``max(eval_at)`` updates).
-#: Sources: policy, noise (:class:`EpisodeNoise`), older (the ``--older`` actors), uniform.
+#: Sources: policy, noise (:class:`EpisodeNoise`), older (the ``--older`` actors), uniform,
+#: saved (the ``--saved-buffer`` as it is), saved_sample (drawn from it).
 STANDARD = ((1.0, 1.0, 1.0), 1.0)
 VARIANTS: dict[str, tuple[list, list]] = {
     "policy": ([("policy", 1.0)], [STANDARD]),
@@ -67,7 +74,11 @@ VARIANTS: dict[str, tuple[list, list]] = {
     "frozen_critic": ([("policy", 1.0)], [((1.0, 0.0, 1.0), 0.0)]),
     "critic_warmup": ([("policy", 1.0)], [((0.0, 1.0, 0.0), 1.0), STANDARD]),
     "lr_x0.1": ([("policy", 1.0)], [((0.1, 0.1, 0.1), 1.0)]),
+    "restored": ([("saved", 1.0)], [STANDARD]),
+    "saved_sample": ([("saved_sample", 0.2), ("policy", 1.0)], [STANDARD]),
 }
+#: What a fill source needs from the command line.
+NEEDS = {"older": "older", "saved": "saved_buffer", "saved_sample": "saved_buffer"}
 
 
 class EpisodeNoise:
@@ -100,7 +111,7 @@ def _distance(module: torch.nn.Module, ref: dict) -> float:
 class Probe:
     """A checkpoint loaded into a stable-baselines3 SAC (no refill), and what the variants need."""
 
-    def __init__(self, run_dir: Path, older: list[Path]):
+    def __init__(self, run_dir: Path, older: list[Path], saved_buffer: Path | None = None):
         from continuous.expert_sac import SACConfig, SACRun, model_state
 
         ck = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
@@ -126,6 +137,17 @@ class Probe:
                 raise ValueError(f"older: {p} is a {o.get('env_id')} checkpoint, not {ck['env_id']}")
             self.older.append((int(o["num_timesteps"]), _actor_state(o)))
         self.env_id = ck["env_id"]
+        self.own, self.saved = self.model.replay_buffer, None
+        if saved_buffer is not None:
+            from stable_baselines3.common.save_util import load_from_pkl
+
+            rb = load_from_pkl(saved_buffer)
+            fill = [getattr(rb, "buffer_size", None), getattr(rb, "pos", None), getattr(rb, "full", None)]
+            if ck.get("replay_buffer_steps") != self.at or fill != ck.get("replay_buffer_fill"):
+                raise ValueError(f"saved_buffer: {saved_buffer} (fill {fill}) was not written with "
+                                 f"the checkpoint of step {self.at} (it recorded "
+                                 f"{ck.get('replay_buffer_fill')} at step {ck.get('replay_buffer_steps')})")
+            self.saved = rb
 
     def close(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
@@ -148,16 +170,21 @@ class Probe:
 
         m = self.model
         load_model_state(m, copy.deepcopy(self.state))
+        m.replay_buffer = self.own
         m.replay_buffer.reset()
         m.env.seed(self.cfg.seed + 1000)  # every variant's fill starts from the same episode
         t = time.time()
         for source, share in plan:
-            n = int(round(share * refill))
+            n = round(share * refill)
             if source == "older":
                 if not self.older:
                     raise ValueError("older_actors needs --older checkpoints")
                 for _, actor in self.older:
                     self._collect(n // len(self.older), actor=actor)
+            elif source == "saved":
+                m.replay_buffer = self.saved  # only sampled from, never written
+            elif source == "saved_sample":
+                self._sample_saved(n)
             elif source == "noise":
                 self._collect(n, noise=EpisodeNoise(0.5, self.spec.act_dim, seed=self.cfg.seed + 1))
             else:
@@ -166,6 +193,16 @@ class Probe:
         k = rb.buffer_size if rb.full else rb.pos
         return {"transitions": int(k), "fill_s": round(time.time() - t, 1),
                 "reward_mean": float(rb.rewards[:k].mean()), "done_fraction": float(rb.dones[:k].mean())}
+
+    def _sample_saved(self, n: int) -> None:
+        """Copy ``n`` transitions drawn uniformly without replacement from the saved buffer to
+        the front of the (empty) own buffer."""
+        src, dst = self.saved, self.own
+        size = src.buffer_size if src.full else src.pos
+        idx = np.random.default_rng(self.cfg.seed + 2).choice(size, size=min(n, size), replace=False)
+        for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
+            getattr(dst, name)[: len(idx)] = getattr(src, name)[idx]
+        dst.pos = len(idx)
 
     def evaluate(self, episodes: int) -> tuple[float, float]:
         from continuous.expert_sac import actor_policy
@@ -221,21 +258,30 @@ def main(argv=None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("run_dir", type=Path)
     p.add_argument("--older", type=Path, nargs="*", default=[], help="older checkpoint.pt files of the run")
-    p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated (default: all)")
+    p.add_argument("--saved-buffer", type=Path, default=None,
+                   help="replay_buffer.pkl written with RUN_DIR's checkpoint (variants restored, saved_sample)")
+    p.add_argument("--variants", default=None,
+                   help="comma-separated (default: all that the given --older / --saved-buffer allow)")
     p.add_argument("--refill", type=int, default=50_000, help="fill size R (default 50000)")
     p.add_argument("--eval-at", default="1000,3000", help="update counts to evaluate at (default 1000,3000)")
     p.add_argument("--episodes", type=int, default=10, help="episodes per evaluation (default 10)")
     p.add_argument("--out", type=Path, default=OUT)
     a = p.parse_args(argv)
     try:
-        names = [v for v in a.variants.split(",") if v]
+        given = {"older": bool(a.older), "saved_buffer": a.saved_buffer is not None}
+        allowed = [v for v, (plan, _) in VARIANTS.items()
+                   if all(given[NEEDS[s]] for s, _ in plan if s in NEEDS)]
+        names = allowed if a.variants is None else [v for v in a.variants.split(",") if v]
         bad = [v for v in names if v not in VARIANTS]
         if bad or not names:
             raise ValueError(f"--variants: unknown {bad or 'empty'}; known: {', '.join(VARIANTS)}")
         eval_at = [int(x) for x in a.eval_at.split(",")]
         if min(eval_at) < 1 or a.refill < 1 or a.episodes < 1:
             raise ValueError("--eval-at, --refill and --episodes must be >= 1")
-        probe = Probe(a.run_dir, a.older)
+        need = [v for v in names if v in VARIANTS and v not in allowed]
+        if need:
+            raise ValueError(f"--variants: {need} need --older / --saved-buffer")
+        probe = Probe(a.run_dir, a.older, a.saved_buffer)
     except (OSError, ValueError, KeyError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

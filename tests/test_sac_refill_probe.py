@@ -26,7 +26,7 @@ def _args(run_dir, steps):
     return ["--env", ENV, "--learning-starts", "100", "--batch-size", "32", "--net-arch", "32,32",
             "--buffer-size", "2000", "--eval-every", "100", "--eval-episodes", "2",
             "--checkpoint-every", "100", "--final-episodes", "3", "--run-dir", str(run_dir),
-            "--steps", str(steps), "--no-keep-replay-buffer"]
+            "--steps", str(steps)]
 
 
 @pytest.fixture(scope="module")
@@ -35,11 +35,13 @@ def probed(tmp_path_factory):
     run = base / "run"
     train_sac_expert(build_config(_args(run, 200))[0], log=lambda *_: None)
     shutil.copy(run / "checkpoint.pt", base / "older.pt")
+    shutil.copy(run / "replay_buffer.pkl", base / "older_buffer.pkl")
     train_sac_expert(build_config(_args(run, 300))[0], log=lambda *_: None)
     out = base / "probe.json"
-    sac_refill_probe.main([str(run), "--older", str(base / "older.pt"), "--refill", "100",
-                           "--eval-at", "5,10", "--episodes", "2", "--out", str(out), "--variants",
-                           "policy,older_actors,policy_large,frozen_critic,critic_warmup"])
+    # the default: every variant that --older and --saved-buffer allow
+    sac_refill_probe.main([str(run), "--older", str(base / "older.pt"), "--saved-buffer",
+                           str(run / "replay_buffer.pkl"), "--refill", "100", "--eval-at", "5,10",
+                           "--episodes", "2", "--out", str(out)])
     recs = {r["variant"]: r for r in json.loads(out.read_text())["records"]}
     return base, run, out, recs
 
@@ -51,6 +53,25 @@ def test_fills_have_the_stated_size_and_sources(probed):
     assert recs["older_actors"]["fill"]["transitions"] == 100
     assert recs["older_actors"]["older_steps"] == [200] and recs["policy"]["older_steps"] == []
     assert all(r["checkpoint_step"] == 300 and r["env_id"] == ENV for r in recs.values())
+    assert set(recs) == set(sac_refill_probe.VARIANTS)
+    assert recs["restored"]["fill"]["transitions"] == 300  # the saved buffer: every step so far
+    assert recs["saved_sample"]["fill"]["transitions"] == 20 + 100
+
+
+def test_saved_sample_is_drawn_from_the_saved_buffer(probed):
+    """The first R / 5 transitions of the saved_sample fill are rows of replay_buffer.pkl."""
+    from stable_baselines3.common.save_util import load_from_pkl
+
+    _, run, _, _ = probed
+    probe = sac_refill_probe.Probe(run, [], run / "replay_buffer.pkl")
+    try:
+        probe.fill(sac_refill_probe.VARIANTS["saved_sample"][0], 100)
+        saved = load_from_pkl(run / "replay_buffer.pkl")
+        rows = {tuple(o) for o in saved.observations[:300, 0]}
+        got = probe.model.replay_buffer.observations[:20, 0]
+        assert len({tuple(o) for o in got}) == 20 and all(tuple(o) in rows for o in got)
+    finally:
+        probe.close()
 
 
 def test_schedules_move_only_the_networks_they_name(probed):
@@ -83,7 +104,7 @@ def test_first_evaluation_is_the_checkpoints_actor(probed):
 
 
 def test_rerun_replaces_only_its_variant(probed, tmp_path):
-    base, run, out, recs = probed
+    _, run, out, recs = probed
     out2 = tmp_path / "p.json"
     shutil.copy(out, out2)
     sac_refill_probe.main([str(run), "--refill", "50", "--eval-at", "5", "--episodes", "2",
@@ -94,9 +115,13 @@ def test_rerun_replaces_only_its_variant(probed, tmp_path):
 
 
 @pytest.mark.parametrize("argv, msg", [(["--variants", "nope"], "unknown ['nope']"),
-                                       (["--eval-at", "0"], "must be >= 1")])
+                                       (["--eval-at", "0"], "must be >= 1"),
+                                       (["--variants", "restored"], "need --older / --saved-buffer"),
+                                       (["--saved-buffer", "OLDBUF"], "was not written with the "
+                                                                      "checkpoint of step 300")])
 def test_errors(probed, tmp_path, capsys, argv, msg):
-    _, run, _, _ = probed
+    base, run, _, _ = probed
+    argv = [str(base / "older_buffer.pkl") if x == "OLDBUF" else x for x in argv]
     with pytest.raises(SystemExit) as e:
         sac_refill_probe.main([str(run), "--out", str(tmp_path / "o.json"), *argv])
     assert e.value.code == 2
