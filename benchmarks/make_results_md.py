@@ -314,9 +314,10 @@ if rows:
     out.append("")
 else:
     out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
-from benchmarks.results_experts import sac_resume_section  # noqa: E402
+from benchmarks.results_experts import refill_probe_section, sac_resume_section  # noqa: E402
 
 out.extend(sac_resume_section(load("sac_resume.json"), f, todo))
+out.extend(refill_probe_section(load("sac_refill_probe.json"), f, todo))
 
 out.append("\n## Training throughput (Hopper-v5)\n")
 out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous --env hopper`. File: "

@@ -55,3 +55,111 @@ def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]
     if noisy:
         out.append("")
     return out
+
+
+PROBE_TITLE = "Why a refilled resume collapses"
+#: What each variant of benchmarks.sac_refill_probe does, as the table says it.
+PROBE_LABELS = {
+    "policy": "R steps of the policy; standard updates (what a resume does)",
+    "policy_noise": "the policy + per-episode Gaussian noise, sigma ~ U[0, 0.5]",
+    "older_actors": "R/2 from older actors of the run, R/2 the policy",
+    "uniform_quarter": "R/4 uniform random actions, 3R/4 the policy",
+    "policy_large": "8R steps of the policy",
+    "frozen_critic": "R policy steps; actor and alpha updates only (critic, targets frozen)",
+    "critic_warmup": "R policy steps; critic-only updates, then standard",
+    "lr_x0.1": "R policy steps; all learning rates x 0.1",
+    "restored": "the buffer the run had (replay_buffer.pkl); standard updates",
+    "saved_sample": "R/5 drawn from the run's buffer + R policy steps",
+}
+#: Variants that fill a fresh buffer and then make standard updates (the "any fresh fill" claim).
+FRESH_STANDARD = ("policy", "policy_noise", "older_actors", "uniform_quarter", "policy_large")
+
+
+def _rows(r: dict, f: Callable) -> str:
+    return ", ".join(f"{f(x['return'], 0)} ({f(x['length'], 0)})" for x in r["rows"])
+
+
+def refill_probe_section(d: dict | None, f: Callable, todo: Callable) -> list[str]:
+    """Markdown lines: per checkpoint, one row per variant of ``benchmarks.sac_refill_probe``
+    (what filled the buffer, the evaluations after 0 / ... updates, how far critic and actor
+    moved, the mean critic loss of the last updates), then what the rows show, computed from
+    them."""
+    out = [f"\n### {PROBE_TITLE}\n"]
+    if d is None or not d.get("records"):
+        return [*out, todo("the refill probe", "python -m benchmarks.sac_refill_probe RUN_DIR")]
+    out.append(
+        "Command: `python -m benchmarks.sac_refill_probe RUN_DIR [--older CK.pt ...] [--saved-buffer "
+        "replay_buffer.pkl]` (file `benchmarks/results/sac_refill_probe.json`). From one checkpoint, each "
+        "variant fills a fresh buffer without updates (R transitions unless it says otherwise), then makes "
+        "gradient updates with no environment steps in between (stable-baselines3's `SAC.train`), and "
+        "evaluates the deterministic policy (the same seeds in every variant) after 0 and more updates. "
+        "`critic / actor moved`: L2 distance of all their weights from the checkpoint's after the last "
+        "update.\n")
+    groups: dict = {}
+    for r in d["records"]:
+        groups.setdefault((r["env_id"], r["checkpoint_step"]), []).append(r)
+    for (env, step), recs in sorted(groups.items()):
+        recs = sorted(recs, key=lambda r: list(PROBE_LABELS).index(r["variant"])
+                      if r["variant"] in PROBE_LABELS else 99)
+        r0 = recs[0]
+        counts = " / ".join(f(x["updates"]) for x in r0["rows"])
+        out.append(f"{env}, checkpoint of step {f(step)}, R = {f(r0['refill'])}, "
+                   f"{r0['eval_episodes']} evaluation episodes:\n")
+        out.append(f"| variant | what | transitions | return (length) after {counts} updates | "
+                   "critic / actor moved | critic loss, last updates |")
+        out.append("|---|---|---|---|---|---|")
+        for r in recs:
+            last = r["rows"][-1]
+            out.append(f"| `{r['variant']}` | {PROBE_LABELS.get(r['variant'], '?')} | "
+                       f"{f(r['fill']['transitions'])} | {_rows(r, f)} | "
+                       f"{f(last['critic_moved'], 1)} / {f(last['actor_moved'], 1)} | "
+                       f"{f(last['critic_loss'], 1)} |")
+        out.append("")
+        out.extend(_probe_reading(recs, f))
+    return out
+
+
+def _after(r: dict, k: int) -> float | None:
+    return next((x["return"] for x in r["rows"] if x["updates"] == k), None)
+
+
+def _probe_reading(recs: list[dict], f: Callable) -> list[str]:
+    """Sentences computed from one checkpoint's records."""
+    by = {r["variant"]: r for r in recs}
+    start = recs[0]["rows"][0]["return"]
+    k1 = recs[0]["rows"][1]["updates"] if len(recs[0]["rows"]) > 1 else None
+    lines = []
+    fresh = [by[v] for v in FRESH_STANDARD if v in by]
+    if fresh and k1 is not None:
+        vals = [_after(r, k1) for r in fresh]
+        names = ", ".join(f"`{r['variant']}`" for r in fresh)
+        lines.append(
+            f"Every fresh fill followed by standard updates ({names}) "
+            f"takes the evaluation from {f(start, 0)} to {f(min(vals), 0)}–{f(max(vals), 0)} after "
+            f"{f(k1)} updates ({f(min(vals) / start, 2)}–{f(max(vals) / start, 2)} of it): neither the "
+            "size of the fresh buffer nor what acted in it (the policy, noise, older actors, random "
+            "actions) prevents the fall.")
+    for name, text in (("frozen_critic", "with the critic frozen (the actor trained against the "
+                        "checkpoint's critic on the fresh states)"),
+                       ("critic_warmup", "after critic-only updates (which leave the policy as it "
+                        "was), once the actor updates too"),
+                       ("lr_x0.1", "at a tenth of the learning rates"),
+                       ("restored", "on the buffer the run had"),
+                       ("saved_sample", "with a fifth of the fill drawn from the run's own buffer")):
+        r = by.get(name)
+        if r is None:
+            continue
+        rets = [x["return"] for x in r["rows"][1:]]
+        lines.append(f"{text[0].upper()}{text[1:]}: {', '.join(f(x, 0) for x in rets)} "
+                     f"(lowest {f(min(rets) / start, 2)} of the start).")
+    crit = [r for r in recs if r["variant"] in ("policy", "frozen_critic")]
+    logged = recs[0].get("logged_before_checkpoint")
+    if len(crit) == 2 and logged:
+        loss = {r["variant"]: r["rows"][1]["critic_loss"] for r in crit}
+        lines.append(f"The checkpoint's critic, not updated, has a mean TD loss of "
+                     f"{f(loss['frozen_critic'], 0)} on the fresh buffer (`frozen_critic`, first "
+                     f"{f(k1)} updates), against {f(logged['critic_loss'], 0)} logged on the run's own "
+                     f"buffer at step {f(logged['steps'])}: it fits the data it was trained on and "
+                     f"not new data of the same policy; trained on the fresh buffer, it moves "
+                     f"(`policy`: mean loss {f(loss['policy'], 0)} over the first {f(k1)} updates).")
+    return [" ".join(lines), ""] if lines else []

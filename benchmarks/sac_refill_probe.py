@@ -7,8 +7,10 @@ probe takes one checkpoint and, for each variant below, restores it, fills a fre
 updates* in the variant's way, then runs the variant's gradient-update schedule (stable-baselines3's
 ``SAC.train``, no environment steps in between), evaluating the deterministic policy after
 ``--eval-at`` updates, with the same evaluation seeds in every variant. It records the
-evaluation return and episode length, the last critic / actor losses and alpha, and how far the
-actor and critic parameters moved from the checkpoint (L2 norm over all their weights).
+evaluation return and episode length, the critic / actor losses and alpha (means over the
+updates since the previous evaluation), how far the actor and critic parameters moved from the
+checkpoint (L2 norm over all their weights), and the critic loss the run last logged before its
+checkpoint (``log.jsonl``: on the buffer it then had).
 
 Variants (``--variants``; the fill size ``R`` is ``--refill``):
 
@@ -137,6 +139,12 @@ class Probe:
                 raise ValueError(f"older: {p} is a {o.get('env_id')} checkpoint, not {ck['env_id']}")
             self.older.append((int(o["num_timesteps"]), _actor_state(o)))
         self.env_id = ck["env_id"]
+        # the critic loss the run logged last before its checkpoint (on the buffer it had)
+        log = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines() if x.strip()] \
+            if (run_dir / "log.jsonl").is_file() else []
+        before = [x for x in log if x["steps"] <= self.at and x.get("sac/critic_loss") is not None]
+        self.logged = ({"steps": before[-1]["steps"], "critic_loss": before[-1]["sac/critic_loss"]}
+                       if before else None)
         self.own, self.saved = self.model.replay_buffer, None
         if saved_buffer is not None:
             from stable_baselines3.common.save_util import load_from_pkl
@@ -295,6 +303,7 @@ def main(argv=None) -> None:
             rows = probe.updates(phases, eval_at, a.episodes)
             new.append({"env_id": probe.env_id, "checkpoint_step": probe.at, "variant": name,
                         "refill": a.refill, "fill": filled, "eval_episodes": a.episodes,
+                        "logged_before_checkpoint": probe.logged,
                         "older_steps": [s for s, _ in probe.older] if name == "older_actors" else [],
                         "rows": rows})
             print(f"{name}: " + ", ".join(f"{r['updates']}: {r['return']:.0f}" for r in rows), flush=True)

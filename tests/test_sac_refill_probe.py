@@ -127,3 +127,21 @@ def test_errors(probed, tmp_path, capsys, argv, msg):
     assert e.value.code == 2
     err = capsys.readouterr().err
     assert err.startswith("error: ") and msg in err
+
+
+def test_section_quotes_the_records(probed):
+    from benchmarks.make_results_md import f, todo
+    from benchmarks.results_experts import refill_probe_section
+
+    _, _, out, recs = probed
+    text = "\n".join(refill_probe_section(json.loads(out.read_text()), f, todo))
+    fc = recs["frozen_critic"]
+    row = next(ln for ln in text.splitlines() if ln.startswith("| `frozen_critic` |"))
+    assert f"| {f(fc['fill']['transitions'])} |" in row
+    assert ", ".join(f"{f(x['return'], 0)} ({f(x['length'], 0)})" for x in fc["rows"]) in row
+    start = recs["policy"]["rows"][0]["return"]
+    fresh = [next(x["return"] for x in recs[v]["rows"] if x["updates"] == 5)
+             for v in ("policy", "older_actors", "policy_large")]
+    assert f"takes the evaluation from {f(start, 0)} to {f(min(fresh), 0)}–{f(max(fresh), 0)} after 5 " \
+           "updates" in text
+    assert "TODO" in "\n".join(refill_probe_section(None, f, todo))
