@@ -12,6 +12,13 @@ def _evals(s: dict, f: Callable) -> str:
     return ", ".join(f(e[1], 0) for e in s["evals"]) or "—"
 
 
+def _regained(r: dict, f: Callable) -> str:
+    n = r.get("regained_train_return_after")
+    if n is None:
+        return "not within the run" if "regained_train_return_after" in r else "—"
+    return "never fell" if n == 0 else f(n)
+
+
 def _actions(r: dict) -> str:
     """How a resume's refill acted: "the policy" or "uniform random actions"."""
     a = r.get("refill_actions", "policy")
@@ -31,11 +38,13 @@ def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]
         "stop since 2026-12-22) or refills the buffer with `refill_steps` steps of the current policy "
         "and no updates (`continuous.expert_sac`). Per resume: the 10-episode evaluations of the "
         "deterministic policy (every 10k steps) in the window before the resume and in the same window "
-        "after its refill (cut at the next resume), and the training return (the stochastic policy's "
-        "recent episodes) at the last row of each window.\n")
+        "after its refill (cut at the next resume), the training return (the stochastic policy's "
+        "last 100 episodes, the refill's among them at first) at the last row of each window, and how many "
+        "training steps after the refill the training return, once below its value at the resume, took to "
+        "come back to it.\n")
     out.append("| task | resume at step | replay buffer | window (steps) | evaluations before | evaluations after | "
-               "training return before → after |")
-    out.append("|---|---|---|---|---|---|---|")
+               "training return before → after | training steps until it is back |")
+    out.append("|---|---|---|---|---|---|---|---|")
     for r in d["resumes"]:
         b, a = r["before"], r["after"]
         cut = " (cut by the next resume)" if r.get("after_cut_by_next_resume") else ""
@@ -44,7 +53,8 @@ def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]
         out.append(f"| {r['env_id']} | {f(r['at_step'])} | {r['replay_buffer']}{how} | "
                    f"{f(r['window'])} | {_evals(b, f)} (mean {f(b['eval_mean'], 0)}) | "
                    f"{_evals(a, f)} (mean {f(a['eval_mean'], 0)}){cut} | "
-                   f"{f(b['train_return_last'], 0)} → {f(a['train_return_last'], 0)} |")
+                   f"{f(b['train_return_last'], 0)} → {f(a['train_return_last'], 0)} | "
+                   f"{_regained(r, f)} |")
     out.append("")
     noisy = [r for r in d["resumes"] if len(r.get("during_refill", {}).get("evals", [])) >= 5]
     for r in noisy:

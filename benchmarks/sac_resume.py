@@ -39,7 +39,10 @@ def resume_windows(log: list[dict], resumes: list[dict], window: int) -> list[di
     :math:`a` the resume's step, :math:`w` = ``window``) and in :math:`(a + f, a + f + w]`
     (after; :math:`f` its refill steps), cut at the next resume, and the refill's rows (the
     resumed policy, not updated); each with the evaluations' ``(steps, return mean, episode
-    length)``, their mean, and the training return at the last row of each window."""
+    length)``, their mean, and the training return at the last row of each window; and how many
+    training steps after the refill the training return took to come back to its value at the
+    resume once it fell below it (``regained_train_return_after``, over the whole log up to the
+    next resume; 0 if it never fell)."""
     out = []
     for i, r in enumerate(resumes):
         a, fill = int(r["at_step"]), int(r["refill_steps"])
@@ -59,7 +62,18 @@ def resume_windows(log: list[dict], resumes: list[dict], window: int) -> list[di
             return {"evals": ev, "eval_mean": _mean([e[1] for e in ev]),
                     "train_return_last": tr[-1] if tr else None, "steps_covered":
                     (rs[-1]["steps"] - rs[0]["steps"]) if rs else 0}
+        # training steps after the refill until the training return, once it fell below its
+        # value at the resume, is back at it (0: it never fell; None: not back within the log,
+        # or the next resume came first). The training return averages the last 100 episodes,
+        # the refill's among them, so it lags the policy.
+        b = summary(before)["train_return_last"]
+        seq = [(x["steps"], x["train/episode_return"]) for x in rows(a + fill, nxt or float("inf"))
+               if x.get("train/episode_return") is not None]
+        fell = next((k for k, (_, v) in enumerate(seq) if b is not None and v < b), None)
+        back = None if b is None or not seq else 0 if fell is None else next(
+            (st - (a + fill) for st, v in seq[fell:] if v >= b), None)
         out.append({"at_step": a, "refill_steps": fill,
+                    "regained_train_return_after": back,
                     "refill_actions": r.get("refill_actions", "policy"),
                     "replay_buffer": r.get("replay_buffer") or "refilled (before replay_buffer.pkl existed)",
                     "gradient_updates": r.get("gradient_updates"), "time": r.get("time"),

@@ -46,6 +46,17 @@ def test_windows_are_the_rows_before_the_resume_and_after_its_refill():
     assert second["after_cut_by_next_resume"] is False
 
 
+def test_regained_counts_from_the_fall_back_to_the_return_at_the_resume():
+    first, second = sac_resume.resume_windows(LOG, RESUMES, window=30)
+    assert first["regained_train_return_after"] is None  # fell to -61, the next resume came first
+    assert second["regained_train_return_after"] == 0  # 3.0 never below -71
+    # at the resume 5; after the refill (to 15) 6 (the refill's episodes), 1, 4, 6: back at 40
+    log = [_row(10, 0.0, 5.0)] + [_row(s, 0.0, v) for s, v in ((20, 6.0), (30, 1.0), (35, 4.0),
+                                                                 (40, 6.0))]
+    (r,) = sac_resume.resume_windows(log, [{"at_step": 10, "refill_steps": 5}], window=10)
+    assert r["regained_train_return_after"] == 40 - 15
+
+
 def test_cli_merges_with_the_entries_already_measured(tmp_path):
     run = tmp_path / "run"
     run.mkdir()
@@ -84,6 +95,7 @@ def test_section_quotes_the_file():
     recs[0]["during_refill"]["evals"] *= 3  # six refill evaluations: the noise sentence
     text = "\n".join(sac_resume_section({"resumes": recs}, f, todo))
     assert "| Ant-v5 | 35 | refilled (before replay_buffer.pkl existed), 20 refill steps of the policy | 30 | " \
-           "10, 20, 30 (mean 20) | -60, -70 (mean -65) (cut by the next resume) | 31 → -71 |" in text
+           "10, 20, 30 (mean 20) | -60, -70 (mean -65) (cut by the next resume) | 31 → -71 | " \
+           "not within the run |" in text
     assert "evaluated 6 times there and scored 1040 to 1050 (mean 1045)" in text
     assert "TODO" in "\n".join(sac_resume_section(None, f, todo))
