@@ -82,6 +82,8 @@ PROBE_LABELS = {
     "saved_sample": "R/5 drawn from the run's buffer + R policy steps",
 }
 #: Variants that fill a fresh buffer and then make standard updates (the "any fresh fill" claim).
+#: A return below this fraction of the checkpoint's evaluation counts as a fall in the reading.
+FALL = 0.6
 FRESH_STANDARD = ("policy", "policy_noise", "older_actors", "uniform_quarter", "policy_large")
 
 
@@ -142,13 +144,21 @@ def _probe_reading(recs: list[dict], f: Callable) -> list[str]:
     fresh = [by[v] for v in FRESH_STANDARD if v in by]
     if fresh and k1 is not None:
         vals = [_after(r, k1) for r in fresh]
+        ratios = [v / start for v in vals]
         names = ", ".join(f"`{r['variant']}`" for r in fresh)
-        lines.append(
-            f"Every fresh fill followed by standard updates ({names}) "
-            f"takes the evaluation from {f(start, 0)} to {f(min(vals), 0)}–{f(max(vals), 0)} after "
-            f"{f(k1)} updates ({f(min(vals) / start, 2)}–{f(max(vals) / start, 2)} of it): neither the "
-            "size of the fresh buffer nor what acted in it (the policy, noise, older actors, random "
-            "actions) prevents the fall.")
+        if len(fresh) == 1:
+            lines.append(f"A fresh fill followed by standard updates ({names}) takes the evaluation "
+                         f"from {f(start, 0)} to {f(vals[0], 0)} after {f(k1)} updates "
+                         f"({f(ratios[0], 2)} of it).")
+        else:
+            falls = sum(x < FALL for x in ratios)
+            lines.append(
+                f"The fresh fills followed by standard updates ({names}) take the evaluation from "
+                f"{f(start, 0)} to {f(min(vals), 0)}–{f(max(vals), 0)} after {f(k1)} updates "
+                f"({f(min(ratios), 2)}–{f(max(ratios), 2)} of it): "
+                + (f"all {len(fresh)} fall below {FALL} of the start, whatever the size of the fresh "
+                   "buffer or what acted in it." if falls == len(fresh) else
+                   f"{falls} of {len(fresh)} fall below {FALL} of the start."))
     for name, text in (("frozen_critic", "with the critic frozen (the actor trained against the "
                         "checkpoint's critic on the fresh states)"),
                        ("critic_warmup", "after critic-only updates (which leave the policy as it "

@@ -142,6 +142,6 @@ def test_section_quotes_the_records(probed):
     start = recs["policy"]["rows"][0]["return"]
     fresh = [next(x["return"] for x in recs[v]["rows"] if x["updates"] == 5)
              for v in ("policy", "older_actors", "policy_large")]
-    assert f"takes the evaluation from {f(start, 0)} to {f(min(fresh), 0)}–{f(max(fresh), 0)} after 5 " \
+    assert f"take the evaluation from {f(start, 0)} to {f(min(fresh), 0)}–{f(max(fresh), 0)} after 5 " \
            "updates" in text
     assert "TODO" in "\n".join(refill_probe_section(None, f, todo))
