@@ -47,9 +47,11 @@ machine, a ``kill -9`` after a later periodic checkpoint) the resumed run first 
 buffer by running the current stochastic policy for ``--refill-steps`` steps (default
 ``learning_starts``) with no gradient update (uniform random actions if the checkpoint was
 taken before the first update, as in the original warm-up), then continues the updates. A
-short refill is measured to hurt: Humanoid resumed at 490k steps with a 10k-step refill fell
-from an evaluation return of 3,844 to 784 within 30k steps (``docs/results.md``, "Shipped
-experts"). The refill steps are environment steps and count toward ``--steps``, and
+refill is measured to cost the run its progress for a while: on Humanoid every refill tried
+(10k to 400k steps, filled by the policy, the policy with noise, older actors or random actions)
+was followed by a fall of the evaluation within 1,000 updates, later made up; a resume that
+loaded the buffer did not fall (``benchmarks.sac_refill_probe``; ``docs/results.md``, "Why a
+refilled resume collapses"). The refill steps are environment steps and count toward ``--steps``, and
 ``stats.json`` lists every resume (``resumes``: step, updates, how the buffer came back,
 refill steps; ``refill_steps_total``). A resume refuses hyper-parameters that differ from the
 checkpoint's, and drops the ``log.jsonl`` records and temporary files that a ``kill -9`` after
