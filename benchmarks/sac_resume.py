@@ -101,7 +101,7 @@ def merge(old: list[dict], new: list[dict]) -> list[dict]:
     """``old`` entries whose (env_id, at_step, refill_steps, refill_actions) ``new`` does not
     hold, then ``new``; sorted by task and step."""
     key = lambda r: (r["env_id"], r["at_step"], r["refill_steps"],  # noqa: E731
-                     r.get("refill_actions", "policy"))
+                     str(r.get("refill_actions", "policy")))  # None: a restored buffer
     have = {key(r) for r in new}
     return sorted([r for r in old if key(r) not in have] + new, key=key)
 

@@ -269,8 +269,8 @@ def _ent_coef(text: str) -> str | float:
 def check_sac_config(cfg: SACConfig) -> None:
     """Raise ``ValueError`` naming the field of ``cfg`` that is wrong: a type, NaN / inf, the env
     (unknown, or without a Box action space), the seed, a count below 1 (``learning_starts``,
-    ``refill_steps`` below 0), a rate or discount out of range, ``ent_coef``, ``net_arch``, ``demo_actions``, or
-    ``replace_shipped`` together with ``out_dir``."""
+    ``refill_steps`` below 0), a rate or discount out of range, ``ent_coef``, ``net_arch``,
+    ``demo_actions``, or ``replace_shipped`` together with ``out_dir``."""
     if not isinstance(cfg, SACConfig):
         raise TypeError(f"cfg must be a SACConfig, got {type(cfg).__name__}")
     check_fields(cfg)
@@ -511,7 +511,8 @@ class SACRun:
                                      "gradient_updates": self.model._n_updates,
                                      "replay_buffer": buffer,
                                      "refill_steps": self.refill,
-                                     "refill_actions": "policy" if self.model._n_updates
+                                     "refill_actions": None if buffer == "restored"
+                                     else "policy" if self.model._n_updates
                                      else "uniform random",
                                      "time": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())})
                 log(f"resumed from {self.ckpt_path} at step {self.model.num_timesteps} "

@@ -138,6 +138,7 @@ def test_resume_loads_the_replay_buffer_saved_at_the_stop(tmp_path):
     cfg, _ = build_config(_args(run, "--steps", str(S2)))
     r2 = SACRun(cfg, **QUIET)
     assert r2.refill == 0 and r2.resumes[-1]["replay_buffer"] == "restored"
+    assert r2.resumes[-1]["refill_actions"] is None
     rb = r2.model.replay_buffer
     assert rb is not saved and (rb.pos, rb.full) == (saved.pos, saved.full) == (S1, False)
     for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts"):
