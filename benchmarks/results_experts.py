@@ -1,5 +1,7 @@
-"""docs/results.md's subsection "Resuming a SAC expert", from
-``benchmarks/results/sac_resume.json`` (``python -m benchmarks.sac_resume``)."""
+"""docs/results.md's subsections "Resuming a SAC expert", from
+``benchmarks/results/sac_resume.json`` (``python -m benchmarks.sac_resume``), and "Why a
+refilled resume collapses", from ``benchmarks/results/sac_refill_probe.json`` (``python -m
+benchmarks.sac_refill_probe``)."""
 
 from __future__ import annotations
 
