@@ -34,8 +34,10 @@ Variants (``--variants``; the fill size ``R`` is ``--refill``):
   collapse?
 
 Run: ``python -m benchmarks.sac_refill_probe RUN_DIR [--older CK.pt ...]`` (``RUN_DIR`` with
-``checkpoint.pt``; an older checkpoint of the same run can be taken from git, e.g. ``git show
-COMMIT:benchmarks/results/in_progress/experts/humanoid_sac/checkpoint.pt > /tmp/ck.pt``).
+``checkpoint.pt``; older checkpoints of the same run can be taken from git where a session
+committed them, e.g. the Humanoid run's at steps 189,115 and 215,784: ``git show
+d723137:benchmarks/results/in_progress/experts/humanoid_sac/checkpoint.pt > /tmp/ck189k.pt``
+and the same with ``a18bfa7``).
 Results merge into ``--out`` (default ``benchmarks/results/sac_refill_probe.json``) by
 (env_id, checkpoint step, variant), so the variants can be run in separate calls. Needs the
 ``expert-sac`` extra. ``docs/results.md`` quotes the file (``benchmarks.results_experts``).
