@@ -292,7 +292,7 @@ def main(argv=None) -> None:
         if need:
             raise ValueError(f"--variants: {need} need --older / --saved-buffer")
         probe = Probe(a.run_dir, a.older, a.saved_buffer)
-    except (OSError, ValueError, KeyError) as e:
+    except (OSError, ValueError, KeyError, ImportError) as e:  # ImportError: no expert-sac extra
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
     torch.set_num_threads(1)
