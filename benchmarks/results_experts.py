@@ -180,8 +180,9 @@ def _probe_reading(recs: list[dict], f: Callable) -> list[str]:
         loss = {r["variant"]: r["rows"][1]["critic_loss"] for r in crit}
         lines.append(f"The checkpoint's critic, not updated, has a mean TD loss of "
                      f"{f(loss['frozen_critic'], 0)} on the fresh buffer (`frozen_critic`, first "
-                     f"{f(k1)} updates), against {f(logged['critic_loss'], 0)} logged on the run's own "
-                     f"buffer at step {f(logged['steps'])}: it fits the data it was trained on and "
-                     f"not new data of the same policy; trained on the fresh buffer, it moves "
+                     f"{f(k1)} updates), against {f(logged['critic_loss'], 0)} on its own buffer in the "
+                     f"run's last log row before the checkpoint (step {f(logged['steps'])}; one "
+                     f"minibatch's loss, so a noisy reference): it fits the data it was trained on "
+                     f"better than new data of the same policy; trained on the fresh buffer, it moves "
                      f"(`policy`: mean loss {f(loss['policy'], 0)} over the first {f(k1)} updates).")
     return [" ".join(lines), ""] if lines else []
