@@ -24,7 +24,11 @@ the environment asked for, and raises ``FileNotFoundError`` / ``ValueError`` nam
 problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories;
 :func:`subsample_demos` (the CLI's ``--demo-subsample k``) keeps every k-th pair of each, as in
 GAIL's and the WAIL paper's experiments.
-problem. ``n_trajectories`` (the CLI's ``--demos N``) keeps the *first* N trajectories.
+
+A task whose ``demos.npz`` would be too large to ship (Humanoid: 25 MB) ships
+``demos.replay.npz`` instead: reset seeds and actions, from which :mod:`continuous.demo_replay`
+rebuilds the same arrays bit for bit (checked by a digest per trajectory); :func:`load_demos`
+reads either, and :func:`shipped_demos_path` returns whichever the task has.
 
 Minari (Farama's standard for offline datasets of gymnasium tasks; optional, ``pip install
 ".[minari]"``): :func:`demos_from_minari` reads a *local* dataset (never downloads) and
@@ -336,9 +340,33 @@ def save_demos(demos: Demonstrations, path: str | os.PathLike) -> None:
     atomic_write_bytes(path, buf.getvalue())
 
 
+#: Reset seed of the first exported demonstration (trajectory k: ``DEMO_SEED + k``), apart from
+#: the seeds of training and evaluation episodes.
+DEMO_SEED = 4_000_000
+
+
 def shipped_demos_path(env: str) -> Path:
-    """Path of the demonstrations shipped for ``env`` (``continuous/data/{env}/demos.npz``)."""
-    return DATA_DIR / short_name(resolve_env_id(env)) / "demos.npz"
+    """Path of the demonstrations shipped for ``env``: ``continuous/data/{env}/demos.npz``, or
+    ``demos.replay.npz`` (:mod:`continuous.demo_replay`) when only that one is there."""
+    d = DATA_DIR / short_name(resolve_env_id(env))
+    full, replay = d / "demos.npz", d / "demos.replay.npz"
+    return replay if replay.is_file() and not full.is_file() else full
+
+
+def demo_fingerprints(path: str | os.PathLike) -> frozenset[str]:
+    """SHA-256 fingerprints under which a run's recorded demonstration file counts as the same:
+    the file's own, and for a replay file also that of the full file it was made from (its
+    ``source_sha256``): every successful load of a replay file rebuilds that file's arrays bit
+    for bit (:func:`continuous.demo_replay.replay_demos` checks a digest per trajectory), so a
+    run recorded on the full file trained on the same demonstrations."""
+    from continuous._io import file_sha256
+    from continuous.demo_replay import is_replay_file, read_replay_header
+
+    own = file_sha256(path)
+    if not is_replay_file(path):
+        return frozenset({own})
+    source = read_replay_header(path)["source_sha256"]
+    return frozenset({own, source} if source else {own})
 
 
 def load_demos(
@@ -362,6 +390,27 @@ def load_demos(
     if not path.is_file():
         raise FileNotFoundError(f"demonstration file not found: {path}"
                                 + (" (it is a directory)" if path.is_dir() else ""))
+    from continuous.demo_replay import is_replay_file, read_replay_header, replay_demos
+
+    if is_replay_file(path):
+        head = read_replay_header(path)
+        spec = None
+        if env is not None:  # a file of another task fails here, before its replay
+            spec = env if isinstance(env, EnvSpec) else env_spec(env)
+            if head["env_id"] != spec.env_id:
+                raise ValueError(f"{path}: demonstrations were recorded on {head['env_id']!r}, "
+                                 f"not {spec.env_id!r}")
+        n = n_trajectories
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))
+                              or n < 1):
+            raise ValueError(f"number of demonstrations must be a positive int, got {n!r}")
+        demos = replay_demos(path, None if n is None else min(int(n), head["seeds"].shape[0]))
+        if spec is not None:
+            try:
+                demos.check_spec(spec)
+            except ValueError as e:
+                raise ValueError(f"{path}: {e}") from None
+        return demos if n is None else demos.first(n)
     if not zipfile.is_zipfile(path):
         with open(path, "rb") as fh:
             head = fh.read(6)
@@ -406,6 +455,24 @@ def load_demos(
     if n_trajectories is not None:
         demos = demos.first(n_trajectories)
     return demos
+
+
+def expert_demos(env: str, n_trajectories: int = 25, seed: int = DEMO_SEED) -> Demonstrations:
+    """``n_trajectories`` episodes of ``env``'s shipped expert (``expert_policy.pt``) with its
+    deterministic action, episode k reset with ``seed + k``: the exporters' recipe
+    (:mod:`continuous.expert`, :mod:`continuous.expert_sac`), so on the machine that exported
+    them these are the shipped demonstrations."""
+    from continuous.networks import load_expert_policy
+
+    if isinstance(n_trajectories, bool) or not isinstance(n_trajectories, (int, np.integer)) \
+            or n_trajectories < 1:
+        raise ValueError(f"n_trajectories must be a positive int, got {n_trajectories!r}")
+    spec = env_spec(env)
+    path = shipped_demos_path(env).parent / "expert_policy.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"env: no shipped expert for {spec.env_id} (looked for {path})")
+    return Demonstrations.from_policy(load_expert_policy(str(path), spec), spec,
+                                      int(n_trajectories), seed=seed, deterministic=True)
 
 
 # ------------------------------------------------------------------------------- Minari
@@ -566,11 +633,28 @@ def demos_to_minari(demos: Demonstrations, dataset_id: str, stats: dict | None =
 
 
 def main(argv=None) -> None:
-    """``python -m continuous.demos``: convert demonstrations from and to Minari."""
+    """``python -m continuous.demos``: convert demonstrations from and to Minari, compact them
+    into a replay file, regenerate them from a shipped expert."""
     p = argparse.ArgumentParser(prog="python -m continuous.demos",
                                 description="Convert demonstrations between this project's "
-                                            ".npz format and local Minari datasets.")
+                                            ".npz format and local Minari datasets, write a "
+                                            "compact replay file (seeds + actions), or record "
+                                            "them anew from a task's shipped expert.")
     sub = p.add_subparsers(dest="cmd", required=True)
+    c = sub.add_parser("compact", help="write a demos .npz as a replay file (reset seeds and "
+                                       "actions; checked by replaying before it is written)")
+    c.add_argument("demo_file", help="the demos .npz to compact")
+    c.add_argument("--seed", type=int, default=DEMO_SEED,
+                   help=f"reset seed of trajectory 0; trajectory k: seed + k (default "
+                        f"{DEMO_SEED}, the exporters' seed)")
+    c.add_argument("--out", default=None, help="default: demos.replay.npz next to demo_file")
+    e = sub.add_parser("from-expert", help="record demonstrations of a task's shipped expert "
+                                           "(deterministic actions), as the exporters do")
+    e.add_argument("--env", required=True)
+    e.add_argument("--out", required=True, help="the .npz file to write")
+    e.add_argument("--n", type=int, default=25, help="trajectories (default 25)")
+    e.add_argument("--seed", type=int, default=DEMO_SEED,
+                   help=f"reset seed of trajectory 0 (default {DEMO_SEED})")
     f = sub.add_parser("from-minari", help="write a local Minari dataset as a demos .npz")
     f.add_argument("dataset", metavar="NAME_OR_PATH",
                    help="dataset id in $MINARI_DATASETS_PATH, or a dataset directory")
@@ -585,7 +669,25 @@ def main(argv=None) -> None:
                    help="Minari id (default wail-ref/{env}/expert-v0)")
     a = p.parse_args(argv)
     try:
-        if a.cmd == "from-minari":
+        if a.cmd == "compact":
+            from continuous._io import file_sha256
+            from continuous.demo_replay import save_replay_demos
+
+            src = Path(a.demo_file)
+            demos = load_demos(src)
+            out = Path(a.out) if a.out else src.parent / "demos.replay.npz"
+            save_replay_demos(demos, a.seed + np.arange(demos.n_trajectories), out,
+                              source_sha256=file_sha256(src))
+            print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB, {src} is "
+                  f"{src.stat().st_size / 1e6:.2f} MB): {demos.n_trajectories} trajectories "
+                  f"of {demos.env_id}, replay checked")
+        elif a.cmd == "from-expert":
+            demos = expert_demos(a.env, a.n, a.seed)
+            save_demos(demos, a.out)
+            print(f"wrote {demos.n_trajectories} trajectories ({demos.observations.shape[0]} "
+                  f"steps, mean return {float(np.mean(demos.returns)):.1f}) of the shipped "
+                  f"{demos.env_id} expert to {a.out}")
+        elif a.cmd == "from-minari":
             demos = demos_from_minari(a.dataset, a.env, a.episodes)
             save_demos(demos, a.out)
             print(f"wrote {demos.n_trajectories} trajectories ({demos.observations.shape[0]} "

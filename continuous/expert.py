@@ -382,7 +382,7 @@ def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean") -> dict:
 def export_expert(cfg: ExpertConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
-    from continuous.demos import Demonstrations, save_demos
+    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
     from continuous.train import package_relative
 
     check_expert_config(cfg)
@@ -427,7 +427,7 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     ev, pol, d = results[chosen]
     ev_sto = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000, deterministic=False)
     ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000,
+    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED,
                                        deterministic=cfg.demo_actions == "mean")
     prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"state_dict": pol.state_dict(), "env_id": spec.env_id,
@@ -491,7 +491,7 @@ SCRIPTED = {"MountainCar-v0": ScriptedMountainCar}
 def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     """Evaluate the scripted expert of the task and write demos and stats.json (no policy
     weights: ``expert_policy.pt`` names the controller)."""
-    from continuous.demos import Demonstrations, save_demos
+    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
 
     check_expert_config(cfg)
     spec = env_spec(cfg.env)
@@ -504,7 +504,7 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     pol = SCRIPTED[spec.env_id]()
     ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
     ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000)
+    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED)
     prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"scripted": type(pol).__name__, "env_id": spec.env_id,
                        "discrete": spec.discrete}, out_dir / "expert_policy.pt")

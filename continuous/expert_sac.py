@@ -690,7 +690,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json (needs
     torch only: the checkpoints hold the actor as a :class:`SquashedGaussianPolicy`)."""
-    from continuous.demos import Demonstrations, save_demos
+    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
     from continuous.expert import _reference_stats, _return_stats
 
     check_sac_config(cfg)
@@ -728,7 +728,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     ev, pol, d = results[chosen]
     ev_sto = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000, deterministic=False)
     ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=4_000_000,
+    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED,
                                        deterministic=cfg.demo_actions == "mean")
     meta = ck if ck is not None else {}
     sb3_version = meta.get("sb3_version") or require_sb3().__version__

@@ -86,7 +86,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from continuous._io import atomic_write_bytes, atomic_write_json, file_sha256
+from continuous._io import atomic_write_bytes, atomic_write_json
+from continuous.demos import demo_fingerprints
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
 from continuous.train import (
     ALGOS,
@@ -384,16 +385,17 @@ def config_difference(point: GridPoint, run_dir: Path) -> list[str] | None:
 def _demo_changed(point: GridPoint, stored_sha: str | None) -> bool:
     """Whether the demonstration file the point would train on now differs from the one the
     run recorded (``config.json``'s ``demo_sha256``): a re-exported expert must not be taken
-    for the finished run of the old one. Runs recorded before the fingerprint, runs on
+    for the finished run of the old one (a replay file counts as the full file it was made
+    from, :func:`continuous.demos.demo_fingerprints`). Runs recorded before the fingerprint, runs on
     in-memory demos, and points whose demo file is missing (they fail when run) count as
     unchanged."""
     if not stored_sha or stored_sha == "in-memory":
         return False
     try:
-        now = file_sha256(demo_path(point.config()))
+        now = demo_fingerprints(demo_path(point.config()))
     except FileNotFoundError:
         return False
-    return now != stored_sha
+    return stored_sha not in now
 
 
 def point_status(point: GridPoint, run_dir: Path) -> str:

@@ -85,7 +85,7 @@ from continuous._io import (
     set_rng_state,
 )
 from continuous.bc import fit_bc, fit_bc_validated
-from continuous.demos import load_demos, shipped_demos_path, subsample_demos
+from continuous.demos import demo_fingerprints, load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -1008,8 +1008,8 @@ def _resume(run_dir: Path, st: dict, overrides: dict) -> dict:
         print(f"warning: {ck} stores no demonstration fingerprint (an older run): {demo_file} "
               "is used unchecked", file=sys.stderr)
     else:
-        now = file_sha256(demo_file)
-        if now != saved:
+        if saved not in demo_fingerprints(demo_file):
+            now = file_sha256(demo_file)
             raise ValueError(
                 f"resume: the demonstration file {demo_file} changed since the run started "
                 f"(SHA-256 now {now[:16]}..., checkpoint {saved[:16]}...): restore the file the "

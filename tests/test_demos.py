@@ -155,7 +155,7 @@ def test_box_actions_out_of_bounds(tmp_path):
 
 
 CLASSIC = ("cartpole", "acrobot", "mountaincar")
-MUJOCO = ("hopper", "walker", "halfcheetah", "reacher")
+MUJOCO = ("hopper", "walker", "halfcheetah", "reacher", "humanoid")
 
 
 @pytest.mark.parametrize("env", (*CLASSIC, *MUJOCO))
@@ -209,14 +209,16 @@ def test_shipped_humanoid_expert_reaches_5000_with_nearly_full_episodes():
     """Issue 12's Humanoid target: at least 5000 over the 50 evaluation episodes, with full-length
     (1000-step) episodes. What holds, and is checked: the mean episode length is at least 990
     (the shipped policy, best.pt of the SAC run at 720k steps, fell once in 50 episodes, at
-    step 780: ``min_length``). Its 25 demonstrations are not shipped: the file is 25 MB (348-dim
-    observations), over the repository's 8 MB limit for a data file."""
-    data = shipped_demos_path("humanoid").parent  # the directory, not the (absent) demos file
-    stats = json.loads((data / "stats.json").read_text())
+    step 780: ``min_length``); its 25 demonstrations (other seeds; shipped as a replay file,
+    rebuilt here by replaying their actions) agree with the evaluation mean within 4 standard
+    errors of the two estimates."""
+    stats = json.loads((shipped_demos_path("humanoid").parent / "stats.json").read_text())
     er = stats["expert_return"]
     assert stats["env_id"] == "Humanoid-v5" and er["n_episodes"] == 50
     assert er["mean"] >= 5000 and er["mean_length"] >= 990
-    load_expert_policy(data / "expert_policy.pt", env_spec("humanoid"))
+    d = load_demos(shipped_demos_path("humanoid"), "humanoid")
+    se = np.hypot(er["std"] / np.sqrt(er["n_episodes"]), d.returns.std() / np.sqrt(len(d.returns)))
+    assert abs(d.returns.mean() - er["mean"]) <= 4 * se + 1e-9
 
 
 @pytest.mark.parametrize("env", ("cartpole", "acrobot", *MUJOCO))

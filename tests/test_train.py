@@ -363,6 +363,33 @@ def test_resume_refuses_changed_demo_file(tmp_path, capsys):
     assert "demonstration file" in line and "changed since the run started" in line
 
 
+
+def test_resume_accepts_the_replay_file_made_from_its_demo_file(tmp_path, capsys):
+    """A run recorded on a full demos file resumes on the replay file made from it (the
+    replay rebuilds the same arrays, checked on load), and its fingerprint stays the full
+    file's; a replay file made from another file is refused as before."""
+    from continuous._io import file_sha256
+    from continuous.demo_replay import save_replay_demos
+
+    spec = env_spec("cartpole")
+    torch.manual_seed(1)
+    demo_file = tmp_path / "demos.npz"
+    demos = Demonstrations.from_policy(make_policy(spec), spec, 2, seed=0)
+    save_demos(demos, demo_file)
+    res = train(_tiny("cartpole", "wail", demo_file, tmp_path / "runs"))
+    d = Path(res["run_dir"])
+    steps = torch.load(d / "checkpoint.pt", weights_only=False)["sampler"]["total_steps"]
+    sha = file_sha256(demo_file)
+    save_replay_demos(demos, np.arange(2), tmp_path / "other.npz", source_sha256="0" * 64)
+    save_replay_demos(demos, np.arange(2), tmp_path / "replay.npz", source_sha256=sha)
+    os.replace(tmp_path / "other.npz", demo_file)
+    capsys.readouterr()
+    assert "changed since the run started" in _main_error(["--resume", str(d)], capsys)
+    os.replace(tmp_path / "replay.npz", demo_file)
+    main(["--resume", str(d), "--steps", str(steps)])
+    assert "changed since" not in capsys.readouterr().err
+
+
 def test_resume_warns_about_conflicts_cleans_orphans_and_says_where(tmp_path, tiny_run, capsys):
     d = _copy(tiny_run, tmp_path)
     st = torch.load(d / "checkpoint.pt", weights_only=False)
