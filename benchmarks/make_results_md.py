@@ -289,7 +289,7 @@ d = load("bench_continuous.json")
 out.append("\n## Shipped experts and demonstrations\n")
 out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped` "
            "(with `--learner sac` for the SAC experts), "
-           "which also writes `expert_policy.pt` and `demos.npz`). Returns are over 50 episodes of the "
+           "which also writes `expert_policy.pt` and `demos.npz`; Humanoid's demos ship as `demos.replay.npz`, below). Returns are over 50 episodes of the "
            "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
            "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
            "(Fujimoto et al. 2018, 1000-step episodes, the horizon used here); finite-garnet's are over 1000 "
@@ -314,10 +314,15 @@ if rows:
     out.append("")
 else:
     out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
-from benchmarks.results_experts import refill_probe_section, sac_resume_section  # noqa: E402
+from benchmarks.results_experts import (  # noqa: E402
+    refill_probe_section,
+    replay_section,
+    sac_resume_section,
+)
 
 out.extend(sac_resume_section(load("sac_resume.json"), f, todo))
 out.extend(refill_probe_section(load("sac_refill_probe.json"), f, todo))
+out.extend(replay_section(load("replay_sensitivity.json"), f, todo))
 
 out.append("\n## Training throughput (Hopper-v5)\n")
 out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous --env hopper`. File: "

@@ -186,3 +186,60 @@ def _probe_reading(recs: list[dict], f: Callable) -> list[str]:
                      f"better than new data of the same policy; trained on the fresh buffer, it moves "
                      f"(`policy`: mean loss {f(loss['policy'], 0)} over the first {f(k1)} updates).")
     return [" ".join(lines), ""] if lines else []
+
+
+REPLAY_TITLE = "Replay files: why Humanoid's demonstrations rebuild bit for bit or not at all"
+
+
+def replay_section(d: dict | None, f: Callable, todo: Callable) -> list[str]:
+    """Markdown lines from ``benchmarks/results/replay_sensitivity.json``: per task and
+    perturbation, how an open-loop replay of the recorded actions drifts (worst trajectory),
+    then what the rows show, computed from them."""
+    out = [f"\n### {REPLAY_TITLE}\n"]
+    if d is None or not d.get("records"):
+        return [*out, todo("the replay sensitivity", "python -m benchmarks.replay_sensitivity")]
+    out.append(
+        "Humanoid-v5's 25 demonstrations would be a 25 MB `demos.npz`; they ship as "
+        "`continuous/data/humanoid/demos.replay.npz` (1.6 MB: reset seeds, actions, rewards and a SHA-256 "
+        "digest per trajectory), which `load_demos` rebuilds by stepping the env (`continuous/demo_replay.py`) "
+        "and refuses unless every digest matches. Why a digest and not a tolerance: command "
+        "`python -m benchmarks.replay_sensitivity --env TASK` (file `benchmarks/results/replay_sensitivity.json`) "
+        "replays the first shipped trajectories open loop after adding ε to every initial joint velocity. "
+        "Per task and ε, over its trajectories: the replayed / recorded episode length and return (smallest "
+        "ratio), the largest relative observation deviation max_t ‖o_t − o_t^rec‖∞ / (1 + ‖o_t^rec‖∞), and the "
+        "first step it exceeds 1e-3 (earliest).\n")
+    out.append("| task | demos exported | replayed with mujoco | ε | length replayed / recorded | "
+               "return replayed / recorded | largest deviation | first step > 1e-3 |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    groups: dict = {}
+    for r in d["records"]:
+        groups.setdefault((r["env_id"], r["mujoco"], r["eps"]), []).append(r)
+    exact: dict = {}
+    for (env, mj, eps), rs in sorted(groups.items()):
+        lr = min(r["replay_length"] / r["recorded_length"] for r in rs)
+        rr = min(r["replay_return"] / r["recorded_return"] for r in rs)
+        dev = max(r["max_deviation"] for r in rs)
+        first = [r["first_step_above_1e-3"] for r in rs if r["first_step_above_1e-3"] is not None]
+        created = (rs[0].get("demos_created") or "")[:10]
+        out.append(f"| {env} | {created} | {mj} | {eps:g} | {f(lr, 3)} | {f(rr, 3)} | {dev:.3g} | "
+                   f"{min(first) if first else '—'} |")
+        if eps == 0:
+            exact.setdefault(env, {})[mj] = (dev == 0, dev, rr)
+    out.append("")
+    out.append("Reading (ε = 0 is the replay the loader does): "
+               + "; ".join(f"{env} replays exactly with mujoco "
+                           + (", ".join(v for v, (ok, _, _) in sorted(vs.items()) if ok) or "none of these")
+                           + ("" if all(ok for ok, _, _ in vs.values()) else " and not with " + ", ".join(
+                               f"{v} (largest deviation {dev:.2g}, return ratio {rr:.3f})"
+                               for v, (ok, dev, rr) in sorted(vs.items()) if not ok))
+                           for env, vs in sorted(exact.items())) + ". "
+               "A simulator release can change the last bits of a step, and that is exactly the perturbation the "
+               "ε > 0 rows measure: 1e-12 on the initial velocities, invisible in the stored float32 observations, "
+               "grows until the replay is another trajectory, so a tolerance on the rebuilt observations would "
+               "accept a replay that has already left the demonstration. Hence the digest: a load gives the "
+               "recorded arrays or an error that names the first step whose reward differs and says how to "
+               "regenerate the demonstrations on that build (`python -m continuous.demos from-expert --env "
+               "humanoid --out demos.npz`). Only Humanoid ships a replay file (the others keep their full "
+               "`demos.npz`), and the test extra allows the mujoco versions measured exact for it here.")
+    out.append("")
+    return out

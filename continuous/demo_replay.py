@@ -35,7 +35,10 @@ Why a digest and not a tolerance: open-loop replay is chaotic. Measured on Human
 recorded actions changes the observations by 5e-6 (relative) after 300 steps and the humanoid
 falls at step 596 instead of finishing 1000. The same build on the same CPU replays bit for bit
 (every trajectory of the shipped file); another MuJoCo build or CPU may round differently,
-and then the replay is not the demonstration. :func:`replay_demos` refuses it, naming the first
+and then the replay is not the demonstration (measured: Hopper's shipped demonstrations,
+recorded with mujoco 4.0.1, replay exactly with 4.0.1 and not with 4.1.0; HalfCheetah's,
+recorded with 4.2.0, replay with 4.0.1 into a run of return 302 instead of 11,704; Humanoid's
+replay exactly with 4.0.1, 4.1.0 and 4.2.0: ``benchmarks.replay_sensitivity``). :func:`replay_demos` refuses it, naming the first
 step whose reward differs, and the error says how to regenerate the demonstrations on that
 machine from the shipped expert (``python -m continuous.demos from-expert``).
 
