@@ -116,7 +116,7 @@ class Probe:
     """A checkpoint loaded into a stable-baselines3 SAC (no refill), and what the variants need."""
 
     def __init__(self, run_dir: Path, older: list[Path], saved_buffer: Path | None = None):
-        from continuous.expert_sac import SACConfig, SACRun, model_state
+        from continuous.expert_sac import SACConfig, SACRun, buffer_mismatch, model_state, read_log
 
         ck = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
         if ck.get("learner") != "sac":
@@ -142,8 +142,7 @@ class Probe:
             self.older.append((int(o["num_timesteps"]), _actor_state(o)))
         self.env_id = ck["env_id"]
         # the critic loss the run logged last before its checkpoint (on the buffer it had)
-        log = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines() if x.strip()] \
-            if (run_dir / "log.jsonl").is_file() else []
+        log = read_log(run_dir / "log.jsonl")
         before = [x for x in log if x["steps"] <= self.at and x.get("sac/critic_loss") is not None]
         self.logged = ({"steps": before[-1]["steps"], "critic_loss": before[-1]["sac/critic_loss"]}
                        if before else None)
@@ -152,11 +151,10 @@ class Probe:
             from stable_baselines3.common.save_util import load_from_pkl
 
             rb = load_from_pkl(saved_buffer)
-            fill = [getattr(rb, "buffer_size", None), getattr(rb, "pos", None), getattr(rb, "full", None)]
-            if ck.get("replay_buffer_steps") != self.at or fill != ck.get("replay_buffer_fill"):
-                raise ValueError(f"saved_buffer: {saved_buffer} (fill {fill}) was not written with "
-                                 f"the checkpoint of step {self.at} (it recorded "
-                                 f"{ck.get('replay_buffer_fill')} at step {ck.get('replay_buffer_steps')})")
+            why = buffer_mismatch(ck, rb)
+            if why is not None:
+                raise ValueError(f"saved_buffer: {saved_buffer} was not written with the "
+                                 f"checkpoint of step {self.at}: {why}")
             self.saved = rb
 
     def close(self) -> None:

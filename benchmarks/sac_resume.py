@@ -25,6 +25,7 @@ import torch
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
+from continuous.expert_sac import read_log
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "benchmarks" / "results" / "sac_resume.json"
@@ -88,7 +89,7 @@ def measure(run_dir: Path, window: int) -> list[dict]:
     ck = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
     if ck.get("learner") != "sac":
         raise ValueError(f"run_dir: {run_dir} is not a SAC expert run (learner {ck.get('learner')!r})")
-    log = [json.loads(x) for x in (run_dir / "log.jsonl").read_text().splitlines() if x.strip()]
+    log = read_log(run_dir / "log.jsonl")
     recs = resume_windows(log, ck["resumes"], window)
     for r in recs:
         r["env_id"] = ck["env_id"]

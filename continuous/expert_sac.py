@@ -536,24 +536,20 @@ class SACRun:
         """Load ``replay_buffer.pkl`` when the checkpoint says it was written at its own step and
         the buffer's fill (position, full, capacity) is the one the checkpoint recorded; returns
         how the buffer comes back: ``"restored"``, or why it is refilled instead."""
-        from stable_baselines3.common.buffers import ReplayBuffer
         from stable_baselines3.common.save_util import load_from_pkl
 
-        n, fill = int(ck["num_timesteps"]), ck.get("replay_buffer_fill")
+        n = int(ck["num_timesteps"])
         if not self.buffer_path.is_file():
             return "refilled (no replay_buffer.pkl)"
-        if ck.get("replay_buffer_steps") != n:
-            return (f"refilled (the checkpoint of step {n} was written after replay_buffer.pkl, "
-                    "by a periodic checkpoint or a kill)")
-        try:
-            rb = load_from_pkl(self.buffer_path)
-        except Exception as e:  # a torn or foreign file: refill rather than fail the resume
-            return f"refilled (replay_buffer.pkl unreadable: {type(e).__name__}: {e})"
-        got = [type(rb).__name__, getattr(rb, "buffer_size", None), getattr(rb, "pos", None),
-               getattr(rb, "full", None)]
-        if not isinstance(rb, ReplayBuffer) or got[1:] != fill:
-            return (f"refilled (replay_buffer.pkl holds {got}, the checkpoint recorded "
-                    f"ReplayBuffer {fill})")
+        why = buffer_mismatch(ck)  # the step check first: no need to read a 1 GB file
+        if why is None:
+            try:
+                rb = load_from_pkl(self.buffer_path)
+            except Exception as e:  # a torn or foreign file: refill rather than fail the resume
+                return f"refilled (replay_buffer.pkl unreadable: {type(e).__name__}: {e})"
+            why = buffer_mismatch(ck, rb)
+        if why is not None:
+            return f"refilled ({why})"
         self.model.replay_buffer = rb
         self.buffer_at = n
         return "restored"
@@ -642,6 +638,43 @@ class SACRun:
                            "hidden": list(cfg.hidden), "steps": int(m.num_timesteps)},
                           self.run_dir / "final.pt")
         return self.run_dir
+
+
+def buffer_mismatch(ck: dict, rb=None) -> str | None:
+    """Why the replay buffer ``rb`` (read from ``replay_buffer.pkl``) is not the one written
+    with the checkpoint ``ck``, or ``None`` when it is: the checkpoint must say it was written at
+    its own step (``replay_buffer_steps``; a periodic checkpoint or a kill writes none), and the
+    buffer must be a stable-baselines3 ``ReplayBuffer`` with the fill (capacity, position, full)
+    the checkpoint recorded. ``rb=None`` checks the step only."""
+    from stable_baselines3.common.buffers import ReplayBuffer
+
+    n, fill = int(ck["num_timesteps"]), ck.get("replay_buffer_fill")
+    if ck.get("replay_buffer_steps") != n:
+        return (f"the checkpoint of step {n} was written after replay_buffer.pkl, by a periodic "
+                "checkpoint or a kill")
+    if rb is None:
+        return None
+    got = [type(rb).__name__, getattr(rb, "buffer_size", None), getattr(rb, "pos", None),
+           getattr(rb, "full", None)]
+    if not isinstance(rb, ReplayBuffer) or got[1:] != fill:
+        return f"replay_buffer.pkl holds {got}, the checkpoint recorded ReplayBuffer {fill}"
+    return None
+
+
+def read_log(path: Path) -> list[dict]:
+    """The records of a ``log.jsonl`` (``[]`` if there is none), skipping blank lines and a
+    line that is not a JSON object (a torn last line after a kill)."""
+    if not Path(path).is_file():
+        return []
+    out = []
+    for ln in Path(path).read_text().split("\n"):
+        try:
+            rec = json.loads(ln) if ln.strip() else None
+        except json.JSONDecodeError:
+            continue
+        if isinstance(rec, dict):
+            out.append(rec)
+    return out
 
 
 def truncate_log(path: Path, steps: int) -> int:
