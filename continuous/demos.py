@@ -457,6 +457,39 @@ def load_demos(
     return demos
 
 
+#: The largest demonstration file the repository ships (bytes): an exporter writing shipped data
+#: (``--replace-shipped``) writes a larger ``demos.npz`` as ``demos.replay.npz`` instead.
+SHIP_LIMIT = 8_000_000
+
+
+def save_export_demos(demos: Demonstrations, out_dir: str | os.PathLike, shipped: bool,
+                      keep_full: str | os.PathLike | None = None, seed: int = DEMO_SEED,
+                      limit: int = SHIP_LIMIT) -> str:
+    """Write an exporter's demonstrations (trajectory k reset with ``seed + k``) into
+    ``out_dir`` and return the file name: ``demos.npz``, or, for ``shipped`` data whose
+    ``demos.npz`` is larger than ``limit`` bytes, ``demos.replay.npz``
+    (:func:`continuous.demo_replay.save_replay_demos`, checked by replaying; the full file is
+    moved to ``keep_full`` when given, else removed). The other of the two names is removed
+    from ``out_dir``, so that no stale file of an earlier export is left beside the new one."""
+    from continuous._io import file_sha256
+    from continuous.demo_replay import save_replay_demos
+
+    out = Path(out_dir)
+    full, replay = out / "demos.npz", out / "demos.replay.npz"
+    save_demos(demos, full)
+    if not shipped or full.stat().st_size <= limit:
+        replay.unlink(missing_ok=True)
+        return full.name
+    save_replay_demos(demos, seed + np.arange(demos.n_trajectories), replay,
+                      source_sha256=file_sha256(full))
+    if keep_full is not None:
+        Path(keep_full).parent.mkdir(parents=True, exist_ok=True)
+        os.replace(full, keep_full)
+    else:
+        full.unlink()
+    return replay.name
+
+
 def expert_demos(env: str, n_trajectories: int = 25, seed: int = DEMO_SEED) -> Demonstrations:
     """``n_trajectories`` episodes of ``env``'s shipped expert (``expert_policy.pt``) with its
     deterministic action, episode k reset with ``seed + k``: the exporters' recipe

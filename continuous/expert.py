@@ -9,7 +9,9 @@
 * ``demos.npz``: ``n_demos`` trajectories of the expert, in the format of
   :mod:`continuous.demos`, with ``--demo-actions mean`` (default: the deterministic expert's
   mean / arg-max action) or ``sampled`` (actions drawn from the expert's Gaussian /
-  categorical policy, as the paper samples demonstrations from the expert policy);
+  categorical policy, as the paper samples demonstrations from the expert policy); with
+  ``--replace-shipped``, a file over 8 MB is written as ``demos.replay.npz`` (reset seeds +
+  actions, :mod:`continuous.demo_replay`; the full file goes to ``{run_dir}/demos_full.npz``);
 * ``stats.json``: how it was made (command, seed, steps, iterations, config, demo actions)
   and the expert's and a uniform-random policy's returns over 50 episodes beside the
   published references.
@@ -362,15 +364,16 @@ def _return_stats(ev) -> dict:
             "deterministic": True}
 
 
-def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean") -> dict:
+def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean",
+                     demo_file: str = "demos.npz") -> dict:
     """The ``stats.json`` entries shared by trained and scripted experts: the random policy's
-    return, the demos' summary (``actions``: ``mean`` or ``sampled``), the published
-    references and the creation time."""
+    return, the demos' summary (``actions``: ``mean`` or ``sampled``; ``file``: the name they
+    were written under), the published references and the creation time."""
     return {
         "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
                           "n_episodes": len(ev_rand.returns),
                           "policy": "uniform random actions"},
-        "demos": {"file": "demos.npz", "n_trajectories": demos.n_trajectories,
+        "demos": {"file": demo_file, "n_trajectories": demos.n_trajectories,
                   "mean_return": float(np.mean(demos.returns)),
                   "mean_length": float(np.mean(demos.lengths)),
                   "deterministic": demo_actions == "mean", "actions": demo_actions},
@@ -382,7 +385,7 @@ def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean") -> dict:
 def export_expert(cfg: ExpertConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
-    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
+    from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
     from continuous.train import package_relative
 
     check_expert_config(cfg)
@@ -433,7 +436,8 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     atomic_torch_save({"state_dict": pol.state_dict(), "env_id": spec.env_id,
                        "hidden": [100, 100], "discrete": spec.discrete},
                       out_dir / "expert_policy.pt")
-    save_demos(demos, out_dir / "demos.npz")
+    demo_file = save_export_demos(demos, out_dir, cfg.replace_shipped,
+                                  keep_full=run_dir / "demos_full.npz")
     command = "python -m continuous.expert " + " ".join(
         f"--{k.replace('_', '-')} {shlex.quote(str(v))}"
         for k, v in dataclasses.asdict(cfg).items() if k in ("env", "steps", "seed"))
@@ -463,7 +467,7 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "expert_return": _return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions),
+        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported {chosen} to {out_dir}: expert {ev.mean:.1f} +- {ev.std:.1f}, "

@@ -12,7 +12,9 @@ continuous.expert_sac --env ant``) trains SAC on the true reward, resuming from 
 * ``demos.npz``: ``n_demos`` trajectories in the format of :mod:`continuous.demos`, with
   ``--demo-actions mean`` (default: the deterministic action, the squashed mean
   :math:`\\ell + \\frac12(\\tanh\\mu(s) + 1)(h - \\ell)`) or ``sampled`` (drawn from the squashed
-  Gaussian);
+  Gaussian); with ``--replace-shipped``, a file over 8 MB is written as ``demos.replay.npz``
+  (reset seeds + actions, :mod:`continuous.demo_replay`; the full file goes to
+  ``{run_dir}/demos_full.npz``);
 * ``stats.json``: how it was made (learner ``SAC (stable-baselines3 X.Y.Z)``, the
   hyper-parameters, steps, gradient updates, resumes) and the expert's return over 50
   deterministic episodes beside a uniform-random policy's and the published references.
@@ -723,7 +725,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json (needs
     torch only: the checkpoints hold the actor as a :class:`SquashedGaussianPolicy`)."""
-    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
+    from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
     from continuous.expert import _reference_stats, _return_stats
 
     check_sac_config(cfg)
@@ -772,7 +774,8 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
                        "action_low": list(spec.action_low), "action_high": list(spec.action_high),
                        "discrete": False, "learner": learner},
                       out_dir / "expert_policy.pt")
-    save_demos(demos, out_dir / "demos.npz")
+    demo_file = save_export_demos(demos, out_dir, cfg.replace_shipped,
+                                  keep_full=run_dir / "demos_full.npz")
     load_expert_policy(out_dir / "expert_policy.pt", spec)  # the file loads as it is read
     command = _command(cfg)
     if (run_dir / "config.json").exists():
@@ -808,7 +811,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
         "expert_return": _return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions),
+        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
         "published_sac": PUBLISHED_SAC.get(spec.env_id, {}),
     }
     atomic_write_json(stats, out_dir / "stats.json")

@@ -225,3 +225,22 @@ def test_shipped_humanoid_replay_file():
     assert d.n_trajectories == stats["demos"]["n_trajectories"] == 25
     np.testing.assert_allclose(d.returns.mean(), stats["demos"]["mean_return"], rtol=1e-6)
     np.testing.assert_allclose(d.lengths.mean(), stats["demos"]["mean_length"], rtol=1e-9)
+
+
+def test_export_writes_a_replay_file_only_for_shipped_data_over_the_limit(tmp_path, recorded):
+    from continuous.demos import save_export_demos
+
+    out, keep = tmp_path / "data", tmp_path / "run" / "demos_full.npz"
+    out.mkdir()
+    seed = SEED
+    # small enough, or not shipped: the full file, and no stale replay file beside it
+    (out / "demos.replay.npz").write_bytes(b"stale")
+    assert save_export_demos(recorded, out, shipped=True, seed=seed) == "demos.npz"
+    assert not (out / "demos.replay.npz").exists()
+    assert save_export_demos(recorded, out, shipped=False, seed=seed, limit=0) == "demos.npz"
+    # shipped and over the limit: the replay file, the full one moved to keep_full
+    name = save_export_demos(recorded, out, shipped=True, keep_full=keep, seed=seed, limit=0)
+    assert name == "demos.replay.npz" and not (out / "demos.npz").exists() and keep.is_file()
+    _assert_same(load_demos(out / name), recorded)
+    assert read_replay_header(out / name)["source_sha256"] == file_sha256(keep)
+    _assert_same(load_demos(keep), recorded)
