@@ -99,7 +99,8 @@ def _replay(env_id: str, seeds: np.ndarray, actions: np.ndarray, boundaries: np.
             discrete: bool):
     """Yield ``(k, observations (T, obs_dim) float32, final (obs_dim,), rewards (T,) float32,
     terminated, ended_at)`` per trajectory; ``ended_at`` is the step after which the
-    environment ended the episode early (``None``: it ended exactly at the recorded end)."""
+    environment ended the episode early, ``-1`` if it had not ended at the recorded end, and
+    ``None`` if it ended exactly there."""
     import gymnasium as gym
 
     env = gym.make(env_id)
@@ -214,6 +215,9 @@ def read_replay_header(path: str | os.PathLike) -> dict:
         if n < 1 or d[name].shape != shape:
             raise ValueError(f"{path}: {name} has shape {d[name].shape}, expected ({n},) for "
                              f"episode_boundaries of shape {b.shape}")
+    if not np.issubdtype(b.dtype, np.integer) or b[0] != 0 or np.any(np.diff(b) <= 0):
+        raise ValueError(f"{path}: episode_boundaries must be integers increasing strictly from "
+                         f"0, got {b[:5].tolist()}...")
     length = int(b[-1])
     for name in ("actions", "rewards"):
         if d[name].ndim < 1 or d[name].shape[0] != length:
@@ -221,6 +225,10 @@ def read_replay_header(path: str | os.PathLike) -> dict:
                              "(episode_boundaries[-1])")
     if not np.issubdtype(d["seeds"].dtype, np.integer):
         raise ValueError(f"{path}: seeds must be integers, got dtype {d['seeds'].dtype}")
+    for name in ("actions", "rewards"):
+        x = d[name]
+        if not np.issubdtype(x.dtype, np.number) or not np.all(np.isfinite(x)):
+            raise ValueError(f"{path}: {name} must be finite numbers (dtype {x.dtype})")
     return d
 
 
@@ -234,6 +242,11 @@ def _replay_cached(path: str, size: int, mtime_ns: int, n: int):
 
     d = read_replay_header(path)
     spec = env_spec(d["env_id"])
+    length = d["rewards"].shape[0]
+    want = (length,) if spec.discrete else (length, spec.act_dim)
+    if d["actions"].shape != want:  # before stepping the env with them
+        raise ValueError(f"{path}: actions have shape {d['actions'].shape}, {spec.env_id} "
+                         f"needs {want}")
     b = d["episode_boundaries"][: n + 1]
     obs_l, finals = [], []
     for k, obs, final, rew, te, ended_at in _replay(d["env_id"], d["seeds"][:n], d["actions"],
@@ -242,17 +255,18 @@ def _replay_cached(path: str, size: int, mtime_ns: int, n: int):
         digest_ok = ended_at is None and trajectory_digest(obs, final, rew, te) == str(
             d["trajectory_sha256"][k])
         if not digest_ok:
-            step = None
-            if ended_at is not None and ended_at >= 0:
-                step = ended_at
             m = min(rew.shape[0], rec.shape[0])
             diff = np.flatnonzero(rew[:m] != rec[:m])
-            if diff.size:
-                step = int(diff[0])
-            what = (f"the first reward that differs is at step {step} ({rew[step]:.6g} here, "
-                    f"{rec[step]:.6g} recorded)" if diff.size else
-                    f"the episode ended after step {step} here" if step is not None else
-                    "the rewards agree but the observations' digest does not")
+            step = int(diff[0]) if diff.size else None
+            if step is not None:
+                what = (f"the first reward that differs is at step {step} ({rew[step]:.6g} here, "
+                        f"{rec[step]:.6g} recorded)")
+            elif ended_at is not None and ended_at >= 0:
+                step, what = ended_at, f"the episode ended after step {ended_at} here"
+            elif ended_at is not None:
+                what = "the episode did not end at its recorded end here"
+            else:
+                what = "the rewards agree but the observations' digest does not"
             raise ReplayMismatch(
                 f"{path}: replaying trajectory {k} (reset seed {int(d['seeds'][k])}) on this "
                 f"machine does not rebuild the recorded demonstration: {what}. The file was made "

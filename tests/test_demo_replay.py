@@ -149,6 +149,10 @@ def test_malformed_replay_files(tmp_path, recorded):
         ({"seeds": good["seeds"][:2]}, r"seeds has shape \(2,\)"),
         ({"actions": good["actions"][:-1]}, "actions has shape"),
         ({"seeds": good["seeds"].astype(float)}, "seeds must be integers"),
+        ({"episode_boundaries": good["episode_boundaries"][::-1]}, "increasing strictly from 0"),
+        ({"rewards": np.full_like(good["rewards"], np.nan)}, "rewards must be finite"),
+        ({"actions": np.zeros((good["actions"].shape[0], 7), np.float32)},
+         r"actions have shape \(\d+, 7\)"),
     ]
     for change, msg in cases:
         np.savez_compressed(p, **(good | change))
