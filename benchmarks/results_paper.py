@@ -332,10 +332,14 @@ def surface_comparison(runs: list[dict], f) -> list[str]:
     is the smoother. A seed with only one of the two methods is left out."""
     groups: dict[tuple, dict[int, dict[str, dict]]] = {}
     for r in runs:
-        key = (r["env_id"], r["demos"], r.get("demo_subsample", 1))
+        key = (r["env_id"], r["demos"], r.get("demo_subsample", 1), r.get("pca", "raw"))
         groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = r
     out = []
-    for (env, n, k), by_seed in sorted(groups.items()):
+    for (env, n, k, pca), by_seed in sorted(groups.items()):
+        if pca != "raw":  # the board's reward range, hence the [0, 1] scale, depends on the plane
+            k_label = f"{_pairs(k)}, {pca} PCA plane"
+        else:
+            k_label = _pairs(k)
         pairs = [(s, by["wail"]["lipschitz_scaled"]["p95"], by["gail"]["lipschitz_scaled"]["p95"])
                  for s, by in sorted(by_seed.items()) if {"wail", "gail"} <= by.keys()]
         if not pairs:
@@ -344,12 +348,12 @@ def surface_comparison(runs: list[dict], f) -> list[str]:
             _, w, g = pairs[0]
             verdict = ("WAIL's surface is the smoother" if w < g else
                        "GAIL's surface is the smoother" if g < w else "equal")
-            out.append(f"{env}, N = {n}, {_pairs(k)}: p95 on the [0, 1] scale WAIL {f(w)}, "
+            out.append(f"{env}, N = {n}, {k_label}: p95 on the [0, 1] scale WAIL {f(w)}, "
                        f"GAIL {f(g)} ({verdict}; ratio GAIL / WAIL {f(g / w) if w else '—'})")
             continue
         ws, gs = [w for _, w, _ in pairs], [g for _, _, g in pairs]
         wins = sum(w < g for _, w, g in pairs)
-        out.append(f"{env}, N = {n}, {_pairs(k)}, {len(pairs)} seeds: p95 on the [0, 1] scale "
+        out.append(f"{env}, N = {n}, {k_label}, {len(pairs)} seeds: p95 on the [0, 1] scale "
                    f"WAIL {f(statistics.fmean(ws))} ({', '.join(f(w) for w in ws)}), GAIL "
                    f"{f(statistics.fmean(gs))} ({', '.join(f(g) for g in gs)}); WAIL's surface is "
                    f"the smoother in {wins} of {len(pairs)} seeds")
@@ -386,13 +390,16 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
         runs.extend(d.get("runs", []))
         out.append(f"\n{_surface_heading(d)}\n")
         out.append(f"Command: `{d.get('command')}` (settings {json.dumps(d.get('settings'))}).\n")
-        out.append("| run | algo | N | expert pairs | policy pairs | reward range on the board | "
-                   "Lipschitz max / p95 / median | on the [0, 1] scale: max / p95 / median |")
-        out.append("|---|---|---|---|---|---|---|---|")
+        out.append("| run | algo | N | PCA plane, variance share | expert pairs | policy pairs | "
+                   "reward range on the board | Lipschitz max / p95 / median | on the [0, 1] "
+                   "scale: max / p95 / median |")
+        out.append("|---|---|---|---|---|---|---|---|---|")
         for r in d.get("runs", []):
             lip, sc = r["lipschitz"], r["lipschitz_scaled"]
+            ex = r.get("pca_explained")
+            plane = r.get("pca", "raw") + (f", {f(sum(ex), 2)}" if ex else "")
             out.append(
-                f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | "
+                f"| `{Path(r['run_dir']).name}` | {r['algo'].upper()} | {r['demos']} | {plane} | "
                 f"{r['expert_pairs']}, {_pairs(r.get('demo_subsample', 1))} | {r['policy_pairs']} "
                 f"({r.get('policy_episodes')} episodes) | [{f(r['board_reward_min'])}, "
                 f"{f(r['board_reward_max'])}] | {f(lip['max'])} / {f(lip['p95'])} / "

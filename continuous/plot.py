@@ -169,7 +169,9 @@ class PCABoard:
 
     With :math:`\mu` the mean and :math:`V` (2, D) the top right singular vectors of the
     centred expert features :math:`X` (L, D), a plane point :math:`z` maps back to feature space
-    by the inverse PCA :math:`x = z V + \mu`.
+    by the inverse PCA :math:`x = z V + \mu`. With a ``scale`` :math:`(m, \sigma)` the PCA is
+    of the standardised features :math:`(X - m)/\sigma` and the way back is
+    :math:`x = (z V + \mu)\,\sigma + m`.
 
     Attributes
     ----------
@@ -178,6 +180,8 @@ class PCABoard:
     projected : (L, 2) the expert features projected, :math:`(X - \mu) V^\top`.
     mean : (D,) :math:`\mu`.
     components : (2, D) :math:`V`.
+    explained : (2,) the fraction of the (standardised) features' variance along each component.
+    standardised : whether the PCA is of standardised features.
     """
 
     features: torch.Tensor
@@ -186,28 +190,43 @@ class PCABoard:
     projected: np.ndarray
     mean: np.ndarray
     components: np.ndarray
+    explained: np.ndarray | None = None
+    standardised: bool = False
 
 
-def pca_board(features, n: int = 80, pad: float = 0.5) -> PCABoard:
+def pca_board(features, n: int = 80, pad: float = 0.5, scale=None) -> PCABoard:
     """The PCA board of expert ``features`` (L, D): an ``n`` x ``n`` grid over the projected
-    points' bounding box widened by ``pad`` times its size on each side (notebook 06's board)."""
+    points' bounding box widened by ``pad`` times its size on each side (notebook 06's board).
+    ``scale``: ``(mean, std)``, each (D,), to do the PCA in standardised units (e.g. the ground
+    cost's); default the raw features, as the paper's Fig. 3."""
     import torch
 
     feat = torch.as_tensor(np.asarray(features, dtype=np.float64))
     if feat.ndim != 2 or feat.shape[0] < 2:
         raise ValueError(f"features must be (L, D) with L >= 2, got {tuple(feat.shape)}")
+    m = sd = None
+    if scale is not None:
+        m, sd = (torch.as_tensor(np.asarray(x, dtype=np.float64)) for x in scale)
+        if m.shape != feat.shape[1:] or sd.shape != feat.shape[1:] or not bool((sd > 0).all()):
+            raise ValueError(f"scale must be (mean, std) of shape ({feat.shape[1]},) with std > 0")
+        feat = (feat - m) / sd
     mu = feat.mean(0)
-    _, _, vt = torch.linalg.svd(feat - mu, full_matrices=False)
+    _, sv, vt = torch.linalg.svd(feat - mu, full_matrices=False)
     pcs = vt[:2]
     if pcs.shape[0] < 2:
         raise ValueError("features must have at least 2 dimensions for a 2-D board")
+    total = float((sv ** 2).sum())
+    explained = (sv[:2] ** 2 / total).numpy() if total > 0 else np.zeros(2)
     proj = ((feat - mu) @ pcs.T).numpy()
     lo, hi = proj.min(0), proj.max(0)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
     g1, g2 = np.meshgrid(np.linspace(lo[0] - pad * span[0], hi[0] + pad * span[0], n),
                          np.linspace(lo[1] - pad * span[1], hi[1] + pad * span[1], n))
     board = torch.from_numpy(np.stack([g1.ravel(), g2.ravel()], 1)) @ pcs + mu
-    return PCABoard(board.float(), g1, g2, proj, mu.numpy(), pcs.numpy())
+    if scale is not None:
+        board = board * sd + m
+    return PCABoard(board.float(), g1, g2, proj, mu.numpy(), pcs.numpy(), explained,
+                    scale is not None)
 
 
 @dataclass(frozen=True)
@@ -364,22 +383,32 @@ class RunSurface:
     report: dict
 
 
+PCA_SPACES = ("raw", "standardised")
+
+
 def run_reward_surface(run_dir: str | Path, n: int = 80, n_segments: int = 256,
-                       policy_episodes: int = 4, seed: int = 0) -> RunSurface:
-    """The reward surface of a finished run on the :func:`pca_board` of its expert pairs (the
+                       policy_episodes: int = 4, seed: int = 0, pca: str = "raw") -> RunSurface:
+    r"""The reward surface of a finished run on the :func:`pca_board` of its expert pairs (the
     pairs its reward was trained on) and :func:`segment_lipschitz` of its reward along
     segments from those pairs to state-actions of ``policy_episodes`` episodes of its final
-    stochastic policy (rollouts and segments seeded by ``seed``)."""
+    stochastic policy (rollouts and segments seeded by ``seed``). ``pca``: ``raw`` (the
+    paper's) or ``standardised`` (the PCA of the features in the ground cost's units,
+    :math:`(x - \mu_E)/\sigma_E`: on Humanoid the raw plane is that of the few contact-force
+    coordinates with the largest variance)."""
+    if pca not in PCA_SPACES:
+        raise ValueError(f"pca must be one of {PCA_SPACES}, got {pca!r}")
     d = Path(run_dir)
     reward = LearnedReward.load(d)
     expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
-    board = pca_board(expert, n)
+    scale = None if pca == "raw" else (reward.scaler.mean.numpy(), reward.scaler.std.numpy())
+    board = pca_board(expert, n, scale=scale)
     z, lo, hi = reward_surface(reward, board)
     lip = segment_lipschitz(reward, reward.scaled, expert, pol, n_segments, seed=seed)
     scale = hi - lo if hi > lo else 1.0
     lip_scaled = {k: lip[k] / scale for k in ("max", "p95", "median")}
     report = {"run_dir": str(d), **info, "board_reward_min": lo, "board_reward_max": hi,
-              "lipschitz": lip, "lipschitz_scaled": lip_scaled, "grid": n}
+              "lipschitz": lip, "lipschitz_scaled": lip_scaled, "grid": n, "pca": pca,
+              "pca_explained": [float(x) for x in board.explained]}
     return RunSurface(board, z, report)
 
 
@@ -400,8 +429,10 @@ def draw_reward_surface(ax, surface: RunSurface, title: str | None = None):
                  f"median {lip['median']:.3g}\n([0, 1] scale: max {sc['max']:.3g},"
                  f" median {sc['median']:.3g})")
     ax.set_title(title, fontsize=8)
-    ax.set_xlabel("principal component 1")
-    ax.set_ylabel("principal component 2")
+    unit = " (standardised)" if b.standardised else ""
+    ex = b.explained if b.explained is not None else [np.nan, np.nan]
+    ax.set_xlabel(f"principal component 1{unit}, {100 * ex[0]:.0f}% of variance")
+    ax.set_ylabel(f"principal component 2{unit}, {100 * ex[1]:.0f}%")
     ax.legend(fontsize=7, loc="upper right")
     return im
 
@@ -409,7 +440,7 @@ def draw_reward_surface(ax, surface: RunSurface, title: str | None = None):
 def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 80,
                          n_segments: int = 256, policy_episodes: int = 4,
                          seed: int = 0, json_out: str | Path | None = None,
-                         command: str | None = None) -> tuple[Path, Path]:
+                         command: str | None = None, pca: str = "raw") -> tuple[Path, Path]:
     """One reward-surface panel per WAIL / GAIL run (:func:`run_reward_surface`,
     :func:`draw_reward_surface`). Writes the PNG ``out`` and the numbers to ``json_out``
     (default: ``out`` with suffix ``.json``): ``{"command", "settings", "runs": [report,
@@ -423,7 +454,7 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
                              squeeze=False)
     report = []
     for ax, d in zip(axes[0], run_dirs, strict=True):
-        surf = run_reward_surface(d, n, n_segments, policy_episodes, seed)
+        surf = run_reward_surface(d, n, n_segments, policy_episodes, seed, pca)
         report.append(surf.report)
         plt.colorbar(draw_reward_surface(ax, surf), ax=ax, label="reward, rescaled to [0, 1]")
     png = _save(fig, out)
@@ -431,7 +462,7 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
     js.parent.mkdir(parents=True, exist_ok=True)
     doc = {"command": command, "figure": str(png),
            "settings": {"grid": n, "segments": n_segments, "policy_episodes": policy_episodes,
-                        "seed": seed},
+                        "seed": seed, "pca": pca},
            "runs": report}
     js.write_text(json.dumps(doc, indent=2) + "\n")
     return png, js
@@ -457,12 +488,15 @@ def reward_surface_main(argv=None) -> None:
                    help="episodes of the run's final stochastic policy giving the policy "
                         "state-actions (default 4)")
     p.add_argument("--seed", type=int, default=0, help="seed of the rollouts and segments")
+    p.add_argument("--pca", choices=PCA_SPACES, default="raw",
+                   help="PCA of the raw features (the paper's, default) or of the features "
+                        "standardised as in the ground cost")
     a = p.parse_args(argv)
     out = a.out or Path(a.run_dirs[0]) / "reward_surface.png"
     command = "python -m continuous.plot reward-surface " + " ".join(shlex.quote(x) for x in argv)
     try:
         png, js = plot_reward_surfaces(a.run_dirs, out, a.grid, a.segments, a.policy_episodes,
-                                       a.seed, a.json_out, command)
+                                       a.seed, a.json_out, command, a.pca)
     except (FileNotFoundError, ValueError) as e:
         p.exit(2, f"error: {e}\n")
     print(png)

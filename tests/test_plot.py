@@ -67,6 +67,28 @@ def test_pca_board_spans_the_top_variance_plane_and_inverts():
     assert b.features.shape == (49, 5)
 
 
+def test_pca_board_in_standardised_units():
+    """With a scale (m, sigma) the PCA is of (x - m) / sigma: a coordinate with a huge raw
+    variance no longer owns the plane, the grid still maps back exactly, and the explained
+    shares are the standardised covariance's top two eigenvalues over its trace."""
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(300, 4)) * np.array([1000.0, 1.0, 1.0, 1.0])
+    x[:, 1] += x[:, 2]  # the structure is in the small coordinates
+    raw = pca_board(x, n=5)
+    assert abs(raw.components[0, 0]) > 0.99 and not raw.standardised
+    m, sd = x.mean(0), x.std(0)
+    b = pca_board(x, n=5, scale=(m, sd))
+    assert b.standardised and abs(b.components[0, 0]) < 0.9
+    z = ((b.features.double().numpy() - m) / sd - b.mean) @ b.components.T
+    np.testing.assert_allclose(z, np.stack([b.g1.ravel(), b.g2.ravel()], 1), atol=1e-3)
+    ev = np.linalg.eigvalsh(np.cov(((x - m) / sd).T, bias=True))
+    np.testing.assert_allclose(b.explained, ev[::-1][:2] / ev.sum(), rtol=1e-9)
+    with pytest.raises(ValueError, match="std > 0"):
+        pca_board(x, scale=(m, np.zeros(4)))
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
+        pca_board(x, scale=(m[:3], sd[:3]))
+
+
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
     """Tiny WAIL, GAIL and BC CartPole runs from demos of an untrained policy."""
@@ -91,6 +113,7 @@ def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
     assert out.read_bytes()[:4] == b"\x89PNG"
     rep = json.loads(out.with_suffix(".json").read_text())["runs"]
     assert [r["algo"] for r in rep] == ["wail", "gail"]
+    assert all(r["pca"] == "raw" and 0 < sum(r["pca_explained"]) <= 1 + 1e-9 for r in rep)
     for r in rep:
         lip, sc = r["lipschitz"], r["lipschitz_scaled"]
         assert np.isfinite(lip["max"]) and lip["max"] >= lip["p95"] >= lip["median"] >= 0
@@ -112,8 +135,17 @@ def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
     doc = json.loads(js.read_text())
     assert not (tmp_path / "w.json").exists()
     assert doc["command"].startswith("python -m continuous.plot reward-surface ")
-    assert doc["settings"] == {"grid": 12, "segments": 16, "policy_episodes": 1, "seed": 0}
+    assert doc["settings"] == {"grid": 12, "segments": 16, "policy_episodes": 1, "seed": 0,
+                               "pca": "raw"}
     assert doc["runs"] == rep[:1]  # seeded rollouts and segments: the same numbers
+    # --pca standardised: another plane, the same segments (the Lipschitz numbers do not
+    # depend on the board; their [0, 1]-scaled values do, through the board's reward range)
+    js2 = tmp_path / "std.json"
+    plot.main(["reward-surface", str(tiny_runs["wail"]), "--out", str(tmp_path / "s.png"),
+               "--json", str(js2), "--grid", "12", "--segments", "16", "--policy-episodes", "1",
+               "--pca", "standardised"])
+    std = json.loads(js2.read_text())["runs"][0]
+    assert std["pca"] == "standardised" and std["lipschitz"] == rep[0]["lipschitz"]
     with pytest.raises(SystemExit) as e:
         plot.main(["reward-surface", str(tiny_runs["bc"]), "--out", str(tmp_path / "b.png")])
     assert e.value.code == 2 and "only WAIL and GAIL" in capsys.readouterr().err
