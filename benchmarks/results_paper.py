@@ -73,7 +73,8 @@ def read_runs(doc: dict) -> list[dict] | None:
                         "demos": int(r["demos"]), "seed": r.get("seed"),
                         "demo_subsample": int(r.get("demo_subsample") or 1),
                         "steps": r.get("steps"), "score": r["normalized_score"],
-                        "settings": _settings(ax)})
+                        "settings": _settings(ax),
+                        "run": Path(r["run_dir"]).name if r.get("run_dir") else None})
         return out
     return None
 
@@ -91,6 +92,8 @@ class OurCell:
     source: str
     scores: tuple[float, ...]
     steps: int
+    #: the runs' ``metrics.jsonl`` files where they are committed (a sweep's ``NAME_runs/``)
+    metrics: tuple[Path, ...] = ()
 
     @property
     def mean(self) -> float:
@@ -119,9 +122,44 @@ def collect(res_dir: Path) -> list[OurCell]:
             key = (r["task"], r["method"], r["demos"], r["demo_subsample"], r["settings"],
                    p.relative_to(res_dir).as_posix())
             groups.setdefault(key, []).append(r)
+    def metrics(src: str, rows: list[dict]) -> tuple[Path, ...]:
+        d = res_dir / (Path(src).with_suffix("").as_posix() + "_runs")
+        return tuple(d / r["run"] / "metrics.jsonl" for r in rows
+                     if r.get("run") and (d / r["run"] / "metrics.jsonl").is_file())
+
     return [OurCell(t, m, d, k, s, src, tuple(float(r["score"]) for r in rows),
-                    max(int(r["steps"] or 0) for r in rows))
+                    max(int(r["steps"] or 0) for r in rows), metrics(src, rows))
             for (t, m, d, k, s, src), rows in sorted(groups.items())]
+
+
+#: A run is "still rising" when the mean training return of its last tenth of iterations is
+#: above that of the tenth before by more than this fraction of the latter's magnitude.
+RISING = 0.05
+
+
+def late_trend(metrics: Path) -> float | None:
+    r"""Relative change of the mean ``train/episode_return`` from the second-to-last to the last
+    tenth of a run's iterations, :math:`(\bar R_{10} - \bar R_9) / \max(|\bar R_9|, 1)`
+    (``None`` for fewer than 20 iterations with a training return, e.g. BC)."""
+    rets = []
+    for ln in Path(metrics).read_text().splitlines():
+        try:
+            r = json.loads(ln).get("train/episode_return")
+        except (json.JSONDecodeError, AttributeError):
+            continue
+        if isinstance(r, (int, float)):
+            rets.append(float(r))
+    if len(rets) < 20:
+        return None
+    m = len(rets) // 10
+    last, prev = statistics.fmean(rets[-m:]), statistics.fmean(rets[-2 * m:-m])
+    return (last - prev) / max(abs(prev), 1.0)
+
+
+def still_rising(cell: OurCell) -> tuple[int, int]:
+    """(runs still rising at the end of the budget, runs with a measurable trend) of ``cell``."""
+    trends = [t for t in (late_trend(p) for p in cell.metrics) if t is not None]
+    return sum(t > RISING for t in trends), len(trends)
 
 
 def sweep_progress(res_dir: Path) -> list[tuple[str, int, int]]:
@@ -264,7 +302,7 @@ def agreement(cells: list[OurCell]) -> dict:
         tol = max(AGREE_TOL, c.std, paper.std)
         rows.append({"task": c.task, "method": c.method, "demos": c.demos, "k": c.demo_subsample,
                      "ours": c.mean, "paper": paper.mean, "agree": abs(c.mean - paper.mean) <= tol,
-                     "source": c.source})
+                     "source": c.source, "rising": still_rising(c)})
     # one row per (task, method, N, protocol): a repeat in another file (the same runs' settings
     # re-run) is listed once, from the first file
     by: dict[tuple, dict] = {}
@@ -297,13 +335,28 @@ def agreement_paragraph(cells: list[OurCell], f) -> list[str]:
         out.append(f"With {name}: {len(rs) - len(off)} of {len(rs)} cells agree"
                    + ("" if not off else "; not: " + "; ".join(
                        f"{r['task']} {METHOD_NAMES[r['method']]} N = {r['demos']}: ours "
-                       f"{f(r['ours'])}, paper {f(r['paper'])}" for r in off)) + ".")
+                       f"{f(r['ours'])}, paper {f(r['paper'])}{_rising_text(r)}" for r in off)) + ".")
+    low = [r for r in a["rows"] if not r["agree"] and r["ours"] < r["paper"]
+           and r["rising"][1]]
+    if low:
+        n_rising = sum(r["rising"][0] == r["rising"][1] for r in low)
+        out.append(f"Of the {len(low)} adversarial cells below the paper, {n_rising} "
+                   f"{'was' if n_rising == 1 else 'were'} still rising "
+                   f"in every seed at the end of our budget ('rising': the last tenth of the "
+                   f"iterations' training return above the tenth before by more than "
+                   f"{RISING:.0%}): there the budget, far below the paper's, is a reason we cannot "
+                   "rule out; the others had levelled off below the paper.")
     if a["subsampling"]:
         out.append("The protocol matters where both were run: " + "; ".join(
             f"{p['task']} {METHOD_NAMES[p['method']]} N = {p['demos']}: all pairs {f(p['all_pairs'])}, "
             f"{_pairs(p['k']).split(' (')[0]} {f(p['subsampled'])} (paper {f(p['paper'])})"
             for p in a["subsampling"]) + ".")
     return [" ".join(out) + "\n"]
+
+
+def _rising_text(r: dict) -> str:
+    up, n = r.get("rising", (0, 0))
+    return f" (rising at the end in {up} of {n} seeds)" if n and r["ours"] < r["paper"] else ""
 
 
 SURFACE_TITLE = "Reward surfaces (the paper's Fig. 3 method)"

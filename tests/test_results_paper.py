@@ -335,3 +335,34 @@ def test_bc_protocol_section_quotes_the_all_pairs_runs_on_the_noisy_labels(tmp_p
     assert ("With every pair of the same noisy-label trajectories (k = 1, `noisy.json`), ours: "
             f"N = 1 {f(0.04)} ± {f(0.01)} (2)") in text
     assert f"N = 25 {f(0.85)} ± {f(0.05)} (2) (paper, ~50 pairs: {p25})." in text
+
+
+def test_late_trend_tells_a_rising_run_from_a_levelled_one(tmp_path):
+    """The trend is computed from the metrics file: returns climbing to the end are 'rising',
+    returns that levelled off are not, a run without training returns (BC) has no trend, and a
+    cell counts its seeds from the committed run directories of its sweep table."""
+    def write(name, rets):
+        d = tmp_path / "sweep_runs" / name
+        d.mkdir(parents=True)
+        (d / "metrics.jsonl").write_text("".join(
+            json.dumps({"iteration": i, "train/episode_return": r}) + "\n"
+            for i, r in enumerate(rets)) + '{"torn": ')
+        return d / "metrics.jsonl"
+
+    up = write("up", [float(i) for i in range(100)])
+    flat = write("flat", [min(i, 50.0) for i in range(100)])
+    bc = write("bc", [1.0] * 5)
+    # last tenth 90..99 (mean 94.5) against 80..89 (84.5): +11.8%
+    assert rp.late_trend(up) == pytest.approx((94.5 - 84.5) / 84.5)
+    assert rp.late_trend(flat) == 0.0 and rp.late_trend(bc) is None
+    cell = rp.OurCell("hopper", "wail", 1, 1, "", "sweep.json", (0.1, 0.2, 0.3), 10,
+                      (up, flat, bc))
+    assert rp.still_rising(cell) == (1, 2)
+    table = {"columns": ["task", "algo", "demos", "seed", "steps", "normalized_score", "status",
+                         "run_dir"],
+             "rows": [{"task": "hopper", "algo": "wail", "demos": 1, "seed": s, "steps": 10,
+                       "normalized_score": 0.1, "status": "ok", "run_dir": f"runs/{n}"}
+                      for s, n in enumerate(("up", "flat", "missing"))]}
+    (tmp_path / "sweep.json").write_text(json.dumps(table))
+    (c,) = rp.collect(tmp_path)
+    assert [p.parent.name for p in c.metrics] == ["up", "flat"]
