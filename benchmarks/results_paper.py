@@ -345,7 +345,8 @@ def agreement_paragraph(cells: list[OurCell], f) -> list[str]:
                    f"in every seed at the end of our budget ('rising': the last tenth of the "
                    f"iterations' training return above the tenth before by more than "
                    f"{RISING:.0%}): there the budget, far below the paper's, is a reason we cannot "
-                   "rule out; the others had levelled off below the paper.")
+                   "rule out; in the others at least one seed was not rising by this measure "
+                   "(its training return flat or falling over the last fifth of its iterations).")
     if a["subsampling"]:
         out.append("The protocol matters where both were run: " + "; ".join(
             f"{p['task']} {METHOD_NAMES[p['method']]} N = {p['demos']}: all pairs {f(p['all_pairs'])}, "
