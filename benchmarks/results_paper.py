@@ -366,7 +366,8 @@ SURFACE_TITLE = "Reward surfaces (the paper's Fig. 3 method)"
 #: reward-surface RUN_DIR... --json benchmarks/results/NAME``).
 SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.json",
                  "reward_surface_hopper_k20_seeds12.json", "reward_surface_walker_k20.json",
-                 "reward_surface_walker_k20_seeds12.json")
+                 "reward_surface_walker_k20_seeds12.json", "reward_surface_humanoid_k20.json",
+                 "reward_surface_humanoid_k20_std.json")
 
 
 def _surface_heading(d: dict) -> str:
@@ -375,8 +376,9 @@ def _surface_heading(d: dict) -> str:
     ns = ", ".join(str(n) for n in sorted({r["demos"] for r in runs}))
     pairs = "; ".join(_pairs(k) for k in sorted({r.get("demo_subsample", 1) for r in runs}))
     seeds = sorted({r.get("seed", 0) for r in runs})
+    planes = sorted({r.get("pca", "raw") for r in runs} - {"raw"})
     return (f"### {envs}, N = {ns}, {pairs}, run seed{'s' if len(seeds) > 1 else ''} "
-            + ", ".join(map(str, seeds)))
+            + ", ".join(map(str, seeds)) + "".join(f", {p} PCA plane" for p in planes))
 
 
 def surface_comparison(runs: list[dict], f) -> list[str]:
