@@ -472,12 +472,13 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
         out.append("**Smoothness, computed** (the Lipschitz p95 of each WAIL / GAIL pair of the "
                    "same task, N, pairs and seed, over every board above): " + "; ".join(comp)
                    + ".\n")
-    wail = [r for r in runs if r["algo"] == "wail"]
+    # one entry per run: the Lipschitz numbers do not depend on the board's PCA plane
+    wail = list({r["run_dir"]: r for r in runs if r["algo"] == "wail"}.values())
     over = [r for r in wail if r["lipschitz"]["max"] > 1.0]
     if wail:
         out.append(
             f"**WAIL's Lipschitz constant, computed:** above 1 on {len(over)} of {len(wail)} WAIL "
-            "boards" + (f" (largest {f(max(r['lipschitz']['max'] for r in over))})" if over else "")
+            "runs drawn" + (f" (largest {f(max(r['lipschitz']['max'] for r in over))})" if over else "")
             + ". The reward net is trained on the regularised dual, whose penalty Ω_ε only charges "
             "violations r(y) − r(x) > d(x, y) on the sampled policy × expert pairs, and only "
             "softly (L2), so 1-Lipschitz is approximate, and not enforced off those pairs.\n")
