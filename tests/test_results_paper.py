@@ -123,9 +123,9 @@ def test_reward_surface_section_quotes_the_committed_numbers_and_what_is_missing
     humanoid = any(r["env_id"].startswith("Humanoid") for r in runs)
     assert ("Humanoid — the task of the paper's Fig. 3 — is not drawn" in text) == (not humanoid)
     assert ("no N = 25 run is drawn" in text) == (25 not in {r["demos"] for r in runs})
-    wail = [r for r in runs if r["algo"] == "wail"]
-    over = sum(r["lipschitz"]["max"] > 1.0 for r in wail)
-    assert f"above 1 on {over} of {len(wail)} WAIL boards" in text
+    wail = {r["run_dir"]: r for r in runs if r["algo"] == "wail"}  # a run drawn on two planes
+    over = sum(r["lipschitz"]["max"] > 1.0 for r in wail.values())
+    assert f"above 1 on {over} of {len(wail)} WAIL runs drawn" in text
     # a missing file is a TODO, not an error
     missing = rp.reward_surface_section([("nothing.json", None)], ROOT, f,
                                         lambda what, cmd: "TODO")
