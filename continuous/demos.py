@@ -67,6 +67,18 @@ _KEYS = ("observations", "actions", "rewards", "episode_boundaries", "terminated
          "final_observations", "env_id")
 
 
+def _check_env_id(env_id: str, spec: EnvSpec) -> None:
+    if env_id != spec.env_id:
+        raise ValueError(f"demonstrations were recorded on {env_id!r}, not {spec.env_id!r}")
+
+
+def _check_count(n, what: str) -> int:
+    """``n`` as an int, or ``ValueError`` unless it is a positive int (not a bool)."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"{what} must be a positive int, got {n!r}")
+    return int(n)
+
+
 def _readonly(x: np.ndarray) -> np.ndarray:
     x = np.array(x, copy=True)
     x.setflags(write=False)
@@ -167,8 +179,7 @@ class Demonstrations:
     def check_spec(self, spec: EnvSpec) -> None:
         """Raise ``ValueError`` unless the demos fit the env: id, observation and action dims,
         action dtype and range."""
-        if self.env_id != spec.env_id:
-            raise ValueError(f"demonstrations were recorded on {self.env_id!r}, not {spec.env_id!r}")
+        _check_env_id(self.env_id, spec)
         if self.observations.shape[1] != spec.obs_dim:
             raise ValueError(
                 f"observations have dimension {self.observations.shape[1]}, "
@@ -397,13 +408,13 @@ def load_demos(
         spec = None
         if env is not None:  # a file of another task fails here, before its replay
             spec = env if isinstance(env, EnvSpec) else env_spec(env)
-            if head["env_id"] != spec.env_id:
-                raise ValueError(f"{path}: demonstrations were recorded on {head['env_id']!r}, "
-                                 f"not {spec.env_id!r}")
+            try:
+                _check_env_id(head["env_id"], spec)
+            except ValueError as e:
+                raise ValueError(f"{path}: {e}") from None
         n = n_trajectories
-        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))
-                              or n < 1):
-            raise ValueError(f"number of demonstrations must be a positive int, got {n!r}")
+        if n is not None:
+            _check_count(n, "number of demonstrations")
         demos = replay_demos(path, None if n is None else min(int(n), head["seeds"].shape[0]))
         if spec is not None:
             try:
@@ -497,15 +508,13 @@ def expert_demos(env: str, n_trajectories: int = 25, seed: int = DEMO_SEED) -> D
     them these are the shipped demonstrations."""
     from continuous.networks import load_expert_policy
 
-    if isinstance(n_trajectories, bool) or not isinstance(n_trajectories, (int, np.integer)) \
-            or n_trajectories < 1:
-        raise ValueError(f"n_trajectories must be a positive int, got {n_trajectories!r}")
+    n_trajectories = _check_count(n_trajectories, "n_trajectories")
     spec = env_spec(env)
     path = shipped_demos_path(env).parent / "expert_policy.pt"
     if not path.is_file():
         raise FileNotFoundError(f"env: no shipped expert for {spec.env_id} (looked for {path})")
     return Demonstrations.from_policy(load_expert_policy(str(path), spec), spec,
-                                      int(n_trajectories), seed=seed, deterministic=True)
+                                      n_trajectories, seed=seed, deterministic=True)
 
 
 # ------------------------------------------------------------------------------- Minari
