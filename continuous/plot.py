@@ -254,8 +254,7 @@ class LearnedReward:
         if final["algo"] not in ("wail", "gail"):
             raise ValueError(f"{run_dir} is a {final['algo']} run: only WAIL and GAIL learn a "
                              "reward")
-        scaler = FeatureScaler(torch.as_tensor(final["scaler"]["mean"]),
-                               torch.as_tensor(final["scaler"]["std"]))
+        scaler = FeatureScaler.from_state(final["scaler"])
         net = ScalarNet(scaler.mean.shape[0] + 1)
         net.load_state_dict(final["reward_net"])
         return LearnedReward(net, scaler, final["algo"], final["env_id"])

@@ -188,6 +188,22 @@ class FeatureScaler:
 
     mean: torch.Tensor
     std: torch.Tensor
+    absorbing_flag: float = 1.0
+    """Value of the absorbing indicator in the reward net's input (:func:`reward_inputs`): 1
+    (DAC's indicator, the default) or the absorbing cost :math:`c` (``TrainConfig.
+    absorbing_input = "cost"``: the absorbing input then lies at distance :math:`c` from the
+    expert's centroid, as in the ground cost)."""
+
+    def state_dict(self) -> dict:
+        """What ``final_model.pt`` stores (``"scaler"``); :meth:`from_state` reads it back."""
+        return {"mean": self.mean, "std": self.std, "absorbing_flag": self.absorbing_flag}
+
+    @staticmethod
+    def from_state(state: dict) -> FeatureScaler:
+        """The scaler of :meth:`state_dict` (files written before ``absorbing_flag`` existed
+        used the indicator 1)."""
+        return FeatureScaler(torch.as_tensor(state["mean"]), torch.as_tensor(state["std"]),
+                             float(state.get("absorbing_flag", 1.0)))
 
     @staticmethod
     def from_samples(samples: OccupancySamples, reference: torch.Tensor | None = None
@@ -249,9 +265,15 @@ def random_reference_features(spec: EnvSpec, n_steps: int = 2000, seed: int = 0
 
 def reward_inputs(features: torch.Tensor, absorbing: torch.Tensor, scaler: FeatureScaler
                   ) -> torch.Tensor:
-    """Network input :math:`[\\tilde x (1 - \\text{abs}), \\text{abs}]`, (B, D + 1)."""
+    r"""Network input :math:`[\tilde x\,(1 - \text{abs}),\ \phi\,\text{abs}]`, (B, D + 1),
+    :math:`\phi` = ``scaler.absorbing_flag`` (1 by default).
+
+    With :math:`\phi = 1` the absorbing input :math:`[0, 1]` sits next to the expert's
+    centroid :math:`\tilde x = 0` (distance 1, against the ground cost's :math:`c`), so a
+    smooth network starts out ranking it with the expert; :math:`\phi = c` puts it at the
+    ground cost's distance (docs/results.md, the Humanoid survival trap)."""
     z = scaler(features) * (~absorbing)[:, None].float()
-    return torch.cat([z, absorbing[:, None].float()], 1)
+    return torch.cat([z, absorbing[:, None].float() * float(scaler.absorbing_flag)], 1)
 
 
 def ground_cost(x: OccupancySamples, y: OccupancySamples, scaler: FeatureScaler,
@@ -406,8 +428,7 @@ class FrozenReward:
         net.load_state_dict(sd)
         net.requires_grad_(False)
         cfg = json.loads(cf.read_text())["config"]
-        sc = FeatureScaler(torch.as_tensor(model["scaler"]["mean"]),
-                           torch.as_tensor(model["scaler"]["std"]))
+        sc = FeatureScaler.from_state(model["scaler"])
         return FrozenReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)))
 
     @staticmethod

@@ -113,6 +113,8 @@ from continuous.trpo import update_policy
 ALGOS = ("wail", "gail", "bc", "rl")
 #: TrainConfig.bc_protocol values (continuous.bc: fit_bc, fit_bc_validated)
 BC_PROTOCOLS = ("epochs", "gail")
+#: Values of ``TrainConfig.absorbing_input`` (continuous.rewards.reward_inputs).
+ABSORBING_INPUTS = ("flag", "cost")
 
 
 @dataclass
@@ -207,6 +209,11 @@ class TrainConfig:
     times the expert features' diameter)."""
     absorbing_cost_scale: float = 1.0
     """Multiple of the expert diameter used as absorbing cost when absorbing_cost < 0."""
+    absorbing_input: str = "flag"
+    """The absorbing state's input to the reward net: 'flag' (the indicator 1, DAC's; the
+    absorbing input is then at distance 1 from the expert's centroid) or 'cost' (the indicator
+    times the absorbing cost c, the ground cost's distance); see continuous.rewards.
+    reward_inputs and docs/results.md (the Humanoid survival trap)."""
     bc_epochs: int | None = None
     """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC).
     Task-dependent."""
@@ -324,6 +331,9 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         raise ValueError(f"algo must be one of {', '.join(ALGOS)}; got {cfg.algo!r}")
     if cfg.regularization not in ("l2", "entropic"):
         raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
+    if cfg.absorbing_input not in ABSORBING_INPUTS:
+        raise ValueError(f"absorbing_input must be one of {', '.join(ABSORBING_INPUTS)}; got "
+                         f"{cfg.absorbing_input!r}")
     if cfg.bc_protocol not in BC_PROTOCOLS:
         raise ValueError(f"bc_protocol must be one of {', '.join(BC_PROTOCOLS)}; got "
                          f"{cfg.bc_protocol!r}")
@@ -511,6 +521,8 @@ class Trainer:
         self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0 else
                                cfg.absorbing_cost_scale * expert_diameter(self.expert,
                                                                           self.scaler))
+        if cfg.absorbing_input == "cost":
+            self.scaler = dataclasses.replace(self.scaler, absorbing_flag=self.absorbing_cost)
         self.obs_rms = RunningMeanStd(self.spec.obs_dim)
         self.ret_rms = RunningMeanStd(1)
         self.ret_acc = np.zeros(cfg.n_envs)
@@ -851,7 +863,7 @@ class Trainer:
             results["note"] = "no shipped stats.json: normalized score unavailable"
         atomic_torch_save({"policy": self.policy.state_dict(), "obs_clip": None,
                            "reward_net": self.reward_net.state_dict(),
-                           "scaler": {"mean": self.scaler.mean, "std": self.scaler.std},
+                           "scaler": self.scaler.state_dict(),
                            "env_id": self.spec.env_id, "algo": cfg.algo},
                           self.run_dir / "final_model.pt")
         atomic_write_json(results, self.run_dir / "results.json")

@@ -442,3 +442,38 @@ def test_demo_samples_rows_validation():
         demo_samples(d, SPEC100, rows=np.arange(3), weights=np.ones(4))
     with pytest.raises(ValueError, match="rows must be"):
         demo_samples(d, SPEC100, rows=np.zeros(0, dtype=np.int64))
+
+
+def test_reward_inputs_absorbing_flag_places_the_absorbing_input():
+    """The absorbing row is [0, phi]; the default phi = 1 gives DAC's indicator, bit for bit
+    the same as the unscaled flag; phi = c puts the absorbing input at input distance c from
+    the expert's centroid (a real input with z = 0), which is its ground cost to every real
+    point (checked against ground_cost)."""
+    torch.manual_seed(0)
+    feats = torch.randn(5, 3) * 4 + 2
+    absorbing = torch.tensor([False, False, True, False, True])
+    base = FeatureScaler(feats.mean(0), feats.std(0))
+    x = reward_inputs(feats, absorbing, base)
+    z = (feats - feats.mean(0)) / feats.std(0)
+    assert torch.equal(x[:, :3], z * (~absorbing)[:, None].float())
+    assert torch.equal(x[:, 3], absorbing.float())
+    c = 7.5
+    scaled = FeatureScaler(base.mean, base.std, absorbing_flag=c)
+    xc = reward_inputs(feats, absorbing, scaled)
+    assert torch.equal(xc[~absorbing], x[~absorbing])
+    centroid = reward_inputs(base.mean[None], torch.zeros(1, dtype=torch.bool), scaled)
+    d_in = torch.cdist(xc[absorbing].double(), centroid.double())
+    s = OccupancySamples(feats, absorbing, torch.full((5,), 0.2, dtype=torch.float64))
+    d_cost = ground_cost(s, s, scaled, absorbing_cost=c)[absorbing][:, ~absorbing]
+    assert torch.allclose(d_in, torch.full_like(d_in, c))
+    assert torch.allclose(d_cost, torch.full_like(d_cost, c))
+
+
+def test_feature_scaler_state_round_trip_and_old_files():
+    sc = FeatureScaler(torch.tensor([1.0, 2.0]), torch.tensor([3.0, 4.0]), absorbing_flag=5.0)
+    back = FeatureScaler.from_state(sc.state_dict())
+    assert torch.equal(back.mean, sc.mean) and torch.equal(back.std, sc.std)
+    assert back.absorbing_flag == 5.0
+    # final_model.pt files written before absorbing_flag existed hold mean and std only
+    old = FeatureScaler.from_state({"mean": sc.mean, "std": sc.std})
+    assert old.absorbing_flag == 1.0

@@ -23,12 +23,13 @@ import torch
 from continuous import train as train_mod
 from continuous.demos import Demonstrations, save_demos, shipped_demos_path
 from continuous.envs import env_spec, resolve_env_id
-from continuous.networks import make_policy
+from continuous.networks import ScalarNet, make_policy
 from continuous.plot import plot_groups, plot_runs
 from continuous.train import (
     BASE_DEFAULTS,
     TASK_DEFAULTS,
     TrainConfig,
+    check_config,
     main,
     make_run_dir,
     resume,
@@ -82,6 +83,40 @@ def test_smoke_every_algo(tmp_path, demo_files, env, algo):
         key = "wail/dual_objective" if algo == "wail" else "gail/disc_loss"
         assert all(np.isfinite(r[key]) for r in recs)
         assert all(r["trpo/kl"] <= cfg.max_kl * (1 + 1e-6) for r in recs)
+
+
+def test_absorbing_input_cost_is_saved_and_reloaded(tmp_path, demo_files):
+    """absorbing_input 'cost': the trainer's scaler carries the absorbing cost as the
+    absorbing input; final_model.pt stores it, and the frozen reward reloaded from the run
+    gives the trainer's rewards (the absorbing one included). 'flag' keeps the indicator 1."""
+    from continuous.rewards import FrozenReward
+
+    res = train(_tiny("hopper", "wail", demo_files["hopper"], tmp_path,
+                      absorbing_input="cost"))
+    run_dir = Path(res["run_dir"])
+    doc = json.loads((run_dir / "config.json").read_text())
+    final = torch.load(run_dir / "final_model.pt", weights_only=False)
+    assert doc["config"]["absorbing_input"] == "cost"
+    assert final["scaler"]["absorbing_flag"] == pytest.approx(doc["absorbing_cost"])
+    frozen = FrozenReward.from_run(run_dir)
+    assert frozen.scaler.absorbing_flag == pytest.approx(doc["absorbing_cost"])
+    feats = torch.zeros(2, frozen.scaler.mean.shape[0])
+    absorbing = torch.tensor([False, True])
+    net = ScalarNet(feats.shape[1] + 1)
+    net.load_state_dict(final["reward_net"])
+    x = torch.cat([(feats - frozen.scaler.mean) / frozen.scaler.std * torch.tensor([[1.0], [0.0]]),
+                   torch.tensor([[0.0], [doc["absorbing_cost"]]])], 1)
+    with torch.no_grad():
+        want = net(x).double().numpy()
+    assert np.allclose(frozen(feats, absorbing), want, rtol=1e-6, atol=1e-6)
+    flag = train(_tiny("hopper", "wail", demo_files["hopper"], tmp_path / "flag"))
+    assert torch.load(Path(flag["run_dir"]) / "final_model.pt",
+                      weights_only=False)["scaler"]["absorbing_flag"] == 1.0
+
+
+def test_absorbing_input_validation():
+    with pytest.raises(ValueError, match="absorbing_input must be one of flag, cost; got 'big'"):
+        check_config(TrainConfig(env="hopper", absorbing_input="big"))
 
 
 def _metrics(run_dir):
