@@ -281,6 +281,9 @@ out.extend(bc_protocol_section(load("bc_protocol.json"), RES, f))
 from benchmarks.results_bc import bc_generalisation_section  # noqa: E402
 
 out.extend(bc_generalisation_section(load("bc_generalisation.json"), f))
+from benchmarks.results_trap import section as trap_section  # noqa: E402
+
+out.extend(trap_section(RES, f))
 out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 
 # ---------------------------------------------------------------- throughput

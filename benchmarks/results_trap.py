@@ -1,0 +1,137 @@
+"""docs/results.md section: Humanoid WAIL's early survival trap and the absorbing input.
+
+Called by :mod:`benchmarks.make_results_md`. Every number comes from committed files: the
+probe ``benchmarks/results/absorbing_input_probe.json`` (:mod:`benchmarks.absorbing_input_probe`)
+and the ``metrics.jsonl`` / ``results.json`` of the Humanoid WAIL runs of two sweeps, the
+default (``reduced_runs/``, DAC's absorbing indicator) and
+``issue12_humanoid_absorbing_input_runs/`` (the absorbing input at its ground-cost distance).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.absorbing_input_probe import summary as probe_summary
+
+#: (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input)
+ARMS = (("indicator 1 (default)", "reduced", "flag"),
+        ("at cost c", "issue12_humanoid_absorbing_input", "cost"))
+#: the early phase of a 2M-step Humanoid run (40 iterations of 5,120 steps)
+EARLY_STEPS = 204_800
+
+
+def run_dirs(res_dir: Path, sweep: str, task: str = "humanoid", algo: str = "wail",
+             absorbing_input: str = "flag") -> dict[int, Path]:
+    """seed -> committed run directory of ``task`` / ``algo`` / 1 demo in ``NAME_runs/`` whose
+    config has that ``absorbing_input`` (missing field = the indicator) and a metrics file."""
+    out: dict[int, Path] = {}
+    d = res_dir / f"{sweep}_runs"
+    if not d.is_dir():
+        return out
+    for run in sorted(d.glob(f"{task}__{algo}__d1__s*")):
+        cf = run / "config.json"
+        if not cf.is_file() or not (run / "metrics.jsonl").is_file():
+            continue
+        cfg = json.loads(cf.read_text())["config"]
+        if cfg.get("absorbing_input", "flag") == absorbing_input:
+            out[int(cfg["seed"])] = run
+    return out
+
+
+def run_summary(run: Path) -> dict:
+    """What the section reports of one run, from its metrics.jsonl (and results.json if the
+    run finished): the early minimum of the real-minus-absorbing potential gap and of the
+    episode length, the last step at which the gap was negative, the final length (mean of the
+    last 10 iterations) and the final normalised score."""
+    recs = [json.loads(ln) for ln in (run / "metrics.jsonl").read_text().splitlines() if ln]
+    early = [r for r in recs if r["steps"] <= EARLY_STEPS]
+    gaps = [(r["steps"], r["wail/abs_potential_gap"]) for r in recs
+            if r.get("wail/abs_potential_gap") is not None]
+    neg = [s for s, g in gaps if g < 0]
+    lens = [r["train/episode_length"] for r in recs if r.get("train/episode_length")]
+    res = run / "results.json"
+    score = json.loads(res.read_text()).get("normalized_score") if res.is_file() else None
+    return {"steps": recs[-1]["steps"] if recs else 0,
+            "early_min_gap": min((r["wail/abs_potential_gap"] for r in early
+                                  if r.get("wail/abs_potential_gap") is not None), default=None),
+            "early_min_length": min((r["train/episode_length"] for r in early
+                                     if r.get("train/episode_length")), default=None),
+            "last_negative_gap_step": max(neg) if neg else None,
+            "final_length": float(np.mean(lens[-10:])) if lens else None,
+            "final_gap": gaps[-1][1] if gaps else None,
+            "score": score}
+
+
+def section(res_dir: Path, f) -> list[str]:
+    out = ["### Humanoid WAIL's early survival trap: the absorbing state's input, not its cost\n"]
+    probe_p = res_dir / "absorbing_input_probe.json"
+    arms = {inp: (label, run_dirs(res_dir, sweep, absorbing_input=inp))
+            for label, sweep, inp in ARMS}
+    if not probe_p.is_file() and not any(r for _, r in arms.values()):
+        return [*out, "> **TODO** — no probe or runs yet: `python -m benchmarks.absorbing_input_probe`, "
+                "`python -m continuous.sweep continuous/sweeps/issue12_humanoid_absorbing_input.toml`.\n"]
+    out.append(
+        "With absorbing states a terminated episode continues in s_abs, whose reward-net input is "
+        "`[0, φ]`: zero standardised features — the expert's centroid — and the indicator φ. DAC's φ = 1 "
+        "puts the absorbing input at distance 1 from the expert's centroid, while the ground cost puts "
+        "s_abs at c (the expert's diameter, ~32 on Humanoid) from every state-action. "
+        "`--absorbing-input cost` sets φ = c. Below, the gap is the potential of the policy's real "
+        "state-actions minus that of s_abs: negative means a terminated step pays more than a live "
+        "one (dying is rewarded).\n")
+    if probe_p.is_file():
+        doc = json.loads(probe_p.read_text())
+        rows = sorted(probe_summary(doc), key=lambda r: (r["seed"], r["absorbing_input"]))
+        m = doc.get("machine", {})
+        out.append(
+            f"**The mechanism, first iterations** (`python -m benchmarks.absorbing_input_probe`, file "
+            f"`benchmarks/results/absorbing_input_probe.json`, run {m.get('date', '?')}): the training loop "
+            "itself (BC initialisation, then WAIL iterations; its logged quantities are the CLI run's, "
+            "tests/test_absorbing_input_probe.py), measured on each iteration's whole rollout. cos(abs, ·) "
+            "is the cosine between the parameter gradient of r(s_abs) and that of the expert's (or the "
+            "policy's real samples') mean potential: which samples' updates carry the absorbing value along.\n")
+        out.append("| seed | absorbing input | iterations | policy absorbing mass | min gap | gap at the end | "
+                   "episode length, first → last | cos(abs, expert), first → last | cos(abs, policy), "
+                   "first → last | mean ‖z‖ expert / policy |")
+        out.append("|---|---|---|---|---|---|---|---|---|---|")
+        for r in rows:
+            label = "indicator 1" if r["absorbing_input"] == "flag" else "at cost c"
+            out.append(
+                f"| {r['seed']} | {label} | {r['iterations']} | {f(r['abs_mass_policy'], 3)} | "
+                f"{f(r['min_gap'], 2)} | {f(r['final_gap'], 2)} | {f(r['length_first'], 1)} → "
+                f"{f(r['length_last'], 1)} | {f(r['cos_abs_expert'][0], 2)} → {f(r['cos_abs_expert'][1], 2)} | "
+                f"{f(r['cos_abs_policy'][0], 2)} → {f(r['cos_abs_policy'][1], 2)} | "
+                f"{f(r['norm_z'][0], 1)} / {f(r['norm_z'][1], 1)} |")
+        flag = [r for r in rows if r["absorbing_input"] == "flag"]
+        cost = [r for r in rows if r["absorbing_input"] == "cost"]
+        if flag and cost:
+            out.append("")
+            out.append(
+                f"With the indicator the gap went negative in {sum(r['min_gap'] < 0 for r in flag)} of "
+                f"{len(flag)} seeds and the episodes shortened in "
+                f"{sum(r['length_last'] < r['length_first'] for r in flag)} of {len(flag)}; at cost c the gap "
+                f"went negative in {sum(r['min_gap'] < 0 for r in cost)} of {len(cost)} and the episodes "
+                f"lengthened in {sum(r['length_last'] > r['length_first'] for r in cost)} of {len(cost)}, "
+                "although the absorbing state holds almost all of the policy's occupancy in both.\n")
+    out.append(
+        f"**The whole runs** (2M steps, 1 demonstration, every 20th pair, ε = 1e-3; early = the first "
+        f"{EARLY_STEPS:,} steps; the default runs are reduced.toml's Humanoid WAIL cell, the others "
+        "`continuous/sweeps/issue12_humanoid_absorbing_input.toml`; metrics from the committed "
+        "`*_runs/` directories).\n")
+    out.append("| absorbing input | seed | steps | early min gap | early min episode length | last step with "
+               "a negative gap | final episode length | final gap | normalised score |")
+    out.append("|---|---|---|---|---|---|---|---|---|")
+    for inp, (label, runs) in arms.items():
+        if not runs:
+            out.append(f"| {label} | — | not run yet | | | | | | |")
+        for seed, run in sorted(runs.items()):
+            s = run_summary(run)
+            score = f(s["score"], 3) if s["score"] is not None else "unfinished"
+            out.append(f"| {label} | {seed} | {s['steps']:,} | {f(s['early_min_gap'], 2)} | "
+                       f"{f(s['early_min_length'], 1)} | "
+                       f"{'never' if s['last_negative_gap_step'] is None else f(s['last_negative_gap_step'])} | "
+                       f"{f(s['final_length'], 1)} | {f(s['final_gap'], 2)} | {score} |")
+    out.append("")
+    return out

@@ -1,0 +1,41 @@
+"""benchmarks.results_trap: the run summary is read off metrics.jsonl as documented."""
+
+import json
+
+from benchmarks.results_trap import EARLY_STEPS, run_dirs, run_summary, section
+
+
+def _run(d, seed, gaps, lengths, absorbing_input=None, score=None):
+    d.mkdir(parents=True)
+    cfg = {"seed": seed, **({} if absorbing_input is None else {"absorbing_input": absorbing_input})}
+    (d / "config.json").write_text(json.dumps({"config": cfg}))
+    step = 5120
+    with open(d / "metrics.jsonl", "w") as fh:
+        for i, (g, ln) in enumerate(zip(gaps, lengths, strict=True)):
+            fh.write(json.dumps({"steps": (i + 1) * step, "wail/abs_potential_gap": g,
+                                 "train/episode_length": ln}) + "\n")
+    if score is not None:
+        (d / "results.json").write_text(json.dumps({"normalized_score": score}))
+
+
+def test_run_summary_and_arms(tmp_path):
+    n_early = EARLY_STEPS // 5120
+    gaps = [-1.0] * 3 + [0.5] * (n_early - 3) + [-2.0, 3.0]
+    lengths = [20.0] * n_early + [5.0, 100.0]
+    _run(tmp_path / "reduced_runs" / "humanoid__wail__d1__s1__aa", 1, gaps, lengths, score=0.2)
+    _run(tmp_path / "x_runs" / "humanoid__wail__d1__s0__bb", 0, [1.0, 2.0], [30.0, 40.0], "cost")
+    s = run_summary(tmp_path / "reduced_runs" / "humanoid__wail__d1__s1__aa")
+    assert s["early_min_gap"] == -1.0          # the late -2.0 is outside the early phase
+    assert s["early_min_length"] == 20.0       # so is the late 5.0
+    assert s["last_negative_gap_step"] == (n_early + 1) * 5120
+    assert s["final_gap"] == 3.0 and s["score"] == 0.2
+    assert s["final_length"] == sum(lengths[-10:]) / 10
+    assert set(run_dirs(tmp_path, "reduced")) == {1}
+    assert run_dirs(tmp_path, "reduced", absorbing_input="cost") == {}
+    assert set(run_dirs(tmp_path, "x", absorbing_input="cost")) == {0}
+    assert run_summary(tmp_path / "x_runs" / "humanoid__wail__d1__s0__bb")["last_negative_gap_step"] is None
+
+
+def test_section_without_files_says_todo(tmp_path):
+    text = "\n".join(section(tmp_path, str))
+    assert "TODO" in text
