@@ -15,10 +15,16 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.absorbing_input_probe import summary as probe_summary
+from benchmarks.results_issue11 import _verdict
 
-#: (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input)
-ARMS = (("indicator 1 (default)", "reduced", "flag"),
-        ("at cost c", "issue12_humanoid_absorbing_input", "cost"))
+#: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
+#: default arm is reduced.toml's 1-demo WAIL cell of the task
+ARMS = {"humanoid": (("indicator 1 (default)", "reduced", "flag"),
+                     ("at cost c", "issue12_humanoid_absorbing_input", "cost")),
+        "hopper": (("indicator 1 (default)", "reduced", "flag"),
+                   ("at cost c", "issue12_absorbing_input_mujoco", "cost")),
+        "walker": (("indicator 1 (default)", "reduced", "flag"),
+                   ("at cost c", "issue12_absorbing_input_mujoco", "cost"))}
 #: the early phase of a 2M-step Humanoid run (40 iterations of 5,120 steps)
 EARLY_STEPS = 204_800
 
@@ -65,12 +71,27 @@ def run_summary(run: Path) -> dict:
             "score": score}
 
 
+def identical_quantities(run: Path, reference: Path) -> dict:
+    """Compare two runs' metrics.jsonl over their common iterations: which logged quantities
+    (``time/*`` left out) are equal in every common iteration, and which differ somewhere."""
+    def read(p):
+        return [json.loads(ln) for ln in (p / "metrics.jsonl").read_text().splitlines() if ln]
+
+    a, b = read(run), read(reference)
+    n = min(len(a), len(b))
+    keys = sorted({k for r in a[:n] for k in r} & {k for r in b[:n] for k in r})
+    keys = [k for k in keys if not k.startswith("time/")]
+    same = [k for k in keys if all(a[i].get(k) == b[i].get(k) for i in range(n))]
+    return {"iterations": n, "steps": a[n - 1]["steps"] if n else 0, "same": same,
+            "differ": [k for k in keys if k not in same]}
+
+
 def section(res_dir: Path, f) -> list[str]:
     out = ["### Humanoid WAIL's early survival trap: the absorbing state's input, not its cost\n"]
     probe_p = res_dir / "absorbing_input_probe.json"
-    arms = {inp: (label, run_dirs(res_dir, sweep, absorbing_input=inp))
-            for label, sweep, inp in ARMS}
-    if not probe_p.is_file() and not any(r for _, r in arms.values()):
+    arms = {task: [(label, run_dirs(res_dir, sweep, task, absorbing_input=inp))
+                   for label, sweep, inp in a] for task, a in ARMS.items()}
+    if not probe_p.is_file() and not any(r for a in arms.values() for _, r in a):
         return [*out, "> **TODO** — no probe or runs yet: `python -m benchmarks.absorbing_input_probe`, "
                 "`python -m continuous.sweep continuous/sweeps/issue12_humanoid_absorbing_input.toml`.\n"]
     out.append(
@@ -81,6 +102,21 @@ def section(res_dir: Path, f) -> list[str]:
         "`--absorbing-input cost` sets φ = c. Below, the gap is the potential of the policy's real "
         "state-actions minus that of s_abs: negative means a terminated step pays more than a live "
         "one (dying is rewarded).\n")
+    stopped = sorted((res_dir / "issue12_humanoid_absorbing_runs").glob("humanoid__wail__d1__s1__*"))
+    default = run_dirs(res_dir, "reduced").get(1)
+    if stopped and default is not None:
+        cmp = identical_quantities(stopped[0], default)
+        out.append(
+            "**First hypothesis, refuted: the absorbing cost.** `continuous/sweeps/issue12_humanoid_absorbing.toml` "
+            "doubled c (seed 1, the trapped seed; stopped after "
+            f"{cmp['iterations']} iterations, {cmp['steps']:,} steps, files in "
+            "`benchmarks/results/issue12_humanoid_absorbing_runs/`). Against the default run of the same seed, "
+            f"{len(cmp['same'])} of {len(cmp['same']) + len(cmp['differ'])} logged quantities are equal in every "
+            "one of those iterations; the ones that differ: "
+            + (", ".join(f"`{k}`" for k in cmp["differ"]) or "none")
+            + ". With ε = 1e-3 the L2-regularised dual penalises only pairs whose potential difference "
+            "exceeds their cost, and no pair whose cost the scale changes ever did: c never reached the "
+            "gradient, so the trap is in the ascent itself.\n")
     if probe_p.is_file():
         doc = json.loads(probe_p.read_text())
         rows = sorted(probe_summary(doc), key=lambda r: (r["seed"], r["absorbing_input"]))
@@ -116,22 +152,38 @@ def section(res_dir: Path, f) -> list[str]:
                 f"lengthened in {sum(r['length_last'] > r['length_first'] for r in cost)} of {len(cost)}, "
                 "although the absorbing state holds almost all of the policy's occupancy in both.\n")
     out.append(
-        f"**The whole runs** (2M steps, 1 demonstration, every 20th pair, ε = 1e-3; early = the first "
-        f"{EARLY_STEPS:,} steps; the default runs are reduced.toml's Humanoid WAIL cell, the others "
-        "`continuous/sweeps/issue12_humanoid_absorbing_input.toml`; metrics from the committed "
-        "`*_runs/` directories).\n")
-    out.append("| absorbing input | seed | steps | early min gap | early min episode length | last step with "
-               "a negative gap | final episode length | final gap | normalised score |")
-    out.append("|---|---|---|---|---|---|---|---|---|")
-    for inp, (label, runs) in arms.items():
-        if not runs:
-            out.append(f"| {label} | — | not run yet | | | | | | |")
-        for seed, run in sorted(runs.items()):
-            s = run_summary(run)
-            score = f(s["score"], 3) if s["score"] is not None else "unfinished"
-            out.append(f"| {label} | {seed} | {s['steps']:,} | {f(s['early_min_gap'], 2)} | "
-                       f"{f(s['early_min_length'], 1)} | "
-                       f"{'never' if s['last_negative_gap_step'] is None else f(s['last_negative_gap_step'])} | "
-                       f"{f(s['final_length'], 1)} | {f(s['final_gap'], 2)} | {score} |")
+        f"**The whole runs** (1 demonstration, every 20th pair; Humanoid 2M steps and ε = 1e-3, Hopper "
+        f"and Walker2d 1M; early = the first {EARLY_STEPS:,} steps, 40 iterations; the default rows are "
+        "reduced.toml's WAIL cells, the others `continuous/sweeps/issue12_humanoid_absorbing_input.toml` "
+        "and `issue12_absorbing_input_mujoco.toml`; metrics from the committed `*_runs/` directories).\n")
+    out.append("| task | absorbing input | seed | steps | early min gap | early min episode length | last step "
+               "with a negative gap | final episode length | final gap | normalised score |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    verdicts = []
+    for task, task_arms in arms.items():
+        scores = []
+        for label, runs in task_arms:
+            if not runs:
+                out.append(f"| {task} | {label} | — | not run yet | | | | | | |")
+            done = []
+            for seed, run in sorted(runs.items()):
+                s = run_summary(run)
+                if s["score"] is not None:
+                    done.append(s["score"])
+                score = f(s["score"], 3) if s["score"] is not None else "unfinished"
+                last = s["last_negative_gap_step"]
+                out.append(f"| {task} | {label} | {seed} | {s['steps']:,} | {f(s['early_min_gap'], 2)} | "
+                           f"{f(s['early_min_length'], 1)} | {'never' if last is None else f(last)} | "
+                           f"{f(s['final_length'], 1)} | {f(s['final_gap'], 2)} | {score} |")
+            scores.append(done)
+        if all(scores):
+            v = _verdict(scores[1], scores[0], "higher", "lower", "within the seeds' spread")
+            verdicts.append(f"{task}: at cost c {f(float(np.mean(scores[1])), 3)} ± "
+                            f"{f(float(np.std(scores[1])), 3)} ({len(scores[1])} seeds) against "
+                            f"{f(float(np.mean(scores[0])), 3)} ± {f(float(np.std(scores[0])), 3)} "
+                            f"({len(scores[0])}): {v}")
     out.append("")
+    if verdicts:
+        out.append("Normalised scores, mean ± std over the finished seeds (a difference is called one when "
+                   "the means are further apart than the larger seed std): " + "; ".join(verdicts) + ".\n")
     return out

@@ -39,3 +39,18 @@ def test_run_summary_and_arms(tmp_path):
 def test_section_without_files_says_todo(tmp_path):
     text = "\n".join(section(tmp_path, str))
     assert "TODO" in text
+
+
+def test_identical_quantities(tmp_path):
+    from benchmarks.results_trap import identical_quantities
+
+    for name, w1 in (("a", [1.0, 2.0, 3.0]), ("b", [1.0, 2.5])):
+        d = tmp_path / name
+        d.mkdir()
+        with open(d / "metrics.jsonl", "w") as fh:
+            for i, w in enumerate(w1):
+                fh.write(json.dumps({"steps": 10 * (i + 1), "gap": -1.0 * i, "wail/w1_real": w,
+                                     "time/wall_s": float(i + len(name))}) + "\n")
+    cmp = identical_quantities(tmp_path / "a", tmp_path / "b")
+    assert cmp["iterations"] == 2 and cmp["steps"] == 20
+    assert cmp["same"] == ["gap", "steps"] and cmp["differ"] == ["wail/w1_real"]
