@@ -86,6 +86,10 @@ def identical_quantities(run: Path, reference: Path) -> dict:
             "differ": [k for k in keys if k not in same]}
 
 
+def _span(v: list[float]) -> str:
+    return f"{min(v):.2f}" if min(v) == max(v) else f"{min(v):.2f} to {max(v):.2f}"
+
+
 def section(res_dir: Path, f) -> list[str]:
     out = ["### Humanoid WAIL's early survival trap: the absorbing state's input, not its cost\n"]
     probe_p = res_dir / "absorbing_input_probe.json"
@@ -119,7 +123,7 @@ def section(res_dir: Path, f) -> list[str]:
             "gradient, so the trap is in the ascent itself.\n")
     if probe_p.is_file():
         doc = json.loads(probe_p.read_text())
-        rows = sorted(probe_summary(doc), key=lambda r: (r["seed"], r["absorbing_input"]))
+        rows = sorted(probe_summary(doc), key=lambda r: (r["seed"], r["absorbing_input"] == "cost"))
         m = doc.get("machine", {})
         out.append(
             f"**The mechanism, first iterations** (`python -m benchmarks.absorbing_input_probe`, file "
@@ -143,6 +147,7 @@ def section(res_dir: Path, f) -> list[str]:
         flag = [r for r in rows if r["absorbing_input"] == "flag"]
         cost = [r for r in rows if r["absorbing_input"] == "cost"]
         if flag and cost:
+            ratio = float(np.mean([r["norm_z"][1] / r["norm_z"][0] for r in rows]))
             out.append("")
             out.append(
                 f"With the indicator the gap went negative in {sum(r['min_gap'] < 0 for r in flag)} of "
@@ -150,7 +155,13 @@ def section(res_dir: Path, f) -> list[str]:
                 f"{sum(r['length_last'] < r['length_first'] for r in flag)} of {len(flag)}; at cost c the gap "
                 f"went negative in {sum(r['min_gap'] < 0 for r in cost)} of {len(cost)} and the episodes "
                 f"lengthened in {sum(r['length_last'] > r['length_first'] for r in cost)} of {len(cost)}, "
-                "although the absorbing state holds almost all of the policy's occupancy in both.\n")
+                "although the absorbing state holds almost all of the policy's occupancy in both. At the "
+                "first iteration the absorbing value's gradient points with the expert's (cosine "
+                f"{_span([r['cos_abs_expert'][0] for r in flag])} with the indicator, against "
+                f"{_span([r['cos_abs_expert'][0] for r in cost])} at cost c): the expert's updates, pushing "
+                "its own samples up, lift the absorbing value with them, because its input sits at their "
+                f"centroid; the policy's real samples, {ratio:.1f}x further out than the expert's (mean ‖z‖), are pushed down "
+                "alone, and dying becomes the better deal.\n")
     out.append(
         f"**The whole runs** (1 demonstration, every 20th pair; Humanoid 2M steps and ε = 1e-3, Hopper "
         f"and Walker2d 1M; early = the first {EARLY_STEPS:,} steps, 40 iterations; the default rows are "
