@@ -155,7 +155,7 @@ def test_box_actions_out_of_bounds(tmp_path):
 
 
 CLASSIC = ("cartpole", "acrobot", "mountaincar")
-MUJOCO = ("hopper", "walker", "halfcheetah", "reacher", "humanoid")
+MUJOCO = ("hopper", "walker", "halfcheetah", "reacher", "ant", "humanoid")
 
 
 @pytest.mark.parametrize("env", (*CLASSIC, *MUJOCO))
@@ -217,6 +217,25 @@ def test_shipped_humanoid_expert_reaches_5000_with_nearly_full_episodes():
     assert stats["env_id"] == "Humanoid-v5" and er["n_episodes"] == 50
     assert er["mean"] >= 5000 and er["mean_length"] >= 990
     d = load_demos(shipped_demos_path("humanoid"), "humanoid")
+    se = np.hypot(er["std"] / np.sqrt(er["n_episodes"]), d.returns.std() / np.sqrt(len(d.returns)))
+    assert abs(d.returns.mean() - er["mean"]) <= 4 * se + 1e-9
+
+
+def test_shipped_ant_expert_and_its_gap_to_td3():
+    """Issue 12's Ant target, TD3's 1M-step 4372, is not reached at the 1M-step SAC budget
+    here (the shipped policy, best.pt at 730k steps, returns 2856 over 50 episodes; RL Zoo's
+    SAC reports 4616 at 1M). What is checked: the 1M-step budget and the missed target are
+    what stats.json records, the expert is far above random, and its 25 demonstrations (other
+    seeds, an independent Monte Carlo estimate) agree with the evaluation mean within 4
+    standard errors of the two estimates. If a later expert reaches the target, this test
+    fails on purpose: move Ant to ``TD3_TARGET_TASKS``."""
+    stats = json.loads((shipped_demos_path("ant").parent / "stats.json").read_text())
+    er, target = stats["expert_return"], stats["published"]["td3_1M"]
+    assert stats["env_id"] == "Ant-v5" and er["n_episodes"] == 50
+    assert stats["training_steps_total"] >= 1_000_000
+    assert er["mean"] > stats["random_return"]["mean"] + 2000
+    assert er["mean"] < target, "Ant's expert reaches TD3's 1M return: add it to TD3_TARGET_TASKS"
+    d = load_demos(shipped_demos_path("ant"), "ant")
     se = np.hypot(er["std"] / np.sqrt(er["n_episodes"]), d.returns.std() / np.sqrt(len(d.returns)))
     assert abs(d.returns.mean() - er["mean"]) <= 4 * se + 1e-9
 
