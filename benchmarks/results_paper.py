@@ -46,10 +46,37 @@ def _method(algo: str, settings: dict) -> str:
     return algo
 
 
-def read_runs(doc: dict) -> list[dict] | None:
+#: TrainConfig fields never shown as settings: the grid's own columns, and fields that do not
+#: change what a run computes (monitoring evaluates in its own environments and, with the
+#: deterministic policy, does not touch the torch RNG: continuous.rollout.evaluate)
+NOT_SETTINGS = ("env", "algo", "demos", "seed", "steps", "demo_subsample", "out", "progress",
+                "checkpoint_every", "monitor_episodes", "monitor_every")
+
+
+def config_settings(config: dict) -> dict | None:
+    """The fields of a run's ``config.json`` config that differ from today's ``TrainConfig``
+    defaults for its task and algorithm (``None`` if it no longer fits ``TrainConfig``): what
+    the run set, scalar overrides of a grid included, which the sweep table has no column for."""
+    import dataclasses
+
+    from continuous.train import TrainConfig
+
+    try:
+        base = dataclasses.asdict(TrainConfig(env=config["env"], algo=config["algo"]))
+    except (KeyError, TypeError, ValueError):
+        return None
+    return {k: v for k, v in config.items()
+            if k not in NOT_SETTINGS and k in base and base[k] != v}
+
+
+def read_runs(doc: dict, runs_dir: Path | None = None) -> list[dict] | None:
     """The finished runs of a result file as rows ``task, method, demos, seed, demo_subsample,
     steps, score, settings`` (``None`` if the file is in neither format). Failed sweep rows
-    are left out. A run without ``demo_subsample`` predates the option and used every pair."""
+    are left out. A run without ``demo_subsample`` predates the option and used every pair.
+
+    A sweep row's settings are read from its run's ``config.json`` in ``runs_dir`` where that
+    is committed (:func:`config_settings`: a scalar override such as ``epsilon = 0.001`` has no
+    column in the table), else from the table's extra columns (the grid's list axes)."""
     if not isinstance(doc, dict):
         return None
     if isinstance(doc.get("runs"), list) and "per_algo" in doc and "env" in doc:
@@ -69,12 +96,16 @@ def read_runs(doc: dict) -> list[dict] | None:
             if r.get("status", "ok") != "ok" or r.get("normalized_score") is None:
                 continue
             ax = {a: r.get(a) for a in axes}
+            run = Path(r["run_dir"]).name if r.get("run_dir") else None
+            cf = runs_dir / run / "config.json" if runs_dir is not None and run else None
+            if cf is not None and cf.is_file():
+                got = config_settings(json.loads(cf.read_text())["config"])
+                ax = got if got is not None else ax
             out.append({"task": r["task"], "method": _method(r["algo"], ax),
                         "demos": int(r["demos"]), "seed": r.get("seed"),
                         "demo_subsample": int(r.get("demo_subsample") or 1),
                         "steps": r.get("steps"), "score": r["normalized_score"],
-                        "settings": _settings(ax),
-                        "run": Path(r["run_dir"]).name if r.get("run_dir") else None})
+                        "settings": _settings(ax), "run": run})
         return out
     return None
 
@@ -113,7 +144,8 @@ def collect(res_dir: Path) -> list[OurCell]:
         if any(part.endswith("_runs") for part in p.relative_to(res_dir).parts[:-1]):
             continue  # a run's own config.json / results.json
         try:
-            rows = read_runs(json.loads(p.read_text()))
+            rows = read_runs(json.loads(p.read_text()),
+                             res_dir / (p.relative_to(res_dir).with_suffix("").as_posix() + "_runs"))
         except (ValueError, KeyError, TypeError):
             rows = None
         for r in rows or []:

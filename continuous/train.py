@@ -280,6 +280,9 @@ TASK_DEFAULTS: dict[str, dict] = {
     "MountainCar-v0": dict(n_envs=8, steps_per_env=128, steps=500_000, epsilon=0.001,
                            max_kl=0.01, bc_init_epochs=0),
     "HalfCheetah-v5": dict(epsilon=0.001),
+    # the paper's epsilon (Table tbl:wail_parameters), as HalfCheetah's and Reacher's; every
+    # Humanoid run of the sweeps set it explicitly (reduced.toml)
+    "Humanoid-v5": dict(epsilon=0.001),
     "Reacher-v5": dict(epsilon=0.001),
     # a finite MDP (continuous.finite_env): the MDP's discount, the tabular one-hot metric
     # (no standardisation), random initial policy

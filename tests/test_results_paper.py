@@ -43,6 +43,31 @@ def test_read_runs_of_a_benchmark_summary():
     assert rp.read_runs(_bench())[0]["demo_subsample"] == 1  # before the option: all pairs
 
 
+def test_sweep_row_settings_come_from_the_runs_config(tmp_path):
+    """A scalar override of a grid (no column in the sweep table) is read off the run's
+    config.json: it differs from TrainConfig's default for the task; fields at their default,
+    the grid's own columns and fields that change nothing are not settings."""
+    import dataclasses
+
+    from continuous.train import TrainConfig
+
+    cfg = dataclasses.asdict(TrainConfig(env="humanoid", algo="wail", seed=2, steps=7,
+                                         epsilon=0.05, absorbing_input="cost",
+                                         checkpoint_every=3))
+    assert rp.config_settings(cfg) == {"absorbing_input": "cost", "epsilon": 0.05}
+    assert rp.config_settings({"env": "nope", "algo": "wail"}) is None
+    run = tmp_path / "humanoid__wail__d1__s2__ab"
+    run.mkdir()
+    (run / "config.json").write_text(json.dumps({"config": cfg}))
+    doc = _sweep([{"task": "humanoid", "algo": "wail", "demos": 1, "seed": 2, "demo_subsample": 20,
+                   "steps": 7, "normalized_score": 0.1, "status": "ok",
+                   "run_dir": f"runs/{run.name}"}])
+    (row,) = rp.read_runs(doc, tmp_path)
+    assert row["settings"] == 'absorbing_input="cost", epsilon=0.05'
+    (row,) = rp.read_runs(doc)  # no committed run directory: the table's columns only
+    assert row["settings"] == ""
+
+
 def test_read_runs_of_a_sweep_table_keeps_ok_rows_and_the_extra_axes():
     doc = _sweep([
         {"task": "reacher", "algo": "gail", "demos": 4, "seed": 0, "demo_subsample": 1,

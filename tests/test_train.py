@@ -157,12 +157,16 @@ def test_resume_after_interrupt_reproduces_uninterrupted_run(tmp_path, demo_file
     assert res_b["steps"] == res_a["steps"]
 
 
-def test_missing_demos_message(tmp_path):
+def test_missing_demos_message(tmp_path, monkeypatch):
     cfg = TrainConfig(env="cartpole", demo_file=str(tmp_path / "none.npz"), out=str(tmp_path),
                       progress=False)
     with pytest.raises(FileNotFoundError, match=r"demo_file: .*none\.npz does not exist"):
         train(cfg)
-    # a task without shipped demonstrations says how to make them
+    # a task without shipped demonstrations says how to make them (every task ships some now:
+    # an empty data directory stands in for a checkout without them)
+    import continuous.demos as demos_mod
+
+    monkeypatch.setattr(demos_mod, "DATA_DIR", tmp_path / "no_data")
     cfg = TrainConfig(env="ant", out=str(tmp_path), progress=False)
     with pytest.raises(FileNotFoundError, match=r"python -m continuous\.expert --env ant"):
         train(cfg)
