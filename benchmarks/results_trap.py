@@ -171,6 +171,7 @@ def section(res_dir: Path, f) -> list[str]:
                "with a negative gap | final episode length | final gap | normalised score |")
     out.append("|---|---|---|---|---|---|---|---|---|---|")
     verdicts = []
+    never: dict[str, list[bool]] = {}
     for task, task_arms in arms.items():
         scores = []
         for label, runs in task_arms:
@@ -183,6 +184,7 @@ def section(res_dir: Path, f) -> list[str]:
                     done.append(s["score"])
                 score = f(s["score"], 3) if s["score"] is not None else "unfinished"
                 last = s["last_negative_gap_step"]
+                never.setdefault(label, []).append(last is None)
                 out.append(f"| {task} | {label} | {seed} | {s['steps']:,} | {f(s['early_min_gap'], 2)} | "
                            f"{f(s['early_min_length'], 1)} | {'never' if last is None else f(last)} | "
                            f"{f(s['final_length'], 1)} | {f(s['final_gap'], 2)} | {score} |")
@@ -194,6 +196,9 @@ def section(res_dir: Path, f) -> list[str]:
                             f"{f(float(np.mean(scores[0])), 3)} ± {f(float(np.std(scores[0])), 3)} "
                             f"({len(scores[0])}): {v}")
     out.append("")
+    if never:
+        out.append("Runs whose gap was never negative: " + "; ".join(
+            f"{label} {sum(v)} of {len(v)}" for label, v in never.items()) + ".\n")
     if verdicts:
         out.append("Normalised scores, mean ± std over the finished seeds (a difference is called one when "
                    "the means are further apart than the larger seed std): " + "; ".join(verdicts) + ".\n")
