@@ -160,8 +160,8 @@ def section(res_dir: Path, f) -> list[str]:
                 f"{_span([r['cos_abs_expert'][0] for r in flag])} with the indicator, against "
                 f"{_span([r['cos_abs_expert'][0] for r in cost])} at cost c): the expert's updates, pushing "
                 "its own samples up, lift the absorbing value with them, because its input sits at their "
-                f"centroid; the policy's real samples, {ratio:.1f}x further out than the expert's (mean ‖z‖), are pushed down "
-                "alone, and dying becomes the better deal.\n")
+                f"centroid; the policy's real samples, {ratio:.1f}x further out than the expert's (mean ‖z‖), fall fastest "
+                "(the probe's `r_policy_real` against `r_abs`), and dying becomes the better deal.\n")
     out.append(
         f"**The whole runs** (1 demonstration, every 20th pair; Humanoid 2M steps and ε = 1e-3, Hopper "
         f"and Walker2d 1M; early = the first {EARLY_STEPS:,} steps, 40 iterations; the default rows are "
