@@ -136,6 +136,12 @@ class OurCell:
         return statistics.pstdev(self.scores) if len(self.scores) > 1 else 0.0
 
 
+def runs_dir(res_dir: Path, result_file: str | Path) -> Path:
+    """Where the committed run directories of a result file are: ``NAME_runs/`` beside
+    ``NAME.json`` (``result_file`` relative to ``res_dir``)."""
+    return res_dir / (Path(result_file).with_suffix("").as_posix() + "_runs")
+
+
 def collect(res_dir: Path) -> list[OurCell]:
     """Every group (file, task, method, demos, demo_subsample, settings) of our runs on one of
     the paper's tasks, from the JSON files under ``res_dir`` (run directories skipped)."""
@@ -144,8 +150,7 @@ def collect(res_dir: Path) -> list[OurCell]:
         if any(part.endswith("_runs") for part in p.relative_to(res_dir).parts[:-1]):
             continue  # a run's own config.json / results.json
         try:
-            rows = read_runs(json.loads(p.read_text()),
-                             res_dir / (p.relative_to(res_dir).with_suffix("").as_posix() + "_runs"))
+            rows = read_runs(json.loads(p.read_text()), runs_dir(res_dir, p.relative_to(res_dir)))
         except (ValueError, KeyError, TypeError):
             rows = None
         for r in rows or []:
@@ -155,7 +160,7 @@ def collect(res_dir: Path) -> list[OurCell]:
                    p.relative_to(res_dir).as_posix())
             groups.setdefault(key, []).append(r)
     def metrics(src: str, rows: list[dict]) -> tuple[Path, ...]:
-        d = res_dir / (Path(src).with_suffix("").as_posix() + "_runs")
+        d = runs_dir(res_dir, src)
         return tuple(d / r["run"] / "metrics.jsonl" for r in rows
                      if r.get("run") and (d / r["run"] / "metrics.jsonl").is_file())
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from benchmarks.absorbing_input_probe import summary as probe_summary
 from benchmarks.results_issue11 import _verdict
+from continuous.plot import read_metrics
 
 #: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
 #: default arm is reduced.toml's 1-demo WAIL cell of the task
@@ -52,7 +53,7 @@ def run_summary(run: Path) -> dict:
     run finished): the early minimum of the real-minus-absorbing potential gap and of the
     episode length, the last step at which the gap was negative, the final length (mean of the
     last 10 iterations) and the final normalised score."""
-    recs = [json.loads(ln) for ln in (run / "metrics.jsonl").read_text().splitlines() if ln]
+    recs = read_metrics(run)
     early = [r for r in recs if r["steps"] <= EARLY_STEPS]
     gaps = [(r["steps"], r["wail/abs_potential_gap"]) for r in recs
             if r.get("wail/abs_potential_gap") is not None]
@@ -74,10 +75,7 @@ def run_summary(run: Path) -> dict:
 def identical_quantities(run: Path, reference: Path) -> dict:
     """Compare two runs' metrics.jsonl over their common iterations: which logged quantities
     (``time/*`` left out) are equal in every common iteration, and which differ somewhere."""
-    def read(p):
-        return [json.loads(ln) for ln in (p / "metrics.jsonl").read_text().splitlines() if ln]
-
-    a, b = read(run), read(reference)
+    a, b = read_metrics(run), read_metrics(reference)
     n = min(len(a), len(b))
     keys = sorted({k for r in a[:n] for k in r} & {k for r in b[:n] for k in r})
     keys = [k for k in keys if not k.startswith("time/")]
