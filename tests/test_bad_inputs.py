@@ -5,7 +5,9 @@ raise that type with a message that matches the regex, and the regex must start 
 of the argument at fault (``^name:`` or ``^name, other:``), which :func:`test_regex_names_an_argument`
 checks against the callable's signature. The table covers every case of issue 14's section
 "Library: silent garbage and obscure errors" (ids ``i14-...``) plus the neighbouring cases that
-share their validation helper.
+share their validation helper, and the sizes that used to end in numpy's or scipy's
+``MemoryError`` (sampling trajectories and restart chains, the tabular learners' rollouts, KL
+schedules, the gridworld's cell arrays, a sparse P's conversion and row sums).
 
 The memory guards are tested at a fixed limit of 1 GiB (``WAIL_REF_MEMORY_LIMIT``), so that
 a row means the same on every machine (the default limit is half the machine's RAM: on a 24 GiB
@@ -24,10 +26,12 @@ import pytest
 import scipy.sparse as sp
 
 import wail_ref as w
+import wail_ref.convergence
 import wail_ref.costs
 import wail_ref.mdp
+import wail_ref.occupancy
 from wail_ref import _validation
-from wail_ref.algorithms import WAIL
+from wail_ref.algorithms import GAIL, WAIL
 from wail_ref.occupancy import Trajectories
 from wail_ref.regularized import maximize_ot_dual
 
@@ -46,12 +50,24 @@ N_BIG = 15_000  # wasserstein at n = 15000: ~6.7 GiB (POT's network simplex)
 P_BIG = np.full(N_BIG, 1.0 / N_BIG)
 SPARSE_MDP = w.garnet(12_000, 4, 2, sparse=True)  # dense copy: 4.6 GB
 DEMOS = w.sample_trajectories(MDP, UNIFORM, 2, 3, seed=0)
+GARNET_50 = w.garnet(50, 4, 3, seed=0)
+UNIFORM_50 = np.full((50, 4), 0.25)
 
 
 def _dense_P(P: sp.sparray) -> np.ndarray:
     """``FiniteMDP(P, ...).dense_P()``: the error names the MDP's argument ``P``."""
     S = P.shape[1]
     return w.FiniteMDP(P, np.full(S, 1.0 / S), 0.9).dense_P()
+
+
+def _wail_fit(n_rollouts: int, horizon: int = 50):
+    """``WAIL(n_rollouts=..., horizon=...).fit(MDP, DEMOS)``: the error names the fields."""
+    return WAIL(n_rollouts=n_rollouts, horizon=horizon).fit(MDP, DEMOS)
+
+
+def _gail_fit(n_rollouts: int, horizon: int = 50):
+    """``GAIL(n_rollouts=..., horizon=...).fit(MDP, DEMOS)``: the error names the fields."""
+    return GAIL(n_rollouts=n_rollouts, horizon=horizon).fit(MDP, DEMOS)
 
 
 CASES = [
@@ -194,7 +210,11 @@ CASES = [
      r"would need about 7\.28 TiB"),
     ("i14-memory-gridworld", w.gridworld, {"height": 3000, "width": 3000},
      ValueError, r"^height, width: gridworld\(3000, 3000\) has 9000000 states and 144000000 "
-     r"stored transitions, which would need about 7\.51 GiB"),
+     r"stored transitions, which would need about 7\.59 GiB"),
+    # refused before the (H, W) cell arrays exist (they alone are 9.3 GiB here)
+    ("memory-gridworld-cells", w.gridworld, {"height": 100_000, "width": 100_000},
+     ValueError, r"^height, width: gridworld\(100000, 100000\) has 10000000000 states .*, which "
+     r"would need about 8\.23 TiB of memory, more than the limit of 1 GiB"),
     ("i14-memory-wasserstein", w.wasserstein,
      {"source": P_BIG, "target": P_BIG, "cost": np.broadcast_to(0.0, (N_BIG, N_BIG))},
      ValueError, r"^source, target: wasserstein\(method='emd'\) transports between supports of "
@@ -206,6 +226,32 @@ CASES = [
     ("memory-dense-P", _dense_P, {"P": SPARSE_MDP.transition_matrix},
      ValueError, r"^P: a dense \(S, A, S\) copy of this sparse P \(S=12000, A=4\) has "
      r"576000000 entries .*, which would need about 4\.29 GiB"),
+    ("memory-sample-trajectories", w.sample_trajectories,
+     {"mdp": MDP, "policy": UNIFORM, "n_trajectories": 10**9, "horizon": 3},
+     ValueError, r"^n_trajectories, horizon: sample_trajectories stores 1000000000 trajectories "
+     r"of 3 steps \(7000000000 int64 states and actions\), which would need about 159 GiB"),
+    ("memory-restart-chain", w.sample_restart_chain,
+     {"mdp": MDP, "policy": UNIFORM, "n_steps": 10**9, "n_chains": 100},
+     ValueError, r"^n_steps, n_chains: sample_restart_chain stores 100 chains of 1000000000 steps "
+     r".*, which would need about 1\.46 TiB"),
+    ("memory-wail-rollouts", _wail_fit, {"n_rollouts": 10**9},
+     ValueError, r"^n_rollouts, horizon: WAIL samples 1000000000 rollouts of 50 steps per "
+     r"iteration, which would need about [\d.]+ TiB of memory, more than the limit of 1 GiB"),
+    ("memory-gail-rollouts", _gail_fit, {"n_rollouts": 10**6, "horizon": 10**4},
+     ValueError, r"^n_rollouts, horizon: GAIL samples 1000000 rollouts of 10000 steps"),
+    ("memory-kl-schedule", w.kl_schedule,
+     {"kind": "harmonic", "n_iterations": 10**12, "delta0": 0.1},
+     ValueError, r"^n_iterations: kl_schedule returns 1000000000000 float64 step bounds, which "
+     r"would need about 21\.8 TiB"),
+    # an empty sparse P: the row sums are checked in chunks (no (S * A,) array of 3 GB)
+    ("sparse-P-empty-rows", w.FiniteMDP,
+     {"P": sp.csr_array((4 * 10**8, 1)), "mu0": [1.0], "gamma": 0.9},
+     ValueError, r"^P: each row p\(\.\|s, a\) must sum to 1 \(tolerance 1e-08\); \(s, a\) = "
+     r"\(0, 0\) sums to 0"),
+    ("memory-sparse-P-conversion", w.FiniteMDP,
+     {"P": sp.coo_array((4 * 10**8, 1)), "mu0": [1.0], "gamma": 0.9},
+     ValueError, r"^P: converting this sparse P \(coo, float64, shape \(400000000, 1\), 0 stored "
+     r"entries\) to float64 CSR, which would need about 2\.98 GiB"),
     ("memory-shortest-path-cost", w.graph_shortest_path_cost,
      {"graph": w.grid_state_graph(300, 300)},
      ValueError, r"^graph: the all-pairs distances of its 90000 nodes .* about 181 GiB"),
@@ -317,9 +363,16 @@ def _traced_peak(func) -> int:
         (wail_ref.mdp, lambda: w.chain(500)),
         (wail_ref.costs, lambda: w.euclidean_cost(np.zeros((1500, 3)))),
         (wail_ref.costs, lambda: w.graph_shortest_path_cost(w.grid_state_graph(20, 20))),
+        (wail_ref.occupancy, lambda: w.sample_trajectories(GARNET_50, UNIFORM_50, 20_000, 5)),
+        (wail_ref.occupancy, lambda: w.sample_trajectories(GARNET_50, UNIFORM_50, 2_000, 200)),
+        (wail_ref.occupancy,
+         lambda: w.sample_restart_chain(GARNET_50, UNIFORM_50, 20, n_chains=5_000)),
+        (wail_ref.convergence, lambda: w.kl_schedule("constant", 10**6, 0.1)),
+        (wail_ref.convergence, lambda: w.kl_schedule("harmonic", 10**6, 0.1)),
     ],
     ids=["garnet-sparse", "garnet-dense", "grid-sparse", "grid-dense", "chain", "euclidean",
-         "shortest-path"],
+         "shortest-path", "trajectories-short", "trajectories-long", "restart-chain",
+         "kl-constant", "kl-harmonic"],
 )
 def test_memory_estimates_bound_the_peak(monkeypatch, module, build):
     """Each estimate is within [0.9, 1.6] x the peak numpy allocation (tracemalloc), an

@@ -60,6 +60,7 @@ from wail_ref._validation import (
     as_probability_array,
     check_cvxpy_solver,
     check_int,
+    check_memory,
     check_positive,
     readonly,
 )
@@ -98,11 +99,14 @@ def kl_schedule(kind: str, n_iterations: int, delta0: float, *, power: float = 4
 
     Returns
     -------
-    (K,) float ndarray.
+    (K,) float ndarray. Above the memory limit (:func:`~wail_ref._validation.memory_limit`;
+    about 24 bytes per iteration: the result and two (K,) temporaries) it raises
+    ``ValueError`` before allocating.
     """
     if kind not in SCHEDULES:
         raise ValueError(f"kind: expected one of {SCHEDULES}, got {kind!r}")
     K = check_int(n_iterations, "n_iterations", minimum=1)
+    check_memory(24 * K, "n_iterations", f"kl_schedule returns {K} float64 step bounds")
     d0 = check_positive(delta0, "delta0")
     k = np.arange(K, dtype=float)
     if kind == "constant":

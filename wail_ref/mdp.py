@@ -47,6 +47,29 @@ def _int32_indices(T: sp.csr_array) -> sp.csr_array:
     )
 
 
+#: Rows of a sparse ``P`` whose sums are checked at once (:func:`_check_sparse_rows`).
+ROW_CHECK_CHUNK = 1 << 20
+
+
+def _check_sparse_rows(T: sp.csr_array, A: int, chunk: int = ROW_CHECK_CHUNK) -> None:
+    """Raise ``ValueError`` naming the first row ``(s, a)`` of ``T`` that does not sum to 1.
+
+    The sums are taken ``chunk`` rows at a time, so that the check needs memory in proportion
+    to the chunk, not to the number of rows (an empty sparse P of 4 * 10^8 rows used to end in
+    scipy's MemoryError here); the first bad chunk stops it.
+    """
+    nrows = T.shape[0]
+    for start in range(0, nrows, chunk):
+        part = T if nrows <= chunk else T[start : start + chunk]
+        sums = np.asarray(part.sum(axis=1)).ravel()
+        bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
+        if bad.size:
+            raise ValueError(
+                f"P: each row p(.|s, a) must sum to 1 (tolerance 1e-08); (s, a) = "
+                f"{divmod(start + int(bad[0]), A)} sums to {sums[bad[0]]:.12g}"
+            )
+
+
 @dataclass(frozen=True, eq=False)
 class FiniteMDP:
     r"""An infinite-horizon discounted MDP :math:`(\mathcal S, \mathcal A, p, r, \mu_0, \gamma)`.
@@ -91,6 +114,14 @@ class FiniteMDP:
                     f"P: expected a real sparse matrix, got dtype {self.P.dtype} (complex values "
                     "are not allowed)"
                 )
+            if not (self.P.format == "csr" and self.P.dtype == np.float64):
+                # a copy: a row pointer per row plus data and indices per stored entry
+                check_memory(
+                    8 * (self.P.shape[0] + 1) + 24 * self.P.nnz,
+                    "P",
+                    f"converting this sparse P ({self.P.format}, {self.P.dtype}, shape "
+                    f"{self.P.shape}, {self.P.nnz} stored entries) to float64 CSR",
+                )
             T = sp.csr_array(self.P, dtype=np.float64)
             nrows, S = T.shape
             if S == 0 or nrows == 0 or nrows % S != 0:
@@ -107,13 +138,7 @@ class FiniteMDP:
                     f"P: entries must be non-negative, found {T.data[k]:.3g} at "
                     f"(s, a) = {divmod(row, A)}"
                 )
-            sums = np.asarray(T.sum(axis=1)).ravel()
-            bad = np.flatnonzero(np.abs(sums - 1.0) > 1e-8)
-            if bad.size:
-                raise ValueError(
-                    f"P: each row p(.|s, a) must sum to 1 (tolerance 1e-08); (s, a) = "
-                    f"{divmod(int(bad[0]), A)} sums to {sums[bad[0]]:.12g}"
-                )
+            _check_sparse_rows(T, A)
             T.sort_indices()
             T = _int32_indices(T)
             P_stored = T
@@ -317,8 +342,8 @@ def gridworld(
     :math:`d([s, a], [s', a'])` mixes distance on the grid and difference of headings.
     ``sparse`` stores ``P`` as a sparse (S * A, S) matrix (default: when S > 3000).
 
-    Memory: about 56 bytes per stored transition (16 per state, measured peak 51) plus, for a
-    dense ``P``, 64 S^2 bytes; above the memory limit (half the RAM, or
+    Memory: about 56 bytes per stored transition (16 per state, measured peak 51) plus 9 bytes
+    per grid cell plus, for a dense ``P``, 64 S^2 bytes; above the memory limit (half the RAM, or
     ``WAIL_REF_MEMORY_LIMIT`` bytes) it raises ``ValueError`` before allocating.
     """
     H = check_int(height, "height", minimum=1)
@@ -326,22 +351,27 @@ def gridworld(
     slip = check_real(slip, "slip")
     if not 0.0 <= slip <= 1.0:
         raise ValueError(f"slip: must lie in [0, 1], got {slip}")
-    free = np.ones((H, W), dtype=bool)
+    wall_cells = set()
     for w in walls:
         i, j = (int(v) for v in w)
         if not (0 <= i < H and 0 <= j < W):
             raise ValueError(f"walls: cell {(i, j)} is outside the {H}x{W} grid")
-        free[i, j] = False
-    if not free.any():
+        wall_cells.add((i, j))
+    if len(wall_cells) == H * W:
         raise ValueError("walls: every cell is a wall")
-    S, A = int(free.sum()), 4
+    S, A = H * W - len(wall_cells), 4
     use_sparse = S > 3000 if sparse is None else bool(sparse)
     dense = "" if use_sparse else f" in a dense P of {S * A * S} entries (sparse=True avoids it)"
+    # checked before the (H, W) cell arrays (9 bytes per cell) exist: gridworld(10**5, 10**5)
+    # would otherwise allocate 9.3 GiB of them first
     check_memory(
-        56 * S * A * A + (0 if use_sparse else 16 * S * A * S),
+        56 * S * A * A + (0 if use_sparse else 16 * S * A * S) + 9 * H * W,
         "height, width",
         f"gridworld({H}, {W}) has {S} states and {S * A * A} stored transitions{dense}",
     )
+    free = np.ones((H, W), dtype=bool)
+    if wall_cells:
+        free[tuple(np.array(sorted(wall_cells)).T)] = False
     index = np.full((H, W), -1, dtype=np.int64)
     cells = np.argwhere(free)  # row-major order
     index[cells[:, 0], cells[:, 1]] = np.arange(S)

@@ -37,6 +37,7 @@ from wail_ref._validation import (
     as_reward,
     check_gamma,
     check_int,
+    check_memory,
     check_nonnegative,
     check_positive,
     check_seed,
@@ -622,6 +623,18 @@ def _sample_actions(pi: np.ndarray, states: np.ndarray, rng: np.random.Generator
     return np.minimum((cdf <= u).sum(axis=1), pi.shape[1] - 1)
 
 
+def _trajectory_bytes(n_trajectories: int, horizon: int, n_states: int, n_actions: int) -> int:
+    """Peak bytes of :func:`sample_trajectories` (N, H, S, A): the int64 states (N, H + 1) and
+    actions (N, H), then the larger of their read-only copies in :class:`Trajectories` (with
+    its index check, 1 byte per state) and the temporaries of one sampling step (the (N, S)
+    cumulative rows of the initial draw from ``mu0``, or the (N, A) ones of a policy draw:
+    17 bytes per entry, plus about 8 vectors of N)."""
+    N, H = int(n_trajectories), int(horizon)
+    stored = 8 * N * (2 * H + 1)
+    step = N * (17 * max(int(n_states), int(n_actions)) + 64)
+    return stored + max(stored + N * (H + 1), step)
+
+
 def sample_trajectories(
     mdp: FiniteMDP,
     policy: np.ndarray,
@@ -633,11 +646,19 @@ def sample_trajectories(
 
     These are demonstrations (no restarts). Returns :class:`Trajectories` with states
     (N, H + 1) and actions (N, H). ``seed``: a non-negative int, ``None`` or a
-    ``numpy.random.Generator`` (advanced in place).
+    ``numpy.random.Generator`` (advanced in place). Above the memory limit
+    (:func:`~wail_ref._validation.memory_limit`; estimate :func:`_trajectory_bytes`) it raises
+    ``ValueError`` before allocating.
     """
     mdp = _check_mdp(mdp)
     N = check_int(n_trajectories, "n_trajectories", minimum=1)
     H = check_int(horizon, "horizon", minimum=1)
+    check_memory(
+        _trajectory_bytes(N, H, mdp.n_states, mdp.n_actions),
+        "n_trajectories, horizon",
+        f"sample_trajectories stores {N} trajectories of {H} steps ({N * (2 * H + 1)} int64 "
+        "states and actions)",
+    )
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     rng = np.random.default_rng(check_seed(seed))
     A = mdp.n_actions
@@ -668,11 +689,18 @@ def sample_restart_chain(
 
     Returns ``(states, actions)``, int arrays of shape (n_chains, n_steps) (independent chains
     run side by side; use ``n_chains > 1`` for batched Monte Carlo). ``seed`` as in
-    :func:`sample_trajectories`.
+    :func:`sample_trajectories`; the memory limit as there (16 bytes per step and chain, plus
+    the temporaries of one step: the (n_chains, S) cumulative rows of the restart draw).
     """
     mdp = _check_mdp(mdp)
     n = check_int(n_steps, "n_steps", minimum=1)
     C = check_int(n_chains, "n_chains", minimum=1)
+    check_memory(
+        16 * C * n + C * (17 * max(mdp.n_states, mdp.n_actions) + 160),
+        "n_steps, n_chains",
+        f"sample_restart_chain stores {C} chains of {n} steps ({2 * C * n} int64 states and "
+        "actions)",
+    )
     pi = as_policy(policy, mdp.n_states, mdp.n_actions)
     rng = np.random.default_rng(check_seed(seed))
     A = mdp.n_actions

@@ -45,11 +45,18 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from wail_ref._validation import as_probability_array, check_int, check_positive, check_seed
+from wail_ref._validation import (
+    as_probability_array,
+    check_int,
+    check_memory,
+    check_positive,
+    check_seed,
+)
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import (
     Trajectories,
     _check_mdp,
+    _trajectory_bytes,
     empirical_occupancy,
     expected_return,
     sample_trajectories,
@@ -238,6 +245,23 @@ class RolloutBatch:
     trajectories: Trajectories
     occupancy: np.ndarray
     n_samples: int
+
+
+def check_rollout_memory(
+    algo: str, n_rollouts: int, horizon: int, mdp: FiniteMDP, mode: str = "sampled"
+) -> None:
+    """Refuse (``ValueError`` naming ``n_rollouts, horizon``) the rollouts of one iteration of
+    sampled mode when they would exceed the memory limit: :func:`rollout`'s trajectories
+    (:func:`~wail_ref.occupancy._trajectory_bytes`) plus about 48 bytes per step for
+    :func:`monte_carlo_q` (returns, per-step rewards and their index temporaries)."""
+    if mode != "sampled":
+        return
+    N, H = int(n_rollouts), int(horizon)
+    check_memory(
+        _trajectory_bytes(N, H, mdp.n_states, mdp.n_actions) + 48 * N * H,
+        "n_rollouts, horizon",
+        f"{algo} samples {N} rollouts of {H} steps per iteration",
+    )
 
 
 def rollout(mdp: FiniteMDP, policy: np.ndarray, n: int, horizon: int, rng) -> RolloutBatch:

@@ -34,6 +34,7 @@ from wail_ref.algorithms._common import (
     Timer,
     check_common,
     check_fit_args,
+    check_rollout_memory,
     expert_occupancy,
     mirror_policy_step,
     monte_carlo_q,
@@ -130,6 +131,7 @@ class GAIL:
         timer = Timer()
         mdp, demos, seed = check_fit_args(mdp, demonstrations, seed)
         alpha = self._validate(mdp.gamma)
+        check_rollout_memory("GAIL", self.n_rollouts, self.horizon, mdp, self.mode)
         rng = np.random.default_rng(seed)
         S, A = mdp.n_states, mdp.n_actions
         rho_e = expert_occupancy(mdp, demos).ravel()

@@ -61,6 +61,7 @@ from wail_ref.algorithms._common import (
     Timer,
     check_common,
     check_fit_args,
+    check_rollout_memory,
     expert_occupancy,
     mirror_policy_step,
     monte_carlo_q,
@@ -181,6 +182,7 @@ class WAIL:
         timer = Timer()
         mdp, demos, seed = check_fit_args(mdp, demonstrations, seed)
         alpha = self._validate(mdp.gamma)
+        check_rollout_memory("WAIL", self.n_rollouts, self.horizon, mdp, self.mode)
         rng = np.random.default_rng(seed)
         S, A = mdp.n_states, mdp.n_actions
         n = S * A
