@@ -1,0 +1,1 @@
+"""The results pages' writers and the statistics they use; they read committed JSON only."""

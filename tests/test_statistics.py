@@ -1,0 +1,175 @@
+"""report.statistics: the estimators of Agarwal et al. (2021) against hand computations and
+independent routes (a hand-rolled stratified bootstrap, exact enumeration of resamples and of
+rank assignments)."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from report import statistics as S
+
+
+# ------------------------------------------------------------------ point estimates by hand
+def test_iqm_by_hand():
+    # 8 runs: trim_mean cuts 2 from each end -> mean(3, 4, 5, 6)
+    assert S.iqm(np.arange(1, 9)) == pytest.approx(4.5)
+    # 5 runs: int(1.25) = 1 cut from each end -> mean(2, 3, 4); the outlier 100 is gone
+    assert S.iqm([1, 2, 3, 4, 100]) == pytest.approx(3.0)
+    # pooled over tasks: [1, 2] and [3, 4, 5, 6, 7, 8] are the 8 runs above
+    assert S.iqm([np.array([1.0, 2.0]), np.array([3.0, 4, 5, 6, 7, 8])]) == pytest.approx(4.5)
+    # rliable's (runs, tasks) layout
+    assert S.iqm(np.arange(1, 9, dtype=float).reshape(4, 2)) == pytest.approx(4.5)
+
+
+def test_mean_pools_runs():
+    assert S.mean([np.array([0.0, 1.0]), np.array([2.0])]) == pytest.approx(1.0)
+
+
+def test_probability_of_improvement_by_hand():
+    # x = 1 loses to every 2 (0), x = 2 ties (1/2 each), x = 3 wins (1 each): (0 + 1.5 + 3) / 9
+    assert S.probability_of_improvement([1, 2, 3], [2, 2, 2]) == pytest.approx(0.5)
+    assert S.probability_of_improvement([3, 4, 5], [0, 1, 2]) == pytest.approx(1.0)
+    # two tasks averaged: 1 and 0.5
+    assert S.probability_of_improvement(
+        [np.array([3.0, 4, 5]), np.array([1.0, 2, 3])],
+        [np.array([0.0, 1, 2]), np.array([2.0, 2, 2])]) == pytest.approx(0.75)
+    # P(X > Y) + P(Y > X) = 1 (ties split)
+    rng = np.random.default_rng(0)
+    x, y = rng.integers(0, 4, 7).astype(float), rng.integers(0, 4, 5).astype(float)
+    assert (S.probability_of_improvement(x, y) + S.probability_of_improvement(y, x)
+            == pytest.approx(1.0))
+
+
+def test_performance_profile_by_hand():
+    f = S.performance_profile([np.array([0.1, 0.5, 0.9]), np.array([1.0, 2.0])],
+                              [0.0, 0.5, 1.0])
+    # task 1: 3/3, 1/3, 0/3; task 2: 2/2, 2/2, 1/2
+    np.testing.assert_allclose(f, [1.0, (1 / 3 + 1) / 2, 0.25])
+
+
+# ------------------------------------------------------------------ the bootstrap
+def _hand_bootstrap(tasks, stat, n, rng):
+    """Stratified bootstrap by hand: resample each task's runs on their own (n resamples at
+    once), pool them, apply ``stat`` row-wise; the 2.5 % and 97.5 % quantiles."""
+    pooled = np.concatenate([t[rng.integers(0, t.size, (n, t.size))] for t in tasks], axis=1)
+    return np.quantile(stat(pooled), [0.025, 0.975])
+
+
+def _rowwise_mean(a):
+    return a.mean(axis=1)
+
+
+def _rowwise_iqm(a):
+    # by hand, not scipy's trim_mean: sort, drop floor(N/4) from each end, average
+    g = a.shape[1] // 4
+    return np.sort(a, axis=1)[:, g:a.shape[1] - g].mean(axis=1)
+
+
+def test_interval_matches_a_hand_rolled_stratified_bootstrap():
+    rng = np.random.default_rng(1)
+    tasks = [rng.normal(0.8, 0.1, 10), rng.normal(0.3, 0.2, 10)]
+    for name, fn in (("mean", _rowwise_mean), ("iqm", _rowwise_iqm)):
+        ci = S.interval_estimate(name, tasks, n_resamples=20_000, seed=0)
+        lo, hi = _hand_bootstrap(tasks, fn, 20_000, np.random.default_rng(2))
+        assert ci.estimate == pytest.approx(fn(np.concatenate(tasks)[None, :])[0])
+        # two Monte Carlo routes with 20,000 resamples each: quantiles agree to ~1e-2
+        assert ci.low == pytest.approx(lo, abs=0.01)
+        assert ci.high == pytest.approx(hi, abs=0.01)
+
+
+def test_interval_of_the_mean_against_exact_enumeration():
+    # every one of the 4**4 = 256 resamples of 4 runs is equally likely: the exact bootstrap
+    # distribution of the mean; the Monte Carlo percentiles fall between its 2 % and 3 %
+    # (97 % and 98 %) quantiles
+    x = np.array([0.0, 1.0, 2.0, 10.0])
+    means = np.sort([np.mean(c) for c in itertools.product(x, repeat=4)])
+    ci = S.interval_estimate("mean", x, n_resamples=50_000, seed=0)
+    assert np.quantile(means, 0.02) <= ci.low <= np.quantile(means, 0.03)
+    assert np.quantile(means, 0.97) <= ci.high <= np.quantile(means, 0.98)
+
+
+def test_bootstrap_is_stratified():
+    # each task constant: every stratified resample has the same mean, so the interval is a
+    # point; a pooled bootstrap (runs drawn across tasks) would spread from 0 to 1
+    ci = S.interval_estimate("mean", [np.zeros(3), np.ones(3)])
+    assert ci.low == ci.high == pytest.approx(0.5)
+
+
+def test_p_improvement_interval_contains_the_estimate_and_stays_in_0_1():
+    rng = np.random.default_rng(3)
+    x, y = rng.normal(0.1, 1, 6), rng.normal(0, 1, 6)
+    ci = S.interval_estimate("p_improvement", x, y, seed=0)
+    assert 0 <= ci.low <= ci.estimate <= ci.high <= 1
+    assert ci.estimate == pytest.approx(S.probability_of_improvement(x, y))
+    assert ci.n_runs == (6, 6)
+
+
+# ------------------------------------------------------------------ tests and verdicts
+def _exact_mw_p(x, y):
+    """Two-sided exact Mann-Whitney p by enumerating every assignment of the pooled values
+    to x (no ties): the fraction with |U - nk/2| >= the observed one."""
+    pooled = np.concatenate([x, y])
+    n, k = len(x), len(y)
+
+    def u(xs, ys):
+        return sum(a > b for a in xs for b in ys)
+
+    u0 = abs(u(x, y) - n * k / 2)
+    hits = total = 0
+    for idx in itertools.combinations(range(n + k), n):
+        rest = [i for i in range(n + k) if i not in idx]
+        hits += abs(u(pooled[list(idx)], pooled[rest]) - n * k / 2) >= u0 - 1e-12
+        total += 1
+    return hits / total
+
+
+@pytest.mark.parametrize("x, y", [([3, 4, 5], [0, 1, 2]), ([0.3, 2.0, 1.1, 5.0], [0.1, 0.7, 4.0]),
+                                  ([1, 6, 7, 8, 9], [2, 3, 4, 5, 10])])
+def test_mannwhitney_p_is_the_exact_enumeration(x, y):
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    assert S.mannwhitney_p(x, y) == pytest.approx(_exact_mw_p(x, y))
+
+
+def test_three_seeds_never_decide_five_can():
+    # complete separation: the bootstrap interval of P(X > Y) is [1, 1] at any size, but the
+    # exact test's smallest two-sided p-value at 3 vs 3 is 2 / 20 = 0.1
+    three = S.compare([3, 4, 5], [0, 1, 2])
+    assert three["p_improvement"]["low"] == 1.0
+    assert three["mannwhitney_p"][0] == pytest.approx(0.1)
+    assert three["verdict"] == "undecided"
+    five = S.compare([5, 6, 7, 8, 9], [0, 1, 2, 3, 4])
+    assert five["mannwhitney_p"][0] == pytest.approx(2 / 252)
+    assert five["verdict"] == "x"
+    assert S.compare([0, 1, 2, 3, 4], [5, 6, 7, 8, 9])["verdict"] == "y"
+
+
+def test_compare_over_tasks():
+    out = S.compare({"a": [5, 6, 7, 8, 9], "b": [1, 2, 3, 4, 5.5]},
+                    {"a": [0, 1, 2, 3, 4], "b": [1.5, 2.5, 3.5, 4.5, 5]})
+    # task a: 25 of 25 pairs won; task b: 0 + 1 + 2 + 3 + 5 = 11 of 25
+    assert out["p_improvement"]["estimate"] == pytest.approx((1.0 + 11 / 25) / 2)
+    assert out["verdict"] == "undecided"  # task b decides nothing
+    with pytest.raises(ValueError, match="same task keys"):
+        S.compare({"a": [1.0]}, {"b": [1.0]})
+
+
+@pytest.mark.parametrize("bad, match", [
+    ([1.0, np.nan], r"^scores: task 0 contains NaN"),
+    ([np.array([1.0]), np.array([])], r"^scores: task 1 must be a non-empty"),
+    ([], r"^scores: no tasks"),
+])
+def test_bad_scores_name_the_argument(bad, match):
+    with pytest.raises(ValueError, match=match):
+        S.iqm(bad)
+
+
+def test_bad_statistic_and_confidence():
+    with pytest.raises(ValueError, match=r"^statistic must be"):
+        S.interval_estimate("median", [1.0, 2.0])
+    with pytest.raises(ValueError, match=r"^confidence must be in \(0, 1\)"):
+        S.interval_estimate("mean", [1.0, 2.0], confidence=95)
+    with pytest.raises(ValueError, match=r"^statistic .p_improvement. needs other"):
+        S.interval_estimate("p_improvement", [1.0, 2.0])
