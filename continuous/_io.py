@@ -1,5 +1,8 @@
-"""Small shared helpers: atomic file writes, RNG state capture, dataclass -> argparse, checks of
-user input (field types, seeds, output directories) that name the option at fault."""
+"""Small shared helpers: atomic file writes, one reader for the run files (JSON, JSON lines,
+torch checkpoints) whose errors name the file and the defect, RNG state capture, dataclass ->
+argparse and the command lines' parser (:class:`CLIParser`), checks of user input (field types,
+seeds, output directories) that name the option at fault. torch is imported where it is
+used, so that the plotting command lines, which need only matplotlib, stay light."""
 
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import json
 import math
 import os
 import random
+import sys
 import tempfile
 import textwrap
 from collections.abc import Callable
@@ -20,7 +24,6 @@ from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
-import torch
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
@@ -50,6 +53,8 @@ def atomic_write_with(path: str | os.PathLike, write: Callable[[BinaryIO], Any])
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
     """``torch.save`` through a temporary file and ``os.replace`` (never a half-written file)."""
     import io
+
+    import torch
 
     buf = io.BytesIO()
     torch.save(obj, buf)
@@ -83,6 +88,122 @@ def remove_orphan_tmp(directory: str | os.PathLike) -> list[Path]:
     return removed
 
 
+# ---------------------------------------------------------------------------- reading run files
+def _first_line(e: BaseException) -> str:
+    return (str(e).strip().splitlines() or [""])[0]
+
+
+def _existing_file(path: str | os.PathLike, what: str) -> Path:
+    """``path`` as a ``Path`` if it is a file; else ``FileNotFoundError`` ``"what: path ..."``."""
+    p = Path(path)
+    if not p.exists():
+        raise FileNotFoundError(f"{what}: {p} does not exist")
+    if not p.is_file():
+        raise FileNotFoundError(f"{what}: {p} is not a file")
+    return p
+
+
+def read_json(path: str | os.PathLike, what: str, *, expect: type | None = dict,
+              require: tuple[str, ...] = ()) -> Any:
+    """The JSON document in ``path``, checked; errors name ``what`` (the option or the kind of
+    file, e.g. ``"reward_from"``) and the file, and say what is wrong.
+
+    Raises ``FileNotFoundError`` (no such file, or a directory) or ``ValueError``: empty (only
+    whitespace), not UTF-8 text, truncated (the text ends inside the document, e.g. a process
+    killed while writing it), otherwise not valid JSON (the message and line / column of
+    ``json``), not of type ``expect`` (default a JSON object; ``None``: any), or (an object)
+    lacking one of the keys ``require``.
+    """
+    p = _existing_file(path, what)
+    raw = p.read_bytes()
+    if not raw.strip():
+        raise ValueError(f"{what}: {p} is empty ({len(raw)} bytes), not a JSON document")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{what}: {p} is not a JSON text file (not UTF-8 at byte "
+                         f"{e.start})") from None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as e:
+        torn = "truncated (the text ends inside the document), " if e.pos >= len(
+            text.rstrip()) or e.msg.startswith("Unterminated") else ""
+        raise ValueError(f"{what}: {p} is not valid JSON: {torn}{e.msg} (line {e.lineno}, "
+                         f"column {e.colno})") from None
+    if expect is not None and not isinstance(doc, expect):
+        want = "a JSON object" if expect is dict else f"a JSON {expect.__name__}"
+        raise ValueError(f"{what}: {p} holds a JSON {type(doc).__name__}, not {want}")
+    missing = [k for k in require if k not in doc]
+    if missing:
+        raise ValueError(f"{what}: {p} has no {', '.join(repr(k) for k in missing)} "
+                         f"{'key' if len(missing) == 1 else 'keys'}")
+    return doc
+
+
+def read_jsonl(path: str | os.PathLike, what: str, *, torn_last: str = "note") -> list[dict]:
+    """The records (JSON objects, one a line; blank lines skipped) of a ``.jsonl`` file such as
+    a run's ``metrics.jsonl``.
+
+    A malformed line raises ``ValueError`` naming ``what``, the file and the line, except the
+    last one, which a kill during its write leaves torn: ``torn_last`` ``"note"`` drops it with
+    a note on stderr, ``"drop"`` drops it silently, ``"error"`` raises as for any other line.
+    ``FileNotFoundError`` as :func:`read_json`.
+    """
+    p = _existing_file(path, what)
+    try:
+        text = p.read_bytes().decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"{what}: {p} is not a JSON-lines text file (not UTF-8 at byte "
+                         f"{e.start})") from None
+    numbered = [(i, ln) for i, ln in enumerate(text.split("\n"), 1) if ln.strip()]
+    out = []
+    for k, (i, ln) in enumerate(numbered):
+        try:
+            rec = json.loads(ln)
+            err = None if isinstance(rec, dict) else f"a JSON {type(rec).__name__}, not an object"
+        except json.JSONDecodeError as e:
+            rec, err = None, e.msg
+        if err is None:
+            out.append(rec)
+            continue
+        if k == len(numbered) - 1 and torn_last != "error":
+            if torn_last == "note":
+                print(f"note: {p}, line {i}: skipped a torn last line ({len(ln)} characters, "
+                      "written when the run was stopped)", file=sys.stderr)
+            continue
+        raise ValueError(f"{what}: {p}, line {i}: not a JSON record ({err})")
+    return out
+
+
+def read_torch(path: str | os.PathLike, what: str, *, require: tuple[str, ...] = (),
+               map_location: Any = None) -> Any:
+    """``torch.load`` of a run file (``checkpoint.pt``, ``final_model.pt``, ...), checked;
+    errors name ``what`` and the file.
+
+    Raises ``FileNotFoundError`` (no such file) or ``ValueError``: empty (0 bytes), not
+    readable by ``torch.load`` (truncated, e.g. half written, or not written by ``torch.save``:
+    the loader's first message line is quoted), or, when ``require`` is given, not a dict with
+    those keys.
+    """
+    import torch
+
+    p = _existing_file(path, what)
+    if p.stat().st_size == 0:
+        raise ValueError(f"{what}: {p} is empty (0 bytes), not a torch checkpoint")
+    try:
+        obj = torch.load(p, weights_only=False, map_location=map_location)
+    except Exception as e:  # truncated zip, random bytes, OSError [Errno 22] of a torn file
+        raise ValueError(f"{what}: {p} is not a readable checkpoint (truncated, or not written "
+                         f"by torch.save; {type(e).__name__}: {_first_line(e)})") from None
+    if require:
+        if not isinstance(obj, dict):
+            raise ValueError(f"{what}: {p} holds a {type(obj).__name__}, not a checkpoint dict")
+        missing = [k for k in require if k not in obj]
+        if missing:
+            raise ValueError(f"{what}: {p} lacks the keys {missing} of this kind of checkpoint")
+    return obj
+
+
 def _json_default(x):
     if isinstance(x, np.generic):
         return x.item()
@@ -96,11 +217,15 @@ def _json_default(x):
 def rng_state() -> dict:
     """States of python's and torch's global RNGs (the code never draws from numpy's global
     RNG: environments carry their own generators, captured by the sampler)."""
+    import torch
+
     return {"python": random.getstate(), "torch": torch.get_rng_state()}
 
 
 def set_rng_state(st: dict) -> None:
     """Restore :func:`rng_state`."""
+    import torch
+
     random.setstate(st["python"])
     torch.set_rng_state(st["torch"])
 
@@ -120,6 +245,8 @@ def check_seed(seed: Any, name: str = "seed") -> None:
 
 def seed_everything(seed: int) -> None:
     """Seed python's and torch's global RNGs."""
+    import torch
+
     random.seed(seed)
     torch.manual_seed(seed)
 
@@ -200,6 +327,18 @@ def prepare_dir(path: str | os.PathLike, name: str) -> Path:
     except OSError as e:
         raise ValueError(f"{name}: cannot create directory {p}: {e.strerror or e}") from None
     return p
+
+
+class CLIParser(argparse.ArgumentParser):
+    """The ``argparse`` parser of this package's command lines: a usage error prints two lines,
+    ``PROG: error: MESSAGE`` and ``see 'PROG --help'``, and exits with status 2 (argparse's own
+    prints the whole usage first, 37 lines for ``continuous.train``, before the line that
+    matters). Subcommands' parsers (``add_subparsers``) are of the same class."""
+
+    def error(self, message: str):
+        """Print the one-line error and the pointer to ``--help``, exit 2."""
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n"
+                     f"see '{self.prog} --help'\n")
 
 
 def add_dataclass_arguments(parser: argparse.ArgumentParser, cls, skip=(),

@@ -49,7 +49,6 @@ is an error).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 import warnings
@@ -59,6 +58,7 @@ from pathlib import Path
 
 import numpy as np
 
+from continuous._io import CLIParser, read_json
 from continuous.envs import EnvSpec, env_spec, resolve_env_id, short_name
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
@@ -308,6 +308,21 @@ def _check_period(k) -> int:
     return int(k)
 
 
+def check_demo_subsample(demos: Demonstrations, k) -> int:
+    """Return the period ``k`` (``--demo-subsample``) after checking that it is an int >= 1
+    and no longer than the longest trajectory of ``demos``: a longer period keeps one pair per
+    trajectory, as the longest length would, which no one asks for on purpose (``ValueError``
+    naming ``demo_subsample``, the period and the longest length)."""
+    k = _check_period(k)
+    longest = int(demos.lengths.max())
+    if k > longest:
+        raise ValueError(
+            f"demo_subsample: a period of {k} is longer than the longest demonstration used "
+            f"({longest} steps, {demos.n_trajectories} trajectories): each trajectory would "
+            f"keep a single pair; use a period of at most {longest}")
+    return k
+
+
 def subsample_demos(demos: Demonstrations, k: int, seed: int = 0,
                     offsets: np.ndarray | None = None) -> DemoSubsample:
     r"""The pairs :math:`K_j` of :class:`DemoSubsample` for every trajectory of ``demos``
@@ -551,6 +566,20 @@ def _minari_data_path(dataset: str | os.PathLike) -> Path:
     return data
 
 
+def _read_episodes(ds, indices, unreadable):
+    """``ds.iterate_episodes(indices)``, with the storage's errors (h5py's ``OSError`` of a
+    truncated file, ...) raised as ``unreadable(error)`` (a ``ValueError`` naming the file)."""
+    it = iter(ds.iterate_episodes(indices))
+    while True:
+        try:
+            ep = next(it)
+        except StopIteration:
+            return
+        except (OSError, KeyError, ValueError, RuntimeError) as e:
+            raise unreadable(e) from None
+        yield ep
+
+
 def demos_from_minari(dataset: str | os.PathLike, env: str | EnvSpec | None = None,
                       n_episodes: int | None = None) -> Demonstrations:
     """Read a local Minari dataset as :class:`Demonstrations` (never downloads).
@@ -568,11 +597,28 @@ def demos_from_minari(dataset: str | os.PathLike, env: str | EnvSpec | None = No
     -------
     Demonstrations whose observations, actions and bounds are checked against the task
     (:meth:`Demonstrations.check_spec`): a dataset of the wrong dimension raises
-    ``ValueError`` naming the mismatch.
+    ``ValueError`` naming the mismatch; a torn ``metadata.json`` or a truncated data file
+    (HDF5) raises ``ValueError`` naming that file.
     """
     minari = _import_minari()
     data = _minari_data_path(dataset)
-    ds = minari.MinariDataset(data)
+    # a torn metadata.json is named here (Minari's reader passes json's message on without it)
+    read_json(data / "metadata.json", f"Minari dataset {dataset}")
+    stored = sorted(str(f) for f in data.iterdir() if f.name != "metadata.json")
+
+    def unreadable(e: Exception) -> ValueError:
+        first = (str(e).strip().splitlines() or [""])[0]
+        return ValueError(f"Minari dataset {dataset}: {' / '.join(stored) or data} is not "
+                          f"readable (truncated or damaged: {type(e).__name__}: {first}); "
+                          "write the dataset again")
+
+    if n_episodes is not None and (not isinstance(n_episodes, int) or n_episodes < 1):
+        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
+    try:
+        ds = minari.MinariDataset(data)
+        indices = list(ds.episode_indices)[:n_episodes]
+    except (OSError, KeyError, ValueError, RuntimeError) as e:
+        raise unreadable(e) from None
     ds_env = ds.env_spec.id if ds.env_spec is not None else None
     if env is None:
         if ds_env is None:
@@ -583,13 +629,10 @@ def demos_from_minari(dataset: str | os.PathLike, env: str | EnvSpec | None = No
     if ds_env is not None and ds_env != spec.env_id:
         raise ValueError(f"Minari dataset {dataset} was recorded on {ds_env!r}, not "
                          f"{spec.env_id!r}")
-    if n_episodes is not None and (not isinstance(n_episodes, int) or n_episodes < 1):
-        raise ValueError(f"n_episodes must be a positive int, got {n_episodes!r}")
-    indices = list(ds.episode_indices)[:n_episodes]
     if not indices:
         raise ValueError(f"Minari dataset {dataset} has no episodes")
     obs_l, act_l, rew_l, bounds, term, finals = [], [], [], [0], [], []
-    for ep in ds.iterate_episodes(indices):
+    for ep in _read_episodes(ds, indices, unreadable):
         o, a = ep.observations, ep.actions
         if not isinstance(o, np.ndarray) or o.ndim != 2:
             raise ValueError(f"Minari dataset {dataset}, episode {ep.id}: observations must be "
@@ -677,7 +720,7 @@ def demos_to_minari(demos: Demonstrations, dataset_id: str, stats: dict | None =
 def main(argv=None) -> None:
     """``python -m continuous.demos``: convert demonstrations from and to Minari, compact them
     into a replay file, regenerate them from a shipped expert."""
-    p = argparse.ArgumentParser(prog="python -m continuous.demos",
+    p = CLIParser(prog="python -m continuous.demos",
                                 description="Convert demonstrations between this project's "
                                             ".npz format and local Minari datasets, write a "
                                             "compact replay file (seeds + actions), or record "
@@ -742,9 +785,7 @@ def main(argv=None) -> None:
             stats_path = path.parent / "stats.json"
             stats = None
             if stats_path.is_file():
-                import json
-
-                s = json.loads(stats_path.read_text())
+                s = read_json(stats_path, "stats")
                 stats = s if s.get("env_id") == demos.env_id else None
             dataset_id = a.dataset_id or f"wail-ref/{short_name(demos.env_id)}/expert-v0"
             where = demos_to_minari(demos, dataset_id, stats)

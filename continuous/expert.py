@@ -48,6 +48,7 @@ import numpy as np
 import torch
 
 from continuous._io import (
+    CLIParser,
     add_dataclass_arguments,
     atomic_torch_save,
     atomic_write_json,
@@ -56,6 +57,8 @@ from continuous._io import (
     dataclass_from_args,
     fill_task_defaults,
     prepare_dir,
+    read_json,
+    read_torch,
     rng_state,
     seed_everything,
     set_rng_state,
@@ -212,12 +215,9 @@ def _paths(cfg: ExpertConfig) -> tuple[Path, Path]:
 
 
 def _load(path: Path) -> dict:
-    """``torch.load`` of a file of the run directory; ``ValueError`` naming it if unreadable."""
-    try:
-        d = torch.load(path, weights_only=False)
-    except Exception as e:
-        first = (str(e).strip().splitlines() or [""])[0]
-        raise ValueError(f"{path} is not readable ({type(e).__name__}: {first})") from None
+    """``torch.load`` of a file of the run directory; ``ValueError`` naming it if empty,
+    truncated or unreadable (:func:`continuous._io.read_torch`) or not an expert checkpoint."""
+    d = read_torch(path, "run_dir")
     if isinstance(d, dict) and d.get("learner", "trpo") != "trpo":
         raise ValueError(f"{path} belongs to a {d['learner'].upper()} expert run: pass "
                          f"--learner {d['learner']} or another --run-dir")
@@ -231,11 +231,8 @@ def _check_run_env(run_dir: Path, spec) -> None:
     env_id = None
     cfg_path, ck_path = run_dir / "config.json", run_dir / "checkpoint.pt"
     if cfg_path.is_file():
-        try:
-            stored = json.loads(cfg_path.read_text())
-            env_id, learner = stored.get("env_id"), stored.get("learner", "trpo")
-        except (json.JSONDecodeError, AttributeError, UnicodeDecodeError):
-            raise ValueError(f"run_dir: {cfg_path} is not a valid config.json") from None
+        stored = read_json(cfg_path, "run_dir")  # names the file: empty, torn, not JSON
+        env_id, learner = stored.get("env_id"), stored.get("learner", "trpo")
         if learner != "trpo":
             raise ValueError(f"run_dir: {run_dir} holds a {learner.upper()} expert run: pass "
                              f"--learner {learner} or another --run-dir")
@@ -442,7 +439,7 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         f"--{k.replace('_', '-')} {shlex.quote(str(v))}"
         for k, v in dataclasses.asdict(cfg).items() if k in ("env", "steps", "seed"))
     if (run_dir / "config.json").exists():
-        command = json.loads((run_dir / "config.json").read_text()).get("command", command)
+        command = read_json(run_dir / "config.json", "run_dir").get("command", command)
     total_steps = ck["sampler"]["total_steps"] if ck is not None else d["steps"]
     final = candidates.get("final.pt")
     if final is None and (run_dir / "final.pt").exists():
@@ -538,8 +535,8 @@ LEARNERS = ("trpo", "sac")
 
 def build_parser() -> argparse.ArgumentParser:
     """The CLI: one option per :class:`ExpertConfig` field and the mode flags."""
-    p = argparse.ArgumentParser(prog="python -m continuous.expert", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = CLIParser(prog="python -m continuous.expert", description=__doc__,
+                  formatter_class=argparse.RawDescriptionHelpFormatter)
     task_help = {}
     for k, v in BASE_DEFAULTS.items():
         per = [f"{short_name(e)} {d[k]}" for e, d in TASK_DEFAULTS.items() if k in d]

@@ -86,6 +86,7 @@ import numpy as np
 import torch
 
 from continuous._io import (
+    CLIParser,
     add_dataclass_arguments,
     atomic_torch_save,
     atomic_write_bytes,
@@ -96,6 +97,8 @@ from continuous._io import (
     dataclass_from_args,
     fill_task_defaults,
     prepare_dir,
+    read_json,
+    read_torch,
     remove_orphan_tmp,
     rng_state,
     set_rng_state,
@@ -318,12 +321,9 @@ def _paths(cfg: SACConfig) -> tuple[Path, Path]:
 
 
 def _load(path: Path, key: str = "policy") -> dict:
-    """``torch.load`` of a file of a SAC run directory; ``ValueError`` naming it otherwise."""
-    try:
-        d = torch.load(path, weights_only=False)
-    except Exception as e:
-        first = (str(e).strip().splitlines() or [""])[0]
-        raise ValueError(f"{path} is not readable ({type(e).__name__}: {first})") from None
+    """``torch.load`` of a file of a SAC run directory; ``ValueError`` naming it if empty,
+    truncated or unreadable (:func:`continuous._io.read_torch`) or not a SAC run's file."""
+    d = read_torch(path, "run_dir")
     if not isinstance(d, dict) or key not in d or d.get("learner") != "sac":
         raise ValueError(f"{path} is not a file of continuous.expert_sac")
     return d
@@ -336,11 +336,8 @@ def check_run_dir(run_dir: Path, spec) -> None:
         if (run_dir / "checkpoint.pt").is_file():
             _load(run_dir / "checkpoint.pt", "params")
         return
-    try:
-        stored = json.loads(cfg_path.read_text())
-        env_id, learner = stored.get("env_id"), stored.get("learner", "trpo")
-    except (json.JSONDecodeError, AttributeError, UnicodeDecodeError):
-        raise ValueError(f"run_dir: {cfg_path} is not a valid config.json") from None
+    stored = read_json(cfg_path, "run_dir")  # names the file: empty, torn, not JSON
+    env_id, learner = stored.get("env_id"), stored.get("learner", "trpo")
     if learner != "sac":
         raise ValueError(f"run_dir: {run_dir} holds a {learner.upper()} expert run, not a SAC "
                          "one: pass another --run-dir")
@@ -779,7 +776,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     load_expert_policy(out_dir / "expert_policy.pt", spec)  # the file loads as it is read
     command = _command(cfg)
     if (run_dir / "config.json").exists():
-        command = json.loads((run_dir / "config.json").read_text()).get("command", command)
+        command = read_json(run_dir / "config.json", "run_dir").get("command", command)
     total = meta.get("steps", d["steps"])
     final = files.get("final.pt")
     resumes = meta.get("resumes", [])
@@ -822,9 +819,8 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
 
 def build_parser() -> argparse.ArgumentParser:
     """The CLI: one option per :class:`SACConfig` field and the mode flags."""
-    p = argparse.ArgumentParser(prog="python -m continuous.expert --learner sac",
-                                description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = CLIParser(prog="python -m continuous.expert --learner sac", description=__doc__,
+                  formatter_class=argparse.RawDescriptionHelpFormatter)
     per = [f"{short_name(e)} {d['steps']}" for e, d in TASK_DEFAULTS.items()]
     add_dataclass_arguments(p, SACConfig,
                             default_help={"steps": f"{BASE_DEFAULTS['steps']}; {', '.join(per)}"})

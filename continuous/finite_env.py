@@ -50,7 +50,6 @@ expert is the exact soft-optimal policy (:func:`finite_garnet_expert`), with dem
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import math
@@ -427,8 +426,10 @@ def export_finite_garnet(n_demos: int = 20, seed: int = 0, out_dir: str | Path |
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="python -m continuous.finite_env",
-                                description="Write the shipped data of finite-garnet.")
+    from continuous._io import CLIParser
+
+    p = CLIParser(prog="python -m continuous.finite_env",
+                  description="Write the shipped data of finite-garnet.")
     p.add_argument("--demos", type=int, default=20, help="number of demonstrations")
     p.add_argument("--seed", type=int, default=0, help="seed of the first demonstration")
     p.add_argument("--out", default=None, help="output directory (default: shipped data dir)")

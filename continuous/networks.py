@@ -298,7 +298,12 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
     ``scripted`` gives the named controller of :mod:`continuous.expert`. Needs torch only
     (never stable-baselines3)."""
     if not isinstance(ck, dict):
-        ck = torch.load(ck, weights_only=False)
+        from continuous._io import read_torch
+
+        path, ck = ck, read_torch(ck, "expert policy")  # names the file: empty, truncated
+        if not isinstance(ck, dict):
+            raise ValueError(f"expert policy: {path} holds a {type(ck).__name__}, not an "
+                             "expert_policy.pt dict")
     if spec is not None and ck.get("env_id") != spec.env_id:
         raise ValueError(f"the expert policy is for {ck.get('env_id')!r}, not {spec.env_id!r}")
     if "scripted" in ck:

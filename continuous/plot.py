@@ -15,7 +15,6 @@ JSON file (``--json PATH``, default beside the PNG).
 
 from __future__ import annotations
 
-import argparse
 import json
 import shlex
 import sys
@@ -24,6 +23,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from continuous._io import CLIParser, read_json, read_jsonl, read_torch
 
 if TYPE_CHECKING:  # torch is imported where it is used (the curves need only matplotlib)
     import torch
@@ -51,11 +52,13 @@ def _save(fig, out: str | Path) -> Path:
 
 
 def read_metrics(run_dir: str | Path) -> list[dict]:
-    """The records of ``RUN_DIR/metrics.jsonl``."""
+    """The records of ``RUN_DIR/metrics.jsonl`` (:func:`continuous._io.read_jsonl`: a torn last
+    line, left by a kill, is skipped with a note; another malformed line raises ``ValueError``
+    naming the file and line)."""
     p = Path(run_dir) / "metrics.jsonl"
     if not p.exists():
         raise FileNotFoundError(f"no metrics.jsonl in {run_dir}")
-    return [json.loads(ln) for ln in p.read_text().splitlines() if ln.strip()]
+    return read_jsonl(p, "RUN_DIR")
 
 
 def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:
@@ -116,7 +119,7 @@ def plot_groups(run_dirs: list[str | Path], out: str | Path,
         res = Path(d) / "results.json"
         if res.exists():
             finals.setdefault(_group_name(Path(d)), []).append(
-                json.loads(res.read_text())["eval_return_mean"])
+                read_json(res, "RUN_DIR", require=("eval_return_mean",))["eval_return_mean"])
     fig, axes = plt.subplots(1, len(keys), figsize=(5.5 * len(keys), 3.8), squeeze=False)
     for ax, key in zip(axes[0], keys, strict=True):
         for i, (name, runs) in enumerate(sorted(groups.items())):
@@ -150,7 +153,7 @@ def main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["reward-surface"]:
         return reward_surface_main(argv[1:])
-    p = argparse.ArgumentParser(prog="python -m continuous.plot", description=__doc__)
+    p = CLIParser(prog="python -m continuous.plot", description=__doc__)
     p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", default=None,
                    help="PNG path (default: RUN_DIR/curves.png of the first run)")
@@ -158,7 +161,10 @@ def main(argv=None) -> None:
                    help="average over seeds: one mean +- std curve per env/algo/demos")
     a = p.parse_args(argv)
     out = a.out or Path(a.run_dirs[0]) / "curves.png"
-    print((plot_groups if a.group else plot_runs)(a.run_dirs, out))
+    try:
+        print((plot_groups if a.group else plot_runs)(a.run_dirs, out))
+    except (FileNotFoundError, ValueError) as e:  # the message names the run file
+        p.exit(2, f"error: {' '.join(str(e).split())}\n")
 
 
 
@@ -241,16 +247,15 @@ class LearnedReward:
 
     @staticmethod
     def load(run_dir: str | Path) -> LearnedReward:
-        """Read ``RUN_DIR/final_model.pt``."""
-        import torch
-
+        """Read ``RUN_DIR/final_model.pt`` (``ValueError`` naming the file when it is empty,
+        truncated or not a final model: :func:`continuous._io.read_torch`)."""
         from continuous.networks import ScalarNet
         from continuous.rewards import FeatureScaler
 
         p = Path(run_dir) / "final_model.pt"
         if not p.exists():
             raise FileNotFoundError(f"no final_model.pt in {run_dir} (a finished run has one)")
-        final = torch.load(p, weights_only=False)
+        final = read_torch(p, "RUN_DIR", require=("algo", "scaler", "reward_net", "env_id"))
         if final["algo"] not in ("wail", "gail"):
             raise ValueError(f"{run_dir} is a {final['algo']} run: only WAIL and GAIL learn a "
                              "reward")
@@ -336,22 +341,22 @@ def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes
                            seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
     """The run's expert state-actions (the pairs its reward was trained on) and state-actions
     of its final (stochastic) policy, as features."""
-    import torch
-
     from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
     from continuous.envs import env_spec
     from continuous.networks import make_policy
     from continuous.rewards import sa_features
     from continuous.train import TrainConfig
 
-    cfg = TrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    cfg = TrainConfig(**read_json(run_dir / "config.json", "RUN_DIR", require=("config",))[
+        "config"])
     spec = env_spec(cfg.env)
     demo_file = Path(cfg.demo_file) if cfg.demo_file else shipped_demos_path(cfg.env)
     demos = load_demos(demo_file, spec, cfg.demos)
     rows = subsample_demos(demos, cfg.demo_subsample, cfg.seed).rows
     expert = sa_features(demos.observations[rows], demos.actions[rows], spec).numpy()
     policy = make_policy(spec)
-    policy.load_state_dict(torch.load(run_dir / "final_model.pt", weights_only=False)["policy"])
+    policy.load_state_dict(read_torch(run_dir / "final_model.pt", "RUN_DIR",
+                                      require=("policy",))["policy"])
     rollouts = Demonstrations.from_policy(policy, spec, policy_episodes, seed=seed,
                                           deterministic=False)
     pol = sa_features(rollouts.observations, rollouts.actions, spec).numpy()
@@ -469,7 +474,7 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
 
 def reward_surface_main(argv=None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
-    p = argparse.ArgumentParser(
+    p = CLIParser(
         prog="python -m continuous.plot reward-surface",
         description="Reward surfaces of WAIL / GAIL runs on the expert's PCA plane (paper "
                     "Fig. 3) with an empirical Lipschitz constant of each reward along random "

@@ -408,10 +408,12 @@ class FrozenReward:
     @staticmethod
     def from_run(run_dir) -> FrozenReward:
         """The final reward of a finished ``continuous.train`` run (``final_model.pt`` and the
-        run's ``config.json`` for its absorbing-state setting)."""
-        import json
+        run's ``config.json`` for its absorbing-state setting). Raises ``FileNotFoundError``
+        (not a finished run) or ``ValueError`` naming the file (empty, truncated or torn, not a
+        WAIL / GAIL model; :func:`continuous._io.read_torch`, :func:`~continuous._io.read_json`)."""
         from pathlib import Path
 
+        from continuous._io import read_json, read_torch
         from continuous.networks import ScalarNet
 
         run_dir = Path(run_dir)
@@ -419,15 +421,21 @@ class FrozenReward:
         if not fm.is_file() or not cf.is_file():
             raise FileNotFoundError(f"reward_from: {run_dir} is not a finished run (needs "
                                     "final_model.pt and config.json)")
-        model = torch.load(fm, weights_only=False)
+        cfg = read_json(cf, "reward_from", require=("config",))["config"]
+        model = read_torch(fm, "reward_from")
         if not isinstance(model, dict) or model.get("algo") not in ("wail", "gail"):
             raise ValueError(f"reward_from: {fm} holds no learned WAIL/GAIL reward "
                              f"(algo {model.get('algo') if isinstance(model, dict) else None!r})")
+        missing = [k for k in ("reward_net", "scaler") if k not in model]
+        if missing:
+            raise ValueError(f"reward_from: {fm} lacks the keys {missing} of a final model")
         sd = model["reward_net"]
         net = ScalarNet(int(sd["net.0.weight"].shape[1]))
         net.load_state_dict(sd)
         net.requires_grad_(False)
-        cfg = json.loads(cf.read_text())["config"]
+        if not isinstance(cfg, dict):
+            raise ValueError(f"reward_from: {cf}: 'config' is a {type(cfg).__name__}, not an "
+                             "object")
         sc = FeatureScaler.from_state(model["scaler"])
         return FrozenReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)))
 

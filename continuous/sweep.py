@@ -26,7 +26,9 @@ task (its ``per_task`` table replacing the global value key by key), tasks after
 configuration is ``TASK_DEFAULTS`` of its task (as on the command line), then the global keys,
 then the task's table. Errors name the key: unknown task, unknown key (with the nearest
 ``TrainConfig`` field), empty list (empty grid), wrong type (``int`` fields take integers,
-``float`` fields integers or floats, ``bool`` fields ``true``/``false``). ``env``, ``algo``,
+``float`` fields integers or floats, ``bool`` fields ``true``/``false``), a seed outside
+``0 <= seed <= 2**32 - 1`` or a number of demonstrations below 1 (at parse time, so that
+``--dry-run`` shows it and no Ray task meets it). ``env``, ``algo``,
 ``seed`` and ``progress`` are set by the sweep and cannot be given.
 
 **A run** is one :mod:`continuous.train` run directory,
@@ -34,14 +36,16 @@ then the task's table. Errors name the key: unknown task, unknown key (with the 
 run's explicit overrides (so a re-run finds it and two grids with different settings never share
 a directory). On every invocation each grid point is
 
-* **skipped** when its ``results.json`` exists and its ``config.json`` holds the same
+* **skipped** when its ``results.json`` is readable and its ``config.json`` holds the same
   configuration (``out`` and ``progress`` aside; fields added to ``TrainConfig`` later compare at
   their defaults) and the demonstration file it would train on has the recorded fingerprint
   (``demo_sha256``: a re-exported expert is not taken for the old one's finished run);
-* **resumed** from ``checkpoint.pt`` (:func:`continuous.train.resume`) when it was interrupted;
+* **resumed** from ``checkpoint.pt`` (:func:`continuous.train.resume`) when it was interrupted
+  (or its ``results.json`` is empty or truncated: a kill while it was written);
 * **moved aside** to ``{dir}.stale{N}`` and run afresh when its configuration differs (e.g. a
   changed default) or its demonstration file has changed;
-* otherwise run from scratch. A run that raises is recorded (``error.txt`` with the traceback
+* otherwise run from scratch (also a point whose torn ``results.json`` has no checkpoint
+  beside it). A run that raises is recorded (``error.txt`` with the traceback
   in its directory, ``status = failed`` and the error in the table) and the others go on; the
   next invocation retries it.
 
@@ -49,7 +53,9 @@ Runs are Ray tasks of one CPU each (each run single-threaded). Without ``--addre
 Ray is started in-process with as many CPUs as the machine has; ``--address ADDR`` joins an
 existing cluster (``ray start --head`` on one machine, ``ray start --address ...`` on the
 others): then the project must be installed on every node and ``--out`` must be a directory
-that every node sees at the same path (a shared filesystem), since the runs write there.
+that every node sees at the same path (a shared filesystem), since the runs write there. An
+address where nothing accepts a connection fails within :data:`ADDRESS_TIMEOUT_S` seconds with
+one line naming it (Ray itself would retry for minutes).
 ``--max-workers N`` keeps at most N runs in flight. If nothing is left to run, Ray is not
 started at all.
 
@@ -77,6 +83,7 @@ import io
 import json
 import os
 import shlex
+import socket
 import sys
 import time
 import tomllib
@@ -86,7 +93,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from continuous._io import atomic_write_bytes, atomic_write_json
+from continuous._io import CLIParser, atomic_write_bytes, atomic_write_json, check_seed, read_json
 from continuous.demos import demo_fingerprints
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
 from continuous.train import (
@@ -313,8 +320,18 @@ def parse_sweep(data: dict, source: str = "<dict>") -> Sweep:
                                        f"(one of {ALGOS})")
         demos, _ = _values(where.get("demos", "demos"), merged.get("demos", TrainConfig.demos),
                            int)
-        seeds, _ = _values(where.get("seeds", "seeds"), merged.get("seeds", TrainConfig.seed),
-                           int)
+        seeds, seeds_axis = _values(where.get("seeds", "seeds"),
+                                    merged.get("seeds", TrainConfig.seed), int)
+        for i, s in enumerate(seeds):  # as train checks it, before any run is started
+            w = where.get("seeds", "seeds")
+            try:
+                check_seed(s, f"{w}[{i}]" if seeds_axis else w)
+            except ValueError as e:
+                raise SweepConfigError(str(e)) from None
+        for i, d in enumerate(demos):
+            if d < 1:
+                w = where.get("demos", "demos")
+                raise SweepConfigError(f"{w}[{i}] must be >= 1, got {d}")
         fixed, axes = {}, {}
         for k, v in merged.items():
             if k in AXES:
@@ -369,9 +386,9 @@ def config_difference(point: GridPoint, run_dir: Path) -> list[str] | None:
     if not p.exists():
         return None
     try:
-        doc = json.loads(p.read_text())
+        doc = read_json(p, "config.json", require=("config",))
         stored = _comparable(doc["config"])
-    except (ValueError, KeyError, TypeError):
+    except (ValueError, KeyError, TypeError, OSError):
         stored = None
     want = _comparable(dataclasses.asdict(point.config()))
     if stored is None:
@@ -398,13 +415,24 @@ def _demo_changed(point: GridPoint, stored_sha: str | None) -> bool:
     return stored_sha not in now
 
 
+def _results(run_dir: Path) -> dict | None:
+    """``run_dir/results.json`` if it is a readable JSON object, else ``None`` (missing, or
+    empty / truncated / torn: :func:`continuous._io.read_json`)."""
+    try:
+        return read_json(run_dir / "results.json", "results.json")
+    except (ValueError, OSError):
+        return None
+
+
 def point_status(point: GridPoint, run_dir: Path) -> str:
-    """``done`` (results and matching config), ``stale`` (another config), ``resume``
-    (checkpoint, matching config), ``retry`` (an earlier attempt failed) or ``new``."""
+    """``done`` (readable results and matching config), ``stale`` (another config), ``resume``
+    (checkpoint, matching config), ``retry`` (an earlier attempt failed) or ``new``. A
+    ``results.json`` that is empty or truncated (a kill while it was written) does not make a
+    point ``done``: it is resumed or re-run, as a torn ``config.json`` is moved aside."""
     diff = config_difference(point, run_dir)
     if diff:
         return "stale"
-    if diff == [] and (run_dir / "results.json").exists():
+    if diff == [] and _results(run_dir) is not None:
         return "done"
     if diff == [] and (run_dir / "checkpoint.pt").exists():
         return "resume"
@@ -429,7 +457,7 @@ def execute_point(point: GridPoint, run_dir: str | Path) -> dict:
     argv = sys.argv
     try:
         if action == "done":
-            res = json.loads((run_dir / "results.json").read_text())
+            res = read_json(run_dir / "results.json", "results.json")
         else:
             if action == "stale":
                 _move_aside(run_dir)
@@ -580,11 +608,43 @@ def _summary(point: GridPoint, rec: dict, run_dir: Path) -> str:
             + f", {r['steps']:,} steps, {rec['elapsed_s']:.0f} s ({rec['action']})")
 
 
+#: Seconds :func:`check_address` waits for the Ray head at ``--address`` to accept a connection.
+ADDRESS_TIMEOUT_S = 5.0
+
+
+def check_address(address: str, timeout: float = ADDRESS_TIMEOUT_S) -> None:
+    """Raise ``ConnectionError`` (one line naming the address and what to check) unless the
+    Ray head at ``address`` (``HOST:PORT`` or ``ray://HOST:PORT``) accepts a TCP connection
+    within ``timeout`` seconds; ``ValueError`` if ``address`` has no port. ``auto`` is left to
+    Ray, which fails at once when it finds no cluster. Without this check Ray retries the
+    connection to an address where nothing listens for minutes."""
+    if address in ("auto", "local"):
+        return
+    hostport = address.split("://", 1)[-1]
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise ValueError(f"--address: expected HOST:PORT (e.g. 127.0.0.1:6379) or 'auto', got "
+                         f"{address!r}")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as e:
+        why = "timed out" if isinstance(e, TimeoutError) else (e.strerror or str(e))
+        raise ConnectionError(
+            f"--address: no Ray cluster answers at {hostport} ({why}, after at most "
+            f"{timeout:g} s): check that its head runs there ('ray start --head --port "
+            f"{port}' on {host} prints the address to use) and that the port is reachable from "
+            "this machine") from None
+
+
 def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int = 3):
     """``(ray, started)``: the Ray of this process if initialised, else a new local one
-    (``num_cpus``, default all cores) or a connection to the cluster at ``address``. A local
-    start that times out (Ray gives its raylet 30 s, which an overloaded machine can miss) is
-    retried up to ``attempts`` times."""
+    (``num_cpus``, default all cores) or a connection to the cluster at ``address`` (checked
+    first by :func:`check_address`: an address where nothing listens fails within
+    :data:`ADDRESS_TIMEOUT_S` seconds). A local start that times out (Ray gives its raylet
+    30 s, which an overloaded machine can miss) is retried up to ``attempts`` times."""
+    if address is not None:
+        check_address(address)
     try:
         import ray
     except ImportError:
@@ -726,8 +786,8 @@ def default_out(path: str | Path, sweep: Sweep) -> Path:
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(prog="python -m continuous.sweep", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = CLIParser(prog="python -m continuous.sweep", description=__doc__,
+                  formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("config", metavar="CONFIG.toml", help="the grid (see above)")
     p.add_argument("--address", default=None,
                    help="join this Ray cluster (e.g. 'auto' or 'HOST:6379') instead of starting "
@@ -770,8 +830,9 @@ def main(argv=None) -> None:
     try:
         rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
                          progress=not a.no_progress, run=not a.table_only, only_tasks=only)
-    except SweepConfigError as e:
-        p.exit(2, f"error: {e}\n")  # the message names the argument (only_tasks)
+    except (SweepConfigError, ConnectionError, ValueError) as e:
+        # the message names the argument (only_tasks, --address)
+        p.exit(2, f"error: {' '.join(str(e).split())}\n")
     if a.table_only:
         n = sum(r["status"] == "ok" for r in rows)
         print(f"{n} of {len(rows)} runs finished; table {out / 'sweep_results.csv'}, figure "

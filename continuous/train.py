@@ -55,7 +55,6 @@ import copy
 import dataclasses
 import functools
 import json
-import os
 import shlex
 import signal
 import sys
@@ -69,6 +68,7 @@ import numpy as np
 import torch
 
 from continuous._io import (
+    CLIParser,
     add_dataclass_arguments,
     atomic_torch_save,
     atomic_write_bytes,
@@ -79,13 +79,21 @@ from continuous._io import (
     file_sha256,
     fill_task_defaults,
     prepare_dir,
+    read_json,
+    read_torch,
     remove_orphan_tmp,
     rng_state,
     seed_everything,
     set_rng_state,
 )
 from continuous.bc import fit_bc, fit_bc_validated
-from continuous.demos import demo_fingerprints, load_demos, shipped_demos_path, subsample_demos
+from continuous.demos import (
+    check_demo_subsample,
+    demo_fingerprints,
+    load_demos,
+    shipped_demos_path,
+    subsample_demos,
+)
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -109,6 +117,7 @@ from continuous.rewards import (
 )
 from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
+from wail_ref._validation import check_memory
 
 ALGOS = ("wail", "gail", "bc", "rl")
 #: TrainConfig.bc_protocol values (continuous.bc: fit_bc, fit_bc_validated)
@@ -301,20 +310,9 @@ RESUME_OPTIONS = ("steps", "bc_epochs", "progress")
 #: peak RSS growth: 42 bytes per entry at n = 6000, 47 at n = 4096).
 REWARD_STEP_BYTES_PER_PAIR = 48
 
-
-def _physical_memory_bytes() -> int | None:
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return None
-
-
-def _format_bytes(n: float) -> str:
-    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
-        if n < 1024 or unit == "TiB":
-            return f"{n:.0f} {unit}" if unit == "bytes" else f"{n:.1f} {unit}"
-        n /= 1024
-    raise AssertionError  # unreachable
+#: Largest accepted ``steps``: 10**10 environment steps, 133 times the paper's largest budget
+#: (75M); at the few thousand steps per second of this code it already takes months.
+MAX_STEPS = 10**10
 
 
 def check_config(cfg: TrainConfig) -> TrainConfig:
@@ -322,8 +320,10 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
 
     Raises ``ValueError`` naming the field: a wrong type, a NaN / inf float, a seed outside
     ``0 <= seed <= 2**32 - 1``, an unknown ``env`` / ``algo`` / ``regularization``, a value
-    out of range, or (WAIL) a ``reward_minibatch`` whose (n x n) cost matrices need more bytes
-    (about ``REWARD_STEP_BYTES_PER_PAIR * n**2``) than the machine's physical memory.
+    out of range, ``steps`` above :data:`MAX_STEPS`, or (WAIL) a ``reward_minibatch`` whose
+    (n x n) cost matrices need more bytes (about ``REWARD_STEP_BYTES_PER_PAIR * n**2``) than
+    the memory limit of ``wail_ref`` (:func:`wail_ref._validation.memory_limit`: half the RAM,
+    or ``WAIL_REF_MEMORY_LIMIT``), with ``wail_ref``'s message.
     """
     if not isinstance(cfg, TrainConfig):
         raise TypeError(f"cfg must be a TrainConfig, got {type(cfg).__name__}")
@@ -365,15 +365,19 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
             raise ValueError("algo rl trains a fresh policy: bc_init_epochs must be 0")
     elif cfg.reward_from:
         raise ValueError(f"reward_from is only used with algo rl, not {cfg.algo!r}")
-    mem = _physical_memory_bytes()
-    need = REWARD_STEP_BYTES_PER_PAIR * float(cfg.reward_minibatch) ** 2
-    if cfg.algo == "wail" and mem is not None and need > mem:
-        raise ValueError(
-            f"reward_minibatch={cfg.reward_minibatch} needs about {_format_bytes(need)} "
-            f"({need:.3g} bytes) for the (n x n) cost matrices of each WAIL reward step, more "
-            f"than this machine's {_format_bytes(mem)} of memory; use a smaller "
-            "--reward-minibatch (default 512)"
-        )
+    if cfg.steps > MAX_STEPS:
+        raise ValueError(f"steps must be <= {MAX_STEPS} (10**10: at a few thousand environment "
+                         f"steps per second a larger budget runs for months), got {cfg.steps}")
+    if cfg.algo == "wail":
+        n = cfg.reward_minibatch
+        try:
+            check_memory(REWARD_STEP_BYTES_PER_PAIR * n * n, "reward_minibatch",
+                         f"each WAIL reward step on n + n = {n} + {n} samples holds (n x n) "
+                         "cost matrices")
+        except ValueError as e:
+            if not str(e).startswith("reward_minibatch:"):
+                raise  # a malformed WAIL_REF_MEMORY_LIMIT, named by its own message
+            raise ValueError(f"{e}; use a smaller --reward-minibatch (default 512)") from None
     return cfg
 
 
@@ -412,7 +416,7 @@ def expert_reference(env: str) -> dict | None:
     p = shipped_demos_path(env).parent / "stats.json"
     if not p.exists():
         return None
-    s = json.loads(p.read_text())
+    s = read_json(p, "stats", require=("expert_return", "random_return"))
     return {"expert": s["expert_return"]["mean"], "random": s["random_return"]["mean"],
             "expert_training_finished": s.get("training_finished"),
             "stats_file": package_relative(p)}
@@ -932,7 +936,12 @@ def train(cfg: TrainConfig, run_dir: Path | None = None) -> dict:
     ``results.json`` plus ``"run_dir"``.
     """
     cfg = check_config(cfg)
-    load_demos(demo_path(cfg), cfg.env, cfg.demos)  # bad demos fail before a run dir exists
+    # bad demos, or a demo_subsample period longer than them, fail before a run dir exists,
+    # as a reward_from run whose files are missing or torn
+    demos = load_demos(demo_path(cfg), cfg.env, cfg.demos)
+    check_demo_subsample(demos, cfg.demo_subsample)
+    if cfg.algo == "rl" and cfg.reward_from not in ("survival", "env"):
+        FrozenReward.from_run(cfg.reward_from)
     created = run_dir is None
     run_dir = make_run_dir(cfg) if created else prepare_dir(run_dir, "run_dir")
     print(f"run directory: {run_dir}", file=sys.stderr)
@@ -972,14 +981,10 @@ def load_checkpoint(run_dir: str | Path) -> dict:
     if not ck.is_file():
         raise FileNotFoundError(f"resume: no checkpoint.pt in {run_dir} (not a run directory of "
                                 "continuous.train, or stopped before its first checkpoint)")
-    if ck.stat().st_size == 0:
-        raise ValueError(f"resume: {ck} is empty (0 bytes); the run cannot be resumed from it")
-    try:
-        st = torch.load(ck, weights_only=False)
-    except Exception as e:  # truncated zip, random bytes, a pickle of something else
-        first = (str(e).strip().splitlines() or [""])[0]
-        raise ValueError(f"resume: {ck} is not a readable checkpoint ({type(e).__name__}: "
-                         f"{first}); the run cannot be resumed from it") from None
+    try:  # empty, truncated, random bytes, a pickle of something else
+        st = read_torch(ck, "resume")
+    except ValueError as e:
+        raise ValueError(f"{e}; the run cannot be resumed from it") from None
     if not isinstance(st, dict):
         raise ValueError(f"resume: {ck} holds a {type(st).__name__}, not a continuous.train "
                          "checkpoint")
@@ -1057,9 +1062,13 @@ def _task_default_help() -> dict[str, str]:
 
 def build_parser() -> argparse.ArgumentParser:
     """The CLI: one option per :class:`TrainConfig` field, plus ``--resume RUN_DIR``."""
-    p = argparse.ArgumentParser(prog="python -m continuous.train", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = CLIParser(prog="python -m continuous.train", description=__doc__,
+                  formatter_class=argparse.RawDescriptionHelpFormatter)
     add_dataclass_arguments(p, TrainConfig, default_help=_task_default_help())
+    steps = next(a for a in p._actions if a.dest == "steps")
+    steps.help = steps.help.replace(
+        " (default:", f" At most {MAX_STEPS} (10**10). 0 trains nothing: the run evaluates the "
+        "initial policy (after the BC initialisation, if bc_init_epochs > 0) (default:", 1)
     p.add_argument("--resume", metavar="RUN_DIR", default=None,
                    help="continue the run in RUN_DIR from its checkpoint (options other than "
                         "--steps, --bc-epochs and --progress are taken from the checkpoint; a "

@@ -498,3 +498,54 @@ def test_minari_dataset_checked_against_the_env(minari_root, capsys, tmp_path):
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "dimension 5" in err and "\n" not in err
+
+
+@pytest.mark.parametrize("name,cut,msg", [
+    ("main_data.hdf5", 0.5, r"main_data\.hdf5 is not readable \(truncated or damaged: OSError: "
+                            r"Unable to synchronously open file \(truncated file"),
+    ("metadata.json", 0.5, r"metadata\.json is not valid JSON: truncated"),
+    ("metadata.json", 0.0, r"metadata\.json is empty \(0 bytes\)"),
+], ids=["hdf5-truncated", "metadata-torn", "metadata-empty"])
+def test_minari_torn_dataset_names_the_file(minari_root, tmp_path, capsys, name, cut, msg):
+    """A truncated HDF5 file or a torn metadata.json: the library raises and the CLI prints one
+    error line naming the dataset and the file (h5py's / json's own message named neither)."""
+    from continuous.demos import demos_from_minari, demos_to_minari, main
+
+    spec = env_spec("cartpole")
+    torch.manual_seed(0)
+    where = demos_to_minari(Demonstrations.from_policy(make_policy(spec), spec, 2, seed=0),
+                            "test/torn-v0")
+    f = where / "data" / name
+    b = f.read_bytes()
+    f.write_bytes(b[: int(len(b) * cut)])
+    with pytest.raises(ValueError, match=r"^Minari dataset test/torn-v0: .*" + msg):
+        demos_from_minari("test/torn-v0", "cartpole")
+    with pytest.raises(SystemExit) as e:
+        main(["from-minari", str(where), "--out", str(tmp_path / "d.npz"), "--env", "cartpole"])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and err.startswith("error: Minari dataset ") and "\n" not in err
+    assert str(f) in err and not (tmp_path / "d.npz").exists()
+
+
+def test_demos_usage_error_is_one_line_and_a_pointer_to_help(capsys):
+    from continuous.demos import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["from-minari", "x"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "python -m continuous.demos from-minari: error: the following arguments are required: "
+        "--out", "see 'python -m continuous.demos from-minari --help'"]
+
+
+def test_demo_subsample_longer_than_the_demonstrations_is_refused(cartpole_demos):
+    from continuous.demos import check_demo_subsample
+
+    longest = int(cartpole_demos.lengths.max())
+    assert check_demo_subsample(cartpole_demos, longest) == longest
+    with pytest.raises(ValueError, match=rf"^demo_subsample: a period of {longest + 1} is longer "
+                                         rf"than the longest demonstration used \({longest} "
+                                         r"steps, 3 trajectories\)"):
+        check_demo_subsample(cartpole_demos, longest + 1)
+    with pytest.raises(ValueError, match=r"^demo_subsample \(the period k\) must be an int >= 1"):
+        check_demo_subsample(cartpole_demos, 0)

@@ -149,3 +149,65 @@ def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         plot.main(["reward-surface", str(tiny_runs["bc"]), "--out", str(tmp_path / "b.png")])
     assert e.value.code == 2 and "only WAIL and GAIL" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name,corrupt,msg", [
+    ("final_model.pt", lambda b: b[: len(b) // 2],
+     r"^error: RUN_DIR: .*final_model\.pt is not a readable checkpoint \(truncated, or not "
+     r"written by torch\.save"),
+    ("final_model.pt", lambda b: b"", r"^error: RUN_DIR: .*final_model\.pt is empty \(0 bytes\)"),
+    ("config.json", lambda b: b[: len(b) // 2],
+     r"^error: RUN_DIR: .*config\.json is not valid JSON: truncated"),
+], ids=["model-truncated", "model-empty", "config-torn"])
+def test_reward_surface_of_a_torn_run_file_is_one_error_line(tiny_runs, tmp_path, capsys, name,
+                                                             corrupt, msg):
+    import re
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(tiny_runs["wail"], d)
+    (d / name).write_bytes(corrupt((d / name).read_bytes()))
+    with pytest.raises(SystemExit) as e:
+        plot.main(["reward-surface", str(d), "--out", str(tmp_path / "rs.png"), "--grid", "4",
+                   "--segments", "4", "--policy-episodes", "1"])
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert e.value.code == 2 and "Traceback" not in err and len(lines) == 1, err
+    assert re.search(msg, lines[0]), lines[0]
+
+
+def test_curves_of_a_torn_metrics_file(tiny_runs, tmp_path, capsys):
+    """A torn last line of metrics.jsonl (a kill) is skipped with a note; a malformed line
+    elsewhere is one error line naming the file and the line; a torn results.json is named."""
+    import shutil
+
+    d = tmp_path / "run"
+    shutil.copytree(tiny_runs["wail"], d)
+    m = d / "metrics.jsonl"
+    good = m.read_text()
+    m.write_text(good + '{"iteration": 9, "ste')
+    assert plot.read_metrics(d) == plot.read_metrics(tiny_runs["wail"])
+    assert "skipped a torn last line" in capsys.readouterr().err
+    m.write_text("not json\n" + good)
+    with pytest.raises(SystemExit) as e:
+        plot.main([str(d), "--out", str(tmp_path / "c.png")])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and "\n" not in err
+    assert err.startswith("error: RUN_DIR: ") and "metrics.jsonl, line 1: not a JSON record" in err
+    m.write_text(good)
+    (d / "results.json").write_text('{"eval_return_mean": 1')
+    with pytest.raises(SystemExit) as e:
+        plot.main([str(d), "--group", "--out", str(tmp_path / "g.png")])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and "results.json is not valid JSON: truncated" in err
+
+
+def test_usage_errors_are_one_line_and_a_pointer_to_help(capsys):
+    for argv, prog in ((["--grid", "x"], "python -m continuous.plot"),
+                       (["reward-surface", "r", "--grid", "x"],
+                        "python -m continuous.plot reward-surface")):
+        with pytest.raises(SystemExit) as e:
+            plot.main(argv)
+        lines = capsys.readouterr().err.splitlines()
+        assert e.value.code == 2 and len(lines) == 2, lines
+        assert lines[0].startswith(f"{prog}: error: ") and lines[1] == f"see '{prog} --help'"

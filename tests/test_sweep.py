@@ -73,6 +73,14 @@ def test_run_names_are_deterministic_and_follow_the_overrides():
     ({"tasks": ["hopper", "Hopper-v5"], "algos": ["wail"]}, "duplicate"),
     ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hopper": {"out": "x"}}},
      "only allowed at the top level"),
+    # seeds and demos checked as train checks them, at parse time (not inside each Ray task)
+    ({"tasks": ["hopper"], "algos": ["wail"], "seeds": [0, -1]},
+     r"^seeds\[1\] must satisfy 0 <= seeds\[1\] <= 2\*\*32 - 1 = 4294967295, got -1"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "seeds": 2**40},
+     r"^seeds must satisfy 0 <= seeds <= 2\*\*32 - 1"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "per_task": {"hopper": {"seeds": [-3]}}},
+     r"^per_task\.hopper\.seeds\[0\] must satisfy"),
+    ({"tasks": ["hopper"], "algos": ["wail"], "demos": [1, 0]}, r"^demos\[1\] must be >= 1, got 0"),
 ])
 def test_config_errors_name_the_key(cfg, msg):
     with pytest.raises(SweepConfigError, match=msg):
@@ -90,6 +98,90 @@ def test_toml_errors_name_the_file(tmp_path):
     with pytest.raises(SystemExit) as e:
         sw.main([str(p), "--dry-run"])
     assert e.value.code == 2
+
+
+def test_bad_seed_fails_at_dry_run(tmp_path, capsys):
+    p = tmp_path / "neg.toml"
+    p.write_text('tasks = ["cartpole"]\nalgos = ["wail"]\nseeds = [-1]\n')
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(p), "--dry-run"])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and err.startswith("error: ") and "\n" not in err
+    assert "neg.toml: seeds[0] must satisfy 0 <= seeds[0] <= 2**32 - 1" in err
+
+
+def test_usage_error_is_one_line_and_a_pointer_to_help(capsys):
+    with pytest.raises(SystemExit) as e:
+        sw.main(["x.toml", "--max-workerz", "2"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "python -m continuous.sweep: error: unrecognized arguments: --max-workerz 2",
+        "see 'python -m continuous.sweep --help'"]
+
+
+def _free_port() -> int:
+    """A local TCP port with nothing listening (bound, then released)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_address_with_nothing_listening_fails_at_once(tmp_path, capsys):
+    """--address HOST:PORT where nothing listens: one error line naming the address within a
+    few seconds (Ray itself retried for minutes), no cluster needed; a malformed address is
+    named too."""
+    import time
+
+    toml = tmp_path / "one.toml"
+    toml.write_text('tasks = ["cartpole"]\nalgos = ["bc"]\nbc_epochs = 1\n')
+    addr = f"127.0.0.1:{_free_port()}"
+    t0 = time.monotonic()
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(toml), "--address", addr, "--out", str(tmp_path / "o"), "--no-progress"])
+    assert time.monotonic() - t0 < 30  # the connection check is at most ADDRESS_TIMEOUT_S
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert e.value.code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"error: --address: no Ray cluster answers at {addr} ")
+    assert "check that its head runs there" in err[0]
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(toml), "--address", "nohost", "--out", str(tmp_path / "o"),
+                 "--no-progress"])
+    assert e.value.code == 2
+    assert "--address: expected HOST:PORT (e.g. 127.0.0.1:6379) or 'auto', got 'nohost'" in (
+        capsys.readouterr().err)
+    with pytest.raises(ConnectionError, match=r"^--address: no Ray cluster answers"):
+        sw.check_address(f"ray://{addr}", timeout=1.0)
+
+
+def test_torn_results_json_is_not_a_finished_point(tmp_path, monkeypatch):
+    """A results.json cut short (a kill while it was written) is neither counted as finished
+    nor crashes the table: the point resumes from its checkpoint (or runs afresh without one)
+    and ends with the results of the run that was cut off."""
+    s = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], **TINY})
+    (pt,) = s.points
+    out = tmp_path / "sweep"
+    d = out / "runs" / pt.name
+    first = sw.execute_point(pt, d)
+    assert first["status"] == "ok" and sw.point_status(pt, d) == "done"
+    res = d / "results.json"
+    good = res.read_bytes()
+    for torn in (good[: len(good) // 2], b"", b"[]"):
+        res.write_bytes(torn)
+        assert sw.point_status(pt, d) == "resume"
+    # the table of a sweep with a torn results.json: the point is pending, not a crash
+    with monkeypatch.context() as m:
+        m.setattr(sw, "_start_ray", lambda *a, **k: pytest.fail("table-only must not run"))
+        rows = run_sweep(s, out, progress=False, plot=False, run=False)
+    assert [r["status"] for r in rows] == ["pending"]
+    again = sw.execute_point(pt, d)
+    assert again["status"] == "ok" and again["action"] == "resume"
+    assert json.loads(res.read_text())["eval_return_mean"] == first["results"][
+        "eval_return_mean"]
+    res.write_bytes(good[:10])
+    (d / "checkpoint.pt").unlink()
+    assert sw.point_status(pt, d) == "new"
 
 
 def test_shipped_configs():

@@ -285,8 +285,9 @@ BAD_CLI = [
     (["--out", "FILE"], r"out: .* is a file, not a directory"),
     (["--out", "FILE/sub"], r"out: .* lies under .*, which is a file"),
     (["--reward-minibatch", "1000000"],
-     r"reward_minibatch=1000000 needs about [\d.]+ TiB \([\d.e+]+ bytes\) for the \(n x n\) "
-     r"cost matrices"),
+     r"reward_minibatch: each WAIL reward step on n \+ n = 1000000 \+ 1000000 samples holds "
+     r"\(n x n\) cost matrices, which would need about 43\.7 TiB of memory, more than the "
+     r"limit of .*; use a smaller --reward-minibatch \(default 512\)"),
     (["--reward-lr", "inf"], r"reward_lr must be a finite number, got inf"),
     (["--entropy-weight", "nan"], r"entropy_weight must be a finite number, got nan"),
     (["--absorbing-cost", "nan"], r"absorbing_cost must be a finite number, got nan"),
@@ -298,6 +299,12 @@ BAD_CLI = [
     (["--env", "foo"], r"unknown env 'foo'"),
     (["--regularization", "l1"], r"regularization must be 'l2' or 'entropic'"),
     (["--steps", "-5"], r"steps must be >= 0, got -5"),
+    (["--steps", str(10**30)], r"steps must be <= 10000000000 \(10\*\*10: at a few thousand "
+                               r"environment steps per second a larger budget runs for months\), "
+                               r"got 1000000000000000000000000000000"),
+    (["--demo-subsample", "100000"],
+     r"demo_subsample: a period of 100000 is longer than the longest demonstration used "
+     r"\(\d+ steps, 1 trajectories\): each trajectory would keep a single pair"),
     (["--demos", "5"], r"asked for 5 demonstrations, the file has only 2"),
     (["--gamma", "1"], r"need 0 < gamma < 1"),
     (["--demo-subsample", "0"], r"demo_subsample must be >= 1, got 0"),
@@ -321,6 +328,49 @@ def test_cli_bad_input_is_one_error_line_and_exit_2(tmp_path, demo_files, capsys
     line = _main_error(_cli(demo_files["cartpole"], out, *extra), capsys)
     assert re.search(msg, line), line
     assert not out.exists() or not any(out.iterdir())  # no (partial) run directory
+
+
+def test_reward_minibatch_guard_is_wail_refs_memory_limit(tmp_path, demo_files, monkeypatch,
+                                                         capsys):
+    """The guard of check_config is wail_ref's: the same limit (WAIL_REF_MEMORY_LIMIT, else half
+    the RAM) and the same message; at 1 GiB a minibatch of 5000 (1.12 GiB) is refused (it used
+    to be compared with all of the physical memory), 4096 (768 MiB) passes."""
+    from wail_ref import _validation
+
+    monkeypatch.setenv(_validation.MEMORY_LIMIT_ENV, "1GiB")
+    base = _tiny("cartpole", "wail", demo_files["cartpole"], tmp_path)
+    check_config(dataclasses.replace(base, reward_minibatch=4096))
+    with pytest.raises(ValueError, match=r"^reward_minibatch: .* about 1\.12 GiB of memory, more "
+                                         r"than the limit of 1 GiB \(WAIL_REF_MEMORY_LIMIT=1GiB\)"):
+        check_config(dataclasses.replace(base, reward_minibatch=5000))
+    check_config(dataclasses.replace(base, algo="gail", reward_minibatch=5000))  # no cost matrix
+    line = _main_error(_cli(demo_files["cartpole"], tmp_path / "runs", "--reward-minibatch",
+                            "5000"), capsys)
+    assert "more than the limit of 1 GiB (WAIL_REF_MEMORY_LIMIT=1GiB)" in line
+    monkeypatch.setenv(_validation.MEMORY_LIMIT_ENV, "lots")
+    with pytest.raises(ValueError, match=r"^WAIL_REF_MEMORY_LIMIT: expected a positive number"):
+        check_config(base)
+
+
+def test_usage_errors_are_the_error_line_and_a_pointer_to_help(capsys):
+    """argparse's own errors (an unknown option, a value of the wrong type): the error line and
+    where the help is, not 37 lines of usage first."""
+    for argv, msg in ((["--stepz", "10"], "unrecognized arguments: --stepz 10"),
+                      (["--steps", "1e5"], "argument --steps: invalid int value: '1e5'")):
+        with pytest.raises(SystemExit) as exc:
+            main(argv)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert err.splitlines() == [f"python -m continuous.train: error: {msg}",
+                                    "see 'python -m continuous.train --help'"]
+
+
+def test_help_states_the_steps_limit_and_what_steps_0_does(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = " ".join(capsys.readouterr().out.split())
+    assert ("At most 10000000000 (10**10). 0 trains nothing: the run evaluates the initial "
+            "policy (after the BC initialisation, if bc_init_epochs > 0)") in out
 
 
 # ------------------------------------------------------------------ resume: bad checkpoints

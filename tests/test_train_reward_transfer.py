@@ -109,6 +109,43 @@ def test_rl_configuration_errors(tmp_path, kw, match):
         Trainer(TrainConfig(out=str(tmp_path), **base, **kw), tmp_path)
 
 
+# a half-written final_model.pt, a torn config.json: one error line naming the file, no run dir
+TORN_RUN_FILES = [
+    ("final_model.pt", lambda b: b[: len(b) // 2],
+     r"^error: reward_from: .*final_model\.pt is not a readable checkpoint \(truncated"),
+    ("final_model.pt", lambda b: b"",
+     r"^error: reward_from: .*final_model\.pt is empty \(0 bytes\)"),
+    ("config.json", lambda b: b[: len(b) // 2],
+     r"^error: reward_from: .*config\.json is not valid JSON: truncated \(the text ends inside "
+     r"the document\)"),
+    ("config.json", lambda b: b"[1, 2]\n",
+     r"^error: reward_from: .*config\.json holds a JSON list, not a JSON object"),
+]
+
+
+@pytest.mark.parametrize("name,corrupt,msg", TORN_RUN_FILES,
+                         ids=["model-truncated", "model-empty", "config-torn", "config-list"])
+def test_reward_from_a_torn_run_file_is_one_error_line(wail_run, tmp_path, capsys, name,
+                                                       corrupt, msg):
+    import re
+    import shutil
+
+    from continuous.train import main
+
+    d = tmp_path / "src"
+    shutil.copytree(wail_run, d)
+    (d / name).write_bytes(corrupt((d / name).read_bytes()))
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit) as e:
+        main(["--env", "cartpole", "--algo", "rl", "--reward-from", str(d), "--out", str(out),
+              "--no-progress"])
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert "Traceback" not in err and len(lines) == 1 and re.search(msg, lines[0]), err
+    assert not out.exists()  # refused before a run directory is made
+
+
 def test_rl_refuses_an_absorbing_mismatch(wail_run, tmp_path):
     assert json.loads((wail_run / "config.json").read_text())["config"]["absorbing"]
     with pytest.raises(ValueError, match="absorbing"):
