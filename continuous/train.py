@@ -170,6 +170,8 @@ class TrainConfig:
     damping: float = 0.1
     """Fisher damping in conjugate gradient (paper lists 0.01; 0.1 is steadier on small
     batches)."""
+    cg_iters: int = 10
+    """Conjugate-gradient iterations of the TRPO step's natural-gradient solve."""
     fvp_stride: int = 5
     """Fisher-vector products in conjugate gradient use every k-th sample (as OpenAI
     baselines' TRPO); the KL bound is still checked on the whole batch."""
@@ -345,7 +347,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
                          f"initialisation of {cfg.algo} runs bc_init_epochs epochs")
     for name in ("demos", "n_envs", "steps_per_env", "reward_steps", "reward_minibatch",
                  "vf_minibatch", "bc_minibatch", "eval_episodes", "checkpoint_every",
-                 "fvp_stride", "monitor_every", "demo_subsample"):
+                 "fvp_stride", "cg_iters", "monitor_every", "demo_subsample"):
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
     for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
@@ -674,6 +676,7 @@ class Trainer:
             self.policy, self.value, self.vopt, batch.obs, batch.actions, batch.next_obs,
             rewards, batch.terminated, batch.dones, terminal_values, cfg.gamma, cfg.lam,
             cfg.max_kl, cfg.damping, cfg.vf_epochs, cfg.vf_minibatch, fvp_stride=cfg.fvp_stride,
+            cg_iters=cfg.cg_iters,
         )
         self.obs_rms.update(batch.obs.reshape(-1, spec.obs_dim))
         self._set_obs_stats()

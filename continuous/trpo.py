@@ -375,6 +375,7 @@ def update_policy(
     vf_minibatch: int = 256,
     generator: torch.Generator | None = None,
     fvp_stride: int = 1,
+    cg_iters: int = 10,
 ) -> PolicyUpdateResult:
     r"""GAE advantages on ``rewards``, one :func:`trpo_step`, then :func:`fit_value`.
 
@@ -406,7 +407,7 @@ def update_policy(
     act_t = act_t.long() if policy.discrete else act_t.float()
     step = trpo_step(
         policy, obs_t, act_t, torch.as_tensor(adv_std, dtype=torch.float32), max_kl, damping,
-        fvp_stride=fvp_stride,
+        cg_iters=cg_iters, fvp_stride=fvp_stride,
     )
     ret_t = torch.as_tensor(ret.reshape(-1), dtype=torch.float32)
     vloss = fit_value(value_net, value_optimizer, obs_n, ret_t, vf_epochs, vf_minibatch, generator)
