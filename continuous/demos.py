@@ -314,12 +314,12 @@ def check_demo_subsample(demos: Demonstrations, k) -> int:
     trajectory, as the longest length would, which no one asks for on purpose (``ValueError``
     naming ``demo_subsample``, the period and the longest length)."""
     k = _check_period(k)
-    longest = int(demos.lengths.max())
+    longest, n = int(demos.lengths.max()), demos.n_trajectories
     if k > longest:
         raise ValueError(
             f"demo_subsample: a period of {k} is longer than the longest demonstration used "
-            f"({longest} steps, {demos.n_trajectories} trajectories): each trajectory would "
-            f"keep a single pair; use a period of at most {longest}")
+            f"({longest} steps, {n} {'trajectory' if n == 1 else 'trajectories'}): each "
+            f"trajectory would keep a single pair; use a period of at most {longest}")
     return k
 
 

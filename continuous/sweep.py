@@ -631,10 +631,9 @@ def check_address(address: str, timeout: float = ADDRESS_TIMEOUT_S) -> None:
     except OSError as e:
         why = "timed out" if isinstance(e, TimeoutError) else (e.strerror or str(e))
         raise ConnectionError(
-            f"--address: no Ray cluster answers at {hostport} ({why}, after at most "
-            f"{timeout:g} s): check that its head runs there ('ray start --head --port "
-            f"{port}' on {host} prints the address to use) and that the port is reachable from "
-            "this machine") from None
+            f"--address: no Ray cluster answers at {hostport} within {timeout:g} s ({why}): "
+            f"check that its head runs there ('ray start --head --port {port}' on {host} prints "
+            "the address to use) and that the port is reachable from this machine") from None
 
 
 def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int = 3):

@@ -304,7 +304,7 @@ BAD_CLI = [
                                r"got 1000000000000000000000000000000"),
     (["--demo-subsample", "100000"],
      r"demo_subsample: a period of 100000 is longer than the longest demonstration used "
-     r"\(\d+ steps, 1 trajectories\): each trajectory would keep a single pair"),
+     r"\(\d+ steps, 1 trajectory\): each trajectory would keep a single pair"),
     (["--demos", "5"], r"asked for 5 demonstrations, the file has only 2"),
     (["--gamma", "1"], r"need 0 < gamma < 1"),
     (["--demo-subsample", "0"], r"demo_subsample must be >= 1, got 0"),
