@@ -1,0 +1,1 @@
+"""One module per question; each writes its results into the folder of its own name beside it."""
