@@ -53,20 +53,39 @@ NOT_SETTINGS = ("env", "algo", "demos", "seed", "steps", "demo_subsample", "out"
                 "checkpoint_every", "monitor_episodes", "monitor_every")
 
 
+#: The policy step of runs made with today's defaults (``OurCell.policy_step``).
+CURRENT_POLICY_STEP = "current"
+#: The policy step of the result files in the older format (a ``runs`` list; their committed
+#: run configs hold 16 x 320 steps, lambda 0.97, max KL 0.02, log-std -0.5), all made before
+#: the MuJoCo policy step changed.
+OLDER_FORMAT_POLICY_STEP = "16x320 λ0.97 KL0.02 σ₀e^-0.5 (until 2026-12-23)"
+
+
 def config_settings(config: dict) -> dict | None:
     """The fields of a run's ``config.json`` config that differ from today's ``TrainConfig``
     defaults for its task and algorithm (``None`` if it no longer fits ``TrainConfig``): what
-    the run set, scalar overrides of a grid included, which the sweep table has no column for."""
+    the run set, scalar overrides of a grid included, which the sweep table has no column for.
+
+    A run whose config holds exactly the values of one of ``EARLIER_POLICY_STEPS`` ran on that
+    policy step: those fields are then not settings of the run, and the step's name is returned
+    under ``"policy_step"`` (the results keep runs of different policy steps apart)."""
     import dataclasses
 
-    from continuous.train import TrainConfig
+    from continuous.train import EARLIER_POLICY_STEPS, TrainConfig
 
     try:
         base = dataclasses.asdict(TrainConfig(env=config["env"], algo=config["algo"]))
     except (KeyError, TypeError, ValueError):
         return None
-    return {k: v for k, v in config.items()
-            if k not in NOT_SETTINGS and k in base and base[k] != v}
+    out = {k: v for k, v in config.items()
+           if k not in NOT_SETTINGS and k in base and base[k] != v}
+    for name, step in EARLIER_POLICY_STEPS.items():
+        if any(base.get(k) != v for k, v in step.items()) and all(
+                config.get(k) == v for k, v in step.items()):
+            out = {k: v for k, v in out.items() if k not in step}
+            out["policy_step"] = name
+            break
+    return out
 
 
 def read_runs(doc: dict, runs_dir: Path | None = None) -> list[dict] | None:
@@ -85,7 +104,8 @@ def read_runs(doc: dict, runs_dir: Path | None = None) -> list[dict] | None:
         return [{"task": doc["env"], "method": _method(r["algo"], over),
                  "demos": int(r.get("demos", doc["demos"])), "seed": r["seed"],
                  "demo_subsample": int(r.get("demo_subsample", k)), "steps": r.get("steps"),
-                 "score": r.get("normalized_score"), "settings": _settings(over)}
+                 "score": r.get("normalized_score"), "settings": _settings(over),
+                 "policy_step": OLDER_FORMAT_POLICY_STEP}
                 for r in doc["runs"] if r.get("normalized_score") is not None]
     cols = doc.get("columns")
     if isinstance(doc.get("rows"), list) and isinstance(cols, list) and {
@@ -101,11 +121,12 @@ def read_runs(doc: dict, runs_dir: Path | None = None) -> list[dict] | None:
             if cf is not None and cf.is_file():
                 got = config_settings(json.loads(cf.read_text())["config"])
                 ax = got if got is not None else ax
+            step = ax.pop("policy_step", CURRENT_POLICY_STEP)
             out.append({"task": r["task"], "method": _method(r["algo"], ax),
                         "demos": int(r["demos"]), "seed": r.get("seed"),
                         "demo_subsample": int(r.get("demo_subsample") or 1),
                         "steps": r.get("steps"), "score": r["normalized_score"],
-                        "settings": _settings(ax), "run": run})
+                        "settings": _settings(ax), "run": run, "policy_step": step})
         return out
     return None
 
@@ -125,6 +146,8 @@ class OurCell:
     steps: int
     #: the runs' ``metrics.jsonl`` files where they are committed (a sweep's ``NAME_runs/``)
     metrics: tuple[Path, ...] = ()
+    #: the TRPO settings the runs used: CURRENT_POLICY_STEP or an earlier one's name
+    policy_step: str = CURRENT_POLICY_STEP
 
     @property
     def mean(self) -> float:
@@ -157,7 +180,7 @@ def collect(res_dir: Path) -> list[OurCell]:
             if r["task"] not in pv.TASKS:
                 continue
             key = (r["task"], r["method"], r["demos"], r["demo_subsample"], r["settings"],
-                   p.relative_to(res_dir).as_posix())
+                   p.relative_to(res_dir).as_posix(), r["policy_step"])
             groups.setdefault(key, []).append(r)
     def metrics(src: str, rows: list[dict]) -> tuple[Path, ...]:
         d = runs_dir(res_dir, src)
@@ -165,8 +188,23 @@ def collect(res_dir: Path) -> list[OurCell]:
                      if r.get("run") and (d / r["run"] / "metrics.jsonl").is_file())
 
     return [OurCell(t, m, d, k, s, src, tuple(float(r["score"]) for r in rows),
-                    max(int(r["steps"] or 0) for r in rows), metrics(src, rows))
-            for (t, m, d, k, s, src), rows in sorted(groups.items())]
+                    max(int(r["steps"] or 0) for r in rows), metrics(src, rows), step)
+            for (t, m, d, k, s, src, step), rows in sorted(groups.items())]
+
+
+def newest_policy_step(cells: list[OurCell]) -> list[OurCell]:
+    """The cells of the newest policy step that each (task, method, demos, demo_subsample,
+    settings) has: today's where it was run, else an earlier one's (never both pooled)."""
+    have_current = {(c.task, c.method, c.demos, c.demo_subsample, c.settings) for c in cells
+                    if c.policy_step == CURRENT_POLICY_STEP}
+    return [c for c in cells if c.policy_step == CURRENT_POLICY_STEP
+            or (c.task, c.method, c.demos, c.demo_subsample, c.settings) not in have_current]
+
+
+def _settings_text(c: OurCell) -> str:
+    """The settings column: overrides (or 'defaults'), and the policy step if not today's."""
+    text = c.settings or "defaults"
+    return text if c.policy_step == CURRENT_POLICY_STEP else f"{text}, policy step {c.policy_step}"
 
 
 #: A run is "still rising" when the mean training return of its last tenth of iterations is
@@ -315,7 +353,7 @@ def section(res_dir: Path, root: Path, f, cells: list[OurCell] | None = None) ->
                 for c in ours or []:
                     out.append(paper + f" {f(c.mean)} ± {f(c.std)} | {len(c.scores)} | "
                                f"{steps_text(c.steps)} | {_pairs(c.demo_subsample)} | "
-                               f"{c.settings or 'defaults'}; `{c.source}` |")
+                               f"{_settings_text(c)}; `{c.source}` |")
         out.append("")
     out += agreement_paragraph(cells, f)
     return out
@@ -331,7 +369,7 @@ def agreement(cells: list[OurCell]) -> dict:
     and where not (:data:`AGREE_TOL`), per protocol (all pairs vs subsampled), and the effect of
     subsampling where both protocols were run for the same task, method and N."""
     rows = []
-    for c in cells:
+    for c in newest_policy_step(cells):
         if c.settings or len(c.scores) < 2 or c.demos not in pv.paper_demo_counts(c.task) \
                 or c.method not in pv.paper_methods(c.task):
             continue
@@ -559,7 +597,7 @@ def figure_series(cells: list[OurCell]) -> dict[str, list[dict]]:
             series.append({"side": "paper", "method": m, "demo_subsample": None,
                            "points": [(d, s.mean, s.std, None) for d, s in pts]})
         ours: dict[tuple, list] = {}
-        for c in cells:  # the paper's methods only (not e.g. algo rl's reference runs)
+        for c in newest_policy_step(cells):  # the paper's methods only (not algo rl's runs)
             if c.task == task and not c.settings and c.method in pv.paper_methods(task):
                 ours.setdefault((c.method, c.demo_subsample), []).append(c)
         for (m, k), cs in sorted(ours.items()):

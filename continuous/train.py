@@ -158,14 +158,18 @@ class TrainConfig:
     """Parallel environments (SyncVectorEnv). Task-dependent."""
     steps_per_env: int | None = None
     """Steps per environment per iteration (batch = n_envs * steps_per_env; the paper's
-    50000 is too large for a 1M-step budget). Task-dependent."""
+    50000 is too large for a 1M-step budget; MuJoCo 16 x 128 = 2048, sb3-contrib / RL Zoo's
+    batch: 2.5 times the updates of the earlier 16 x 320, and with lambda 0.95, max KL 0.01 and
+    log-std 0 it matches sb3-contrib's TRPO per sample, docs/results/policy_step.md).
+    Task-dependent."""
     gamma: float | None = None
     """Discount factor (paper's TRPO table: 0.995 for MuJoCo with 2000-step episodes)."""
-    lam: float = 0.97
-    """GAE lambda (paper's tau)."""
+    lam: float | None = None
+    """GAE lambda (paper's tau; MuJoCo 0.95 as the RL Zoo's TRPO, classic control 0.97).
+    Task-dependent."""
     max_kl: float | None = None
-    """TRPO trust region radius (paper: 0.01; 0.02 learns about twice as fast per step on
-    Hopper, measured with the expert training, and still passes the KL check every step).
+    """TRPO trust region radius (paper and sb3-contrib: 0.01; with the earlier 5120-step
+    batches 0.02 learned faster, with 2048-step batches 0.01 matches sb3-contrib).
     Task-dependent."""
     damping: float = 0.1
     """Fisher damping in conjugate gradient (paper lists 0.01; 0.1 is steadier on small
@@ -181,8 +185,9 @@ class TrainConfig:
     """Value regression passes per iteration."""
     vf_minibatch: int = 256
     """Value regression minibatch size."""
-    log_std_init: float = -0.5
-    """Initial log std of the Gaussian policy."""
+    log_std_init: float | None = None
+    """Initial log std of the Gaussian policy (MuJoCo 0, as sb3's; classic control -0.5).
+    Task-dependent."""
     entropy_weight: float | None = None
     """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s). Per step, so it
     is the MaxEnt temperature; wail_ref's entropy_weight lambda corresponds to
@@ -273,10 +278,19 @@ class TrainConfig:
 
 #: Values of the task-dependent fields (``None`` in :class:`TrainConfig`) for every task that
 #: ``TASK_DEFAULTS`` does not override (the MuJoCo settings).
-BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=320, max_kl=0.02,
+BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=128, max_kl=0.01,
+                                     lam=0.95, log_std_init=0.0,
                                      epsilon=0.01, bc_epochs=2000, bc_init_epochs=200,
                                      reward_lr=3e-4, gamma=0.99, entropy_weight=0.0,
                                      reward_minibatch=512, standardize=True, reward_steps=5)
+
+#: The MuJoCo policy-step settings of earlier versions, by name, for the results pages: a run
+#: whose config holds exactly these values ran on that policy step (the settings that differ
+#: from today's defaults are then read against it, not against today's).
+EARLIER_POLICY_STEPS: dict[str, dict[str, Any]] = {
+    "16x320 λ0.97 KL0.02 σ₀e^-0.5 (until 2026-12-23)":
+        dict(steps_per_env=320, lam=0.97, max_kl=0.02, log_std_init=-0.5),
+}
 
 #: Per-task values of task-dependent fields (used where the field is ``None``: not given).
 TASK_DEFAULTS: dict[str, dict] = {
@@ -284,12 +298,13 @@ TASK_DEFAULTS: dict[str, dict] = {
     # WAIL reaches 500 in ~100k steps this way; with BC init + max KL 0.02 it was slower)
     # reward lr 1e-4: benchmarks/results/late_collapse.json (5/5 seeds keep the converged
     # policy against 3/5 at 3e-4)
+    # lambda 0.97 and log-std -0.5 as before the MuJoCo policy step changed (not re-measured)
     "CartPole-v1": dict(n_envs=8, steps_per_env=128, steps=200_000, bc_epochs=200, max_kl=0.01,
-                        bc_init_epochs=0, reward_lr=1e-4),
+                        bc_init_epochs=0, reward_lr=1e-4, lam=0.97, log_std_init=-0.5),
     "Acrobot-v1": dict(n_envs=8, steps_per_env=128, steps=300_000, epsilon=0.001, max_kl=0.01,
-                       bc_init_epochs=0),
+                       bc_init_epochs=0, lam=0.97, log_std_init=-0.5),
     "MountainCar-v0": dict(n_envs=8, steps_per_env=128, steps=500_000, epsilon=0.001,
-                           max_kl=0.01, bc_init_epochs=0),
+                           max_kl=0.01, bc_init_epochs=0, lam=0.97, log_std_init=-0.5),
     "HalfCheetah-v5": dict(epsilon=0.001),
     # the paper's epsilon (Table tbl:wail_parameters), as HalfCheetah's and Reacher's; every
     # Humanoid run of the sweeps set it explicitly (reduced.toml)
@@ -300,7 +315,7 @@ TASK_DEFAULTS: dict[str, dict] = {
     "wail_ref/FiniteGarnet-v0": dict(gamma=0.9, standardize=False, bc_init_epochs=0, n_envs=8,
                                      steps_per_env=128, steps=200_000, max_kl=0.01,
                                      reward_minibatch=256, entropy_weight=0.1,
-                                     reward_steps=50),
+                                     reward_steps=50, lam=0.97, log_std_init=-0.5),
 }
 
 

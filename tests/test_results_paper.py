@@ -39,7 +39,8 @@ def test_read_runs_of_a_benchmark_summary():
     assert [r["seed"] for r in rows] == [0, 1]
     assert rows[0] == {"task": "hopper", "method": "wail", "demos": 1, "seed": 0,
                        "demo_subsample": 20, "steps": 1000, "score": 0.5,
-                       "settings": "bc_init_epochs=0"}
+                       "settings": "bc_init_epochs=0",
+                       "policy_step": rp.OLDER_FORMAT_POLICY_STEP}
     assert rp.read_runs(_bench())[0]["demo_subsample"] == 1  # before the option: all pairs
 
 
@@ -117,8 +118,32 @@ def test_section_puts_every_paper_cell_beside_ours_or_not_run(tmp_path):
     (ours,) = [ln for ln in lines if "not run" not in ln]
     # the paper's Hopper WAIL, 1 demo, 7091.54 +- 4.43 on its own scale, then ours
     assert ours.startswith("| 1 | WAIL | 7091.54 ± 4.43 | 1.000 ± 6.26e-04 | 25M | 0.700 ± 0.163 "
-                           "| 3 | 1k | all pairs (k = 1) | defaults; `a.json` |")
+                           f"| 3 | 1k | all pairs (k = 1) | defaults, policy step "
+                           f"{rp.OLDER_FORMAT_POLICY_STEP}; `a.json` |")
     assert "1 of the paper's 145 cells" in text
+
+
+def test_a_run_of_an_earlier_policy_step_is_read_against_it():
+    """A config holding an earlier policy step's values is that step's run with default
+    settings (not four overrides); one that also sets another field keeps that as a setting;
+    the newest policy step of a cell wins where both were run."""
+    import dataclasses
+
+    from continuous.train import EARLIER_POLICY_STEPS, TrainConfig
+
+    (name, step), = EARLIER_POLICY_STEPS.items()
+    cfg = dataclasses.asdict(TrainConfig(env="hopper", algo="wail")) | step
+    assert rp.config_settings(cfg) == {"policy_step": name}
+    assert rp.config_settings(cfg | {"epsilon": 0.5}) == {"epsilon": 0.5, "policy_step": name}
+    now = dataclasses.asdict(TrainConfig(env="hopper", algo="wail"))
+    assert rp.config_settings(now) == {}
+    # classic control's defaults still hold lambda 0.97 / log-std -0.5: not an earlier step
+    cart = dataclasses.asdict(TrainConfig(env="cartpole", algo="wail"))
+    assert rp.config_settings(cart) == {}
+    old = rp.OurCell("hopper", "wail", 1, 20, "", "a.json", (0.5,), 10, (), name)
+    new = rp.OurCell("hopper", "wail", 1, 20, "", "b.json", (0.9,), 10)
+    other = rp.OurCell("hopper", "gail", 1, 20, "", "a.json", (0.4,), 10, (), name)
+    assert rp.newest_policy_step([old, new, other]) == [new, other]
 
 
 def test_committed_summaries_agree_with_their_own_per_algo_statistics():

@@ -647,7 +647,11 @@ def test_library_gets_the_task_defaults():
     cfg = TrainConfig(env="mountaincar")
     assert (cfg.max_kl, cfg.n_envs, cfg.steps, cfg.bc_init_epochs) == (0.01, 8, 500_000, 0)
     assert TrainConfig(env="mountaincar", max_kl=0.05).max_kl == 0.05  # given values win
-    assert TrainConfig(env="hopper").max_kl == 0.02 == BASE_DEFAULTS["max_kl"]
+    assert TrainConfig(env="hopper").max_kl == 0.01 == BASE_DEFAULTS["max_kl"]
+    # the MuJoCo policy step (16 x 128, lambda 0.95, log-std 0); classic control keeps its own
+    hop, cart = TrainConfig(env="hopper"), TrainConfig(env="cartpole")
+    assert (hop.steps_per_env, hop.lam, hop.log_std_init) == (128, 0.95, 0.0)
+    assert (cart.steps_per_env, cart.lam, cart.log_std_init) == (128, 0.97, -0.5)
 
 
 @pytest.mark.parametrize("env_id", [*sorted(TASK_DEFAULTS), "Hopper-v5"])
@@ -675,5 +679,6 @@ def test_help_shows_each_default_once(capsys):
     with pytest.raises(SystemExit):
         main(["--help"])
     out = " ".join(capsys.readouterr().out.split())
-    assert "(default: 0.02; cartpole 0.01, acrobot 0.01, mountaincar 0.01, finite-garnet 0.01)" in out
+    assert ("(default: 0.95; cartpole 0.97, acrobot 0.97, mountaincar 0.97, finite-garnet 0.97)"
+            in out)
     assert "(default: None)" not in out
