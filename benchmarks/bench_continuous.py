@@ -2,7 +2,7 @@
 
 Run from the repository root (about a minute)::
 
-    OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous [--env hopper]
+    OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous [--env hopper|ant|humanoid]
 
 Baseline: the :class:`~gymnasium.vector.SyncVectorEnv` that training uses (same task, same
 number of sub-environments, SAME_STEP autoreset) stepped with uniform random actions. Measured:
@@ -14,8 +14,11 @@ one process; ratios are per round (same load), and medians over rounds are repor
 ``--variant vf_minibatch=1280`` also times WAIL with those ``TrainConfig`` overrides in the same
 rounds (options that change the numbers, so not the defaults: their speed is measured, their
 effect on the score is a separate experiment). Writes
-``benchmarks/results/bench_continuous.json`` with env-steps/s, ratios, the time split, peak
-memory and the machine's load average (other processes on a shared machine slow everything).
+``benchmarks/results/bench_continuous.json`` (Hopper; other tasks ``bench_continuous_{task}.json``)
+with env-steps/s, ratios, the time split (sampling, reward step, TRPO step, value fit, the rest)
+as fractions and as microseconds per environment step, peak memory and the machine's load
+average (other processes on a shared machine slow everything). The batch defaults to the
+task's ``TrainConfig`` (``--n-envs``, ``--steps-per-env`` override it).
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ import torch
 from benchmarks._machine import peak_rss_mib, write_result
 from continuous import trpo
 from continuous.demos import Demonstrations, save_demos, shipped_demos_path
-from continuous.envs import env_spec, make_vector_env, resolve_env_id
+from continuous.envs import env_spec, make_vector_env, resolve_env_id, short_name
 from continuous.networks import make_policy
 from continuous.train import TrainConfig, Trainer
 
@@ -82,13 +85,16 @@ def _time_trpo_parts() -> None:
 
 
 class _TimedTrainer:
-    """A Trainer whose ``adversarial_iteration`` calls can be timed in rounds."""
+    """A Trainer whose ``adversarial_iteration`` calls can be timed in rounds (sampling and
+    the reward step timed apart by wrapping the instance's methods)."""
 
     def __init__(self, cfg: TrainConfig, run_dir: Path):
         self.tr = Trainer(cfg, run_dir)
         self.tr.adversarial_iteration()  # warm-up (first-call allocations)
         self.sample_time = 0.0
+        self.reward_time = 0.0
         orig = self.tr.sampler.collect
+        orig_reward = self.tr._reward_step
 
         def timed(*a, **k):
             t = time.perf_counter()
@@ -96,11 +102,19 @@ class _TimedTrainer:
             self.sample_time += time.perf_counter() - t
             return out
 
+        def timed_reward(*a, **k):
+            t = time.perf_counter()
+            out = orig_reward(*a, **k)
+            self.reward_time += time.perf_counter() - t
+            return out
+
         self.tr.sampler.collect = timed
+        self.tr._reward_step = timed_reward
 
     def round(self, iterations: int) -> dict:
         """Env-steps/s of ``iterations`` iterations and the share spent sampling."""
         self.sample_time = 0.0
+        self.reward_time = 0.0
         for v in _TIMERS.values():
             v[0] = 0.0
         s0 = self.tr.steps_done
@@ -109,9 +123,12 @@ class _TimedTrainer:
             self.tr.adversarial_iteration()
         dt = time.perf_counter() - t0
         steps = self.tr.steps_done - s0
+        parts = {"sampling": self.sample_time, "reward_step": self.reward_time,
+                 **{k: v[0] for k, v in _TIMERS.items()}}
+        parts["other"] = dt - sum(parts.values())
         return {"steps": steps, "seconds": dt, "steps_per_s": steps / dt,
-                "sampling_fraction": self.sample_time / dt,
-                **{f"{k}_fraction": v[0] / dt for k, v in _TIMERS.items()}}
+                **{f"{k}_fraction": v / dt for k, v in parts.items()},
+                "us_per_step": {k: 1e6 * v / steps for k, v in parts.items()}}
 
 
 def _parse_variant(text: str) -> dict:
@@ -140,8 +157,10 @@ def main(argv=None) -> None:
     p.add_argument("--env", default="hopper")
     p.add_argument("--iterations", type=int, default=3, help="iterations per round")
     p.add_argument("--rounds", type=int, default=3)
-    p.add_argument("--n-envs", type=int, default=16)
-    p.add_argument("--steps-per-env", type=int, default=320)
+    p.add_argument("--n-envs", type=int, default=None,
+                   help="default: TrainConfig's for the task")
+    p.add_argument("--steps-per-env", type=int, default=None,
+                   help="default: TrainConfig's for the task")
     p.add_argument("--variant", action="append", default=[], metavar="KEY=VALUE[,KEY=VALUE]",
                    help="also time WAIL with these TrainConfig overrides in the same rounds "
                         "(e.g. vf_minibatch=1280: the speed a numerics-changing option buys); "
@@ -150,6 +169,9 @@ def main(argv=None) -> None:
     variants = {v: _parse_variant(v) for v in a.variant}
     torch.set_num_threads(1)
     spec = env_spec(a.env)
+    task_cfg = TrainConfig(env=a.env)
+    a.n_envs = a.n_envs or task_cfg.n_envs
+    a.steps_per_env = a.steps_per_env or task_cfg.steps_per_env
     with tempfile.TemporaryDirectory() as tmp:
         demo_file = shipped_demos_path(a.env)
         demo_note = "shipped"
@@ -197,6 +219,11 @@ def main(argv=None) -> None:
                 [r[algo]["trpo_step_fraction"] for r in rounds])),
             "fit_value_fraction_median": float(np.median(
                 [r[algo]["fit_value_fraction"] for r in rounds])),
+            "reward_step_fraction_median": float(np.median(
+                [r[algo]["reward_step_fraction"] for r in rounds])),
+            "us_per_step_median": {k: float(np.median([r[algo]["us_per_step"][k]
+                                                       for r in rounds]))
+                                   for k in rounds[0][algo]["us_per_step"]},
         }
     payload = {
         "env_id": spec.env_id,
@@ -219,7 +246,12 @@ def main(argv=None) -> None:
         "torch_threads": torch.get_num_threads(),
         "minutes_per_1M_steps_wail": 1e6 / res["wail"]["steps_per_s_median"] / 60,
     }
-    out = write_result("bench_continuous", payload)
+    payload["random_stepping_us_per_step_median"] = 1e6 / payload[
+        "random_stepping_steps_per_s_median"]
+    # Hopper's file is the one results.md has always read; other tasks get their own
+    name = "bench_continuous" if spec.env_id == "Hopper-v5" else (
+        f"bench_continuous_{short_name(spec.env_id)}")
+    out = write_result(name, payload)
     print(out)
     print({k: (round(v["steps_per_s_median"]), round(v["ratio_to_random_stepping_median"], 3))
            for k, v in res.items()}, "random:", [round(b) for b in base],

@@ -58,7 +58,7 @@ CURRENT_POLICY_STEP = "current"
 #: The policy step of the result files in the older format (a ``runs`` list; their committed
 #: run configs hold 16 x 320 steps, lambda 0.97, max KL 0.02, log-std -0.5), all made before
 #: the MuJoCo policy step changed.
-OLDER_FORMAT_POLICY_STEP = "16x320 λ0.97 KL0.02 σ₀e^-0.5 (until 2026-12-23)"
+OLDER_FORMAT_POLICY_STEP = "16x320, λ 0.97, KL 0.02, log σ₀ −0.5 (until 2026-12-23)"
 
 
 def config_settings(config: dict) -> dict | None:

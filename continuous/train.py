@@ -288,7 +288,7 @@ BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=1
 #: whose config holds exactly these values ran on that policy step (the settings that differ
 #: from today's defaults are then read against it, not against today's).
 EARLIER_POLICY_STEPS: dict[str, dict[str, Any]] = {
-    "16x320 λ0.97 KL0.02 σ₀e^-0.5 (until 2026-12-23)":
+    "16x320, λ 0.97, KL 0.02, log σ₀ −0.5 (until 2026-12-23)":
         dict(steps_per_env=320, lam=0.97, max_kl=0.02, log_std_init=-0.5),
 }
 
