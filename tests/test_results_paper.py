@@ -132,6 +132,7 @@ def test_a_run_of_an_earlier_policy_step_is_read_against_it():
     from continuous.train import EARLIER_POLICY_STEPS, TrainConfig
 
     (name, step), = EARLIER_POLICY_STEPS.items()
+    assert rp.OLDER_FORMAT_POLICY_STEP == name  # the older files' configs hold that step
     cfg = dataclasses.asdict(TrainConfig(env="hopper", algo="wail")) | step
     assert rp.config_settings(cfg) == {"policy_step": name}
     assert rp.config_settings(cfg | {"epsilon": 0.5}) == {"epsilon": 0.5, "policy_step": name}
