@@ -48,9 +48,10 @@ def _method(algo: str, settings: dict) -> str:
 
 #: TrainConfig fields never shown as settings: the grid's own columns, and fields that do not
 #: change what a run computes (monitoring evaluates in its own environments and, with the
-#: deterministic policy, does not touch the torch RNG: continuous.rollout.evaluate)
+#: deterministic policy, does not touch the torch RNG: continuous.rollout.evaluate;
+#: log_cost_shares only logs the cost's shares per feature group, drawing no random number)
 NOT_SETTINGS = ("env", "algo", "demos", "seed", "steps", "demo_subsample", "out", "progress",
-                "checkpoint_every", "monitor_episodes", "monitor_every")
+                "checkpoint_every", "monitor_episodes", "monitor_every", "log_cost_shares")
 
 
 #: The policy step of runs made with today's defaults (``OurCell.policy_step``).

@@ -61,7 +61,8 @@ class LearnedReward:
     Attributes
     ----------
     net : the reward / discriminator network (:class:`continuous.networks.ScalarNet`).
-    scaler : the :class:`~continuous.rewards.FeatureScaler` applied to :math:`[s, a]`.
+    scaler : the :class:`~continuous.rewards.FeatureScaler` applied to :math:`[s, a]` (with
+        the feature columns of ``TrainConfig.cost_obs_groups``, if any).
     algo : ``"wail"`` or ``"gail"``.
     spec : the task's :class:`~continuous.envs.EnvSpec`.
     """

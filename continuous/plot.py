@@ -200,11 +200,14 @@ class PCABoard:
     standardised: bool = False
 
 
-def pca_board(features, n: int = 80, pad: float = 0.5, scale=None) -> PCABoard:
+def pca_board(features, n: int = 80, pad: float = 0.5, scale=None, columns=None) -> PCABoard:
     """The PCA board of expert ``features`` (L, D): an ``n`` x ``n`` grid over the projected
     points' bounding box widened by ``pad`` times its size on each side (notebook 06's board).
     ``scale``: ``(mean, std)``, each (D,), to do the PCA in standardised units (e.g. the ground
-    cost's); default the raw features, as the paper's Fig. 3."""
+    cost's); default the raw features, as the paper's Fig. 3. ``columns``: feature indices
+    (e.g. a reward's ``FeatureScaler.columns``, ``TrainConfig.cost_obs_groups``): the PCA of
+    these coordinates only; the components are 0 on the others, so the board holds them at the
+    expert mean (default: all)."""
     import torch
 
     feat = torch.as_tensor(np.asarray(features, dtype=np.float64))
@@ -217,8 +220,14 @@ def pca_board(features, n: int = 80, pad: float = 0.5, scale=None) -> PCABoard:
             raise ValueError(f"scale must be (mean, std) of shape ({feat.shape[1]},) with std > 0")
         feat = (feat - m) / sd
     mu = feat.mean(0)
-    _, sv, vt = torch.linalg.svd(feat - mu, full_matrices=False)
-    pcs = vt[:2]
+    if columns is None:
+        _, sv, vt = torch.linalg.svd(feat - mu, full_matrices=False)
+        pcs = vt[:2]
+    else:
+        keep = torch.as_tensor(np.asarray(columns), dtype=torch.long)
+        _, sv, vt = torch.linalg.svd((feat - mu)[:, keep], full_matrices=False)
+        pcs = torch.zeros(min(2, vt.shape[0]), feat.shape[1], dtype=feat.dtype)
+        pcs[:, keep] = vt[:2]
     if pcs.shape[0] < 2:
         raise ValueError("features must have at least 2 dimensions for a 2-D board")
     total = float((sv ** 2).sum())
@@ -260,7 +269,7 @@ class LearnedReward:
             raise ValueError(f"{run_dir} is a {final['algo']} run: only WAIL and GAIL learn a "
                              "reward")
         scaler = FeatureScaler.from_state(final["scaler"])
-        net = ScalarNet(scaler.mean.shape[0] + 1)
+        net = ScalarNet(scaler.feature_dim + 1)  # the saved columns (cost_obs_groups), if any
         net.load_state_dict(final["reward_net"])
         return LearnedReward(net, scaler, final["algo"], final["env_id"])
 
@@ -398,14 +407,16 @@ def run_reward_surface(run_dir: str | Path, n: int = 80, n_segments: int = 256,
     stochastic policy (rollouts and segments seeded by ``seed``). ``pca``: ``raw`` (the
     paper's) or ``standardised`` (the PCA of the features in the ground cost's units,
     :math:`(x - \mu_E)/\sigma_E`: on Humanoid the raw plane is that of the few contact-force
-    coordinates with the largest variance)."""
+    coordinates with the largest variance). A reward trained on some observation groups
+    (``TrainConfig.cost_obs_groups``) gets the PCA of the coordinates it sees (its scaler's
+    ``columns``), and the Lipschitz constant is in its ground cost's units."""
     if pca not in PCA_SPACES:
         raise ValueError(f"pca must be one of {PCA_SPACES}, got {pca!r}")
     d = Path(run_dir)
     reward = LearnedReward.load(d)
     expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
     scale = None if pca == "raw" else (reward.scaler.mean.numpy(), reward.scaler.std.numpy())
-    board = pca_board(expert, n, scale=scale)
+    board = pca_board(expert, n, scale=scale, columns=reward.scaler.columns)
     z, lo, hi = reward_surface(reward, board)
     lip = segment_lipschitz(reward, reward.scaled, expert, pol, n_segments, seed=seed)
     scale = hi - lo if hi > lo else 1.0

@@ -46,6 +46,7 @@ too (``tests/test_rewards.py`` checks both, and that the zero-terminal-value con
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,6 +54,7 @@ import torch
 import torch.nn.functional as F
 
 from continuous.envs import EnvSpec
+from continuous.obs_groups import OBS_GROUPS, obs_group_columns, parse_obs_groups
 
 
 def sa_features(obs: np.ndarray | torch.Tensor, actions, spec: EnvSpec) -> torch.Tensor:
@@ -184,6 +186,12 @@ class FeatureScaler:
     magnified beyond its natural spread in the environment, and features the expert varies
     keep the expert's scale. The map is fixed for the whole run, so the ground cost, and hence
     the objective, does not drift during training.
+
+    With ``columns`` (:meth:`with_columns`) the map keeps only those feature columns,
+    :math:`\tilde x = (x_C - \mu_{E,C}) / \sigma_C`: the coordinates the ground cost and the
+    reward net see (``TrainConfig.cost_obs_groups``, :func:`cost_feature_columns`). ``mean``
+    and ``std`` stay those of all :math:`D` features (the selection does not change a kept
+    feature's scale).
     """
 
     mean: torch.Tensor
@@ -193,17 +201,43 @@ class FeatureScaler:
     (DAC's indicator, the default) or the absorbing cost :math:`c` (``TrainConfig.
     absorbing_input = "cost"``: the absorbing input then lies at distance :math:`c` from the
     expert's centroid, as in the ground cost)."""
+    columns: torch.Tensor | None = None
+    """(k,) int64 sorted feature indices the map keeps (``None``: all :math:`D`)."""
+
+    @property
+    def feature_dim(self) -> int:
+        """Length of a scaled feature vector: ``len(columns)``, or :math:`D` without columns
+        (the reward net's input is one longer, :func:`reward_inputs`)."""
+        return int(self.mean.shape[0] if self.columns is None else self.columns.shape[0])
+
+    def with_columns(self, columns) -> FeatureScaler:
+        """This scaler keeping only the feature ``columns`` (a non-empty, strictly increasing
+        sequence of indices in ``0 .. D-1``); ``None`` keeps all."""
+        if columns is None:
+            return dataclasses.replace(self, columns=None)
+        c = torch.as_tensor(np.asarray(columns), dtype=torch.long)
+        d = int(self.mean.shape[0])
+        if c.ndim != 1 or c.numel() == 0 or bool((c < 0).any()) or bool((c >= d).any()) or (
+                c.numel() > 1 and not bool((c[1:] > c[:-1]).all())):
+            raise ValueError(f"columns must be a non-empty increasing (k,) index array in "
+                             f"0 .. {d - 1}, got {c.tolist()}")
+        return dataclasses.replace(self, columns=c)
 
     def state_dict(self) -> dict:
-        """What ``final_model.pt`` stores (``"scaler"``); :meth:`from_state` reads it back."""
-        return {"mean": self.mean, "std": self.std, "absorbing_flag": self.absorbing_flag}
+        """What ``final_model.pt`` stores (``"scaler"``); :meth:`from_state` reads it back.
+        ``"columns"`` is stored only when set."""
+        out = {"mean": self.mean, "std": self.std, "absorbing_flag": self.absorbing_flag}
+        if self.columns is not None:
+            out["columns"] = self.columns
+        return out
 
     @staticmethod
     def from_state(state: dict) -> FeatureScaler:
         """The scaler of :meth:`state_dict` (files written before ``absorbing_flag`` existed
-        used the indicator 1)."""
-        return FeatureScaler(torch.as_tensor(state["mean"]), torch.as_tensor(state["std"]),
-                             float(state.get("absorbing_flag", 1.0)))
+        used the indicator 1; files without ``columns`` saw every feature)."""
+        sc = FeatureScaler(torch.as_tensor(state["mean"]), torch.as_tensor(state["std"]),
+                           float(state.get("absorbing_flag", 1.0)))
+        return sc.with_columns(state.get("columns"))
 
     @staticmethod
     def from_samples(samples: OccupancySamples, reference: torch.Tensor | None = None
@@ -230,7 +264,73 @@ class FeatureScaler:
         return FeatureScaler(torch.zeros(dim), torch.ones(dim))
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
-        return (x - self.mean) / self.std
+        if self.columns is None:
+            return (x - self.mean) / self.std
+        c = self.columns
+        return (x[..., c] - self.mean[c]) / self.std[c]
+
+
+def cost_feature_columns(spec: EnvSpec, cost_obs_groups: str = "") -> np.ndarray | None:
+    """Indices into :math:`[s, a]` (:func:`sa_features`) of the features the ground cost and
+    the reward net see: ``None`` for ``cost_obs_groups`` ``""`` (all), else the columns of the
+    named observation groups (:data:`continuous.obs_groups.OBS_GROUPS`, in observation order)
+    followed by every action column ``obs_dim .. obs_dim + act_dim - 1``. ``ValueError``
+    (:func:`continuous.obs_groups.parse_obs_groups`) for a bad selection."""
+    names = parse_obs_groups(spec.env_id, cost_obs_groups)
+    if not names:
+        return None
+    obs = obs_group_columns(spec.env_id, names)
+    return np.concatenate([obs, spec.obs_dim + np.arange(spec.act_dim, dtype=np.int64)])
+
+
+def cost_feature_groups(spec: EnvSpec, cost_obs_groups: str = "") -> tuple[tuple[str, int], ...]:
+    """(name, length) blocks of the scaled features, in the order the scaler returns them: the
+    kept observation groups (all of the task's groups for ``""``; one ``"observation"`` block
+    for a task without groups), then ``"actions"`` (``act_dim``; one-hot width if Discrete)."""
+    names = parse_obs_groups(spec.env_id, cost_obs_groups)
+    if spec.env_id in OBS_GROUPS:
+        obs = tuple((n, k) for n, k in OBS_GROUPS[spec.env_id] if not names or n in names)
+    else:
+        obs = (("observation", spec.obs_dim),)
+    return (*obs, ("actions", spec.act_dim))
+
+
+def cost_shares(x: OccupancySamples, y: OccupancySamples, scaler: FeatureScaler,
+                groups) -> dict[str, float | None]:
+    r"""Each feature group's share of the squared scaled distance between the real samples of
+    ``x`` (n) and ``y`` (m), over all n x m pairs:
+
+    .. math::
+        S_k = \sum_{i,j} (\tilde x_{ik} - \tilde y_{jk})^2
+            = m \sum_i (\tilde x_{ik} - \bar x_k)^2 + n \sum_j (\tilde y_{jk} - \bar y_k)^2
+              + n m (\bar x_k - \bar y_k)^2, \qquad
+        \text{share}_g = \sum_{k \in g} S_k \Big/ \sum_k S_k
+
+    (the untruncated ground cost's square, absorbing samples left out). ``groups``: (name,
+    length) blocks covering ``scaler.feature_dim`` (:func:`cost_feature_groups`). Returns
+    ``{"cost_share/{name}": share}``; the shares sum to 1, and are ``None`` when either side
+    has no real sample or every distance is 0. Uses no random numbers.
+    """
+    groups = tuple(groups)
+    if sum(k for _, k in groups) != scaler.feature_dim:
+        raise ValueError(f"groups cover {sum(k for _, k in groups)} features, the scaler "
+                         f"gives {scaler.feature_dim}")
+    keys = [f"cost_share/{n}" for n, _ in groups]
+    zx = scaler(x.features[~x.absorbing].double())
+    zy = scaler(y.features[~y.absorbing].double())
+    n, m = zx.shape[0], zy.shape[0]
+    if n == 0 or m == 0:
+        return dict.fromkeys(keys)
+    mx, my = zx.mean(0), zy.mean(0)
+    s = m * ((zx - mx) ** 2).sum(0) + n * ((zy - my) ** 2).sum(0) + n * m * (mx - my) ** 2
+    total = float(s.sum())
+    if not total > 0:
+        return dict.fromkeys(keys)
+    out, start = {}, 0
+    for key, (_, k) in zip(keys, groups, strict=True):
+        out[key] = float(s[start:start + k].sum()) / total
+        start += k
+    return out
 
 
 def random_reference_features(spec: EnvSpec, n_steps: int = 2000, seed: int = 0
@@ -408,7 +508,8 @@ class FrozenReward:
     @staticmethod
     def from_run(run_dir) -> FrozenReward:
         """The final reward of a finished ``continuous.train`` run (``final_model.pt`` and the
-        run's ``config.json`` for its absorbing-state setting). Raises ``FileNotFoundError``
+        run's ``config.json`` for its absorbing-state setting); the saved scaler carries the
+        feature columns the reward saw (``TrainConfig.cost_obs_groups``). Raises ``FileNotFoundError``
         (not a finished run) or ``ValueError`` naming the file (empty, truncated or torn, not a
         WAIL / GAIL model; :func:`continuous._io.read_torch`, :func:`~continuous._io.read_json`)."""
         from pathlib import Path
@@ -437,6 +538,10 @@ class FrozenReward:
             raise ValueError(f"reward_from: {cf}: 'config' is a {type(cfg).__name__}, not an "
                              "object")
         sc = FeatureScaler.from_state(model["scaler"])
+        if sc.feature_dim + 1 != int(sd["net.0.weight"].shape[1]):
+            raise ValueError(f"reward_from: {fm}: the reward net takes "
+                             f"{int(sd['net.0.weight'].shape[1])} inputs but its scaler gives "
+                             f"{sc.feature_dim} features (+1 absorbing input)")
         return FrozenReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)))
 
     @staticmethod

@@ -102,9 +102,13 @@ from continuous.envs import (
     short_name,
 )
 from continuous.networks import ScalarNet, ValueNet, input_layer, make_policy
+from continuous.obs_groups import parse_obs_groups
 from continuous.rewards import (
     FeatureScaler,
     FrozenReward,
+    cost_feature_columns,
+    cost_feature_groups,
+    cost_shares,
     demo_samples,
     expert_diameter,
     gail_discriminator_loss,
@@ -230,6 +234,19 @@ class TrainConfig:
     absorbing input is then at distance 1 from the expert's centroid) or 'cost' (the indicator
     times the absorbing cost c, the ground cost's distance); see continuous.rewards.
     reward_inputs and docs/results.md (the Humanoid survival trap)."""
+    cost_obs_groups: str = ""
+    """Observation coordinates the WAIL ground cost and the reward net / GAIL discriminator
+    see: "" = the whole observation; otherwise a comma-separated list of group names to keep
+    (the task's groups: continuous.obs_groups.OBS_GROUPS, e.g. Ant-v5 qpos, qvel, cfrc_ext).
+    The actions are always included; the policy and value net keep the whole observation; the
+    demonstrations stay as shipped. WAIL / GAIL only (a frozen reward, algo rl, keeps the
+    selection of its run)."""
+    log_cost_shares: bool = False
+    """Monitoring, not a setting: each WAIL / GAIL iteration logs cost_share/{group} and
+    cost_share/actions, each feature group's share of the squared scaled ground-cost distance
+    over the pairs of real policy and real expert samples of the last reward minibatch
+    (continuous.rewards.cost_shares; they sum to 1, null when a side has no real sample).
+    Changes no training number."""
     bc_epochs: int | None = None
     """BC: passes over the demonstrations (2000, as the imitation library's Hopper BC).
     Task-dependent."""
@@ -357,6 +374,11 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
     if cfg.bc_protocol not in BC_PROTOCOLS:
         raise ValueError(f"bc_protocol must be one of {', '.join(BC_PROTOCOLS)}; got "
                          f"{cfg.bc_protocol!r}")
+    if cfg.cost_obs_groups:
+        if cfg.algo not in ("wail", "gail"):
+            raise ValueError(f"cost_obs_groups chooses what a WAIL / GAIL reward sees; algo "
+                             f"{cfg.algo!r} learns no reward (rl keeps its reward_from run's)")
+        parse_obs_groups(resolve_env_id(cfg.env), cfg.cost_obs_groups)
     if cfg.bc_protocol != "epochs" and cfg.algo != "bc":
         raise ValueError(f"bc_protocol {cfg.bc_protocol!r} is for algo bc; the BC "
                          f"initialisation of {cfg.algo} runs bc_init_epochs epochs")
@@ -533,7 +555,10 @@ class Trainer:
         # foreach: the same numbers as the default loop, fewer kernel launches
         self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr, foreach=True)
         d_feat = self.spec.obs_dim + self.spec.act_dim
-        self.reward_net = ScalarNet(d_feat + 1)
+        # the [s, a] columns the ground cost and the reward net see (None: all of them)
+        self.cost_columns = cost_feature_columns(self.spec, cfg.cost_obs_groups)
+        self.reward_net = ScalarNet((d_feat if self.cost_columns is None
+                                     else len(self.cost_columns)) + 1)
         self.ropt = torch.optim.Adam(self.reward_net.parameters(), lr=cfg.reward_lr,
                                      foreach=True)
         self.expert = demo_samples(self.demos, self.spec, cfg.absorbing,
@@ -542,6 +567,8 @@ class Trainer:
                      if cfg.standardize and cfg.reference_steps > 1 else None)
         self.scaler = (FeatureScaler.from_samples(self.expert, reference) if cfg.standardize
                        else FeatureScaler.identity(d_feat))
+        if self.cost_columns is not None:
+            self.scaler = self.scaler.with_columns(self.cost_columns)
         self.absorbing_cost = (cfg.absorbing_cost if cfg.absorbing_cost >= 0 else
                                cfg.absorbing_cost_scale * expert_diameter(self.expert,
                                                                           self.scaler))
@@ -664,6 +691,9 @@ class Trainer:
                 m["gail/disc_loss"] = float(loss)
                 m["gail/policy_acc"] = float((r_s > 0).float().mean())
                 m["gail/expert_acc"] = float((r_t < 0).float().mean())
+            if cfg.log_cost_shares:  # monitoring: no random draw, no training number changes
+                m.update(cost_shares(xs, ys, self.scaler,
+                                     cost_feature_groups(spec, cfg.cost_obs_groups)))
         return m
 
     def adversarial_iteration(self) -> dict:

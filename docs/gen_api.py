@@ -67,6 +67,8 @@ API_OBJECTS: dict[str, dict[str, tuple[str, ...]]] = {
             "continuous.rewards.ground_cost",
             "continuous.rewards.reward_inputs",
             "continuous.rewards.FeatureScaler",
+            "continuous.rewards.cost_feature_columns",
+            "continuous.rewards.cost_shares",
             "continuous.rewards.rollout_samples",
             "continuous.rewards.demo_samples",
             "continuous.rewards.policy_rewards",

@@ -140,3 +140,71 @@ def test_evaluate_random_cartpole_matches_published_scale():
     assert len(ev.returns) == 50
     assert 15 < ev.mean < 32
     np.testing.assert_allclose(ev.returns, ev.lengths)
+
+
+def _obs_group_sources(env_id: str, u) -> dict:
+    """Each group of ``OBS_GROUPS[env_id]`` read from the simulator data directly (gymnasium's
+    ``_get_obs`` of the installed version, default kwargs), independently of the layout."""
+    qpos, qvel, d = u.data.qpos.flatten(), u.data.qvel.flatten(), u.data
+    if env_id in ("Hopper-v5", "Walker2d-v5"):
+        return {"qpos": qpos[1:], "qvel": np.clip(qvel, -10, 10)}
+    if env_id == "HalfCheetah-v5":
+        return {"qpos": qpos[1:], "qvel": qvel}
+    if env_id == "Ant-v5":
+        return {"qpos": qpos[2:], "qvel": qvel, "cfrc_ext": u.contact_forces[1:].flatten()}
+    if env_id == "Humanoid-v5":
+        return {"qpos": qpos[2:], "qvel": qvel, "cinert": d.cinert[1:].flatten(),
+                "cvel": d.cvel[1:].flatten(), "qfrc_actuator": d.qfrc_actuator[6:].flatten(),
+                "cfrc_ext": d.cfrc_ext[1:].flatten()}
+    if env_id == "Reacher-v5":
+        return {"cos_qpos": np.cos(qpos[:2]), "sin_qpos": np.sin(qpos[:2]),
+                "target_qpos": qpos[2:], "qvel": qvel[:2],
+                "fingertip_minus_target": (u.get_body_com("fingertip")
+                                           - u.get_body_com("target"))[:2]}
+    raise KeyError(env_id)
+
+
+def test_obs_groups_tile_the_observation_and_match_the_simulator_data():
+    """For every task with groups: the lengths add up to the observation size, and after a
+    few random steps (Ant, Humanoid: until a contact force is nonzero) each group's slice of
+    the observation equals the simulator data it is built from (``_obs_group_sources``)."""
+    from continuous.obs_groups import OBS_GROUPS, obs_group_slices
+
+    for env_id, groups in OBS_GROUPS.items():
+        env = gym.make(env_id)
+        try:
+            assert sum(n for _, n in groups) == env.observation_space.shape[0], env_id
+            env.action_space.seed(0)
+            env.reset(seed=0)
+            sl = obs_group_slices(env_id)
+            for t in range(200):
+                obs, *_ = env.step(env.action_space.sample())
+                if t >= 4 and ("cfrc_ext" not in sl or np.abs(obs[sl["cfrc_ext"]]).max() > 0):
+                    break
+            src = _obs_group_sources(env_id, env.unwrapped)
+            assert list(sl) == list(src), env_id
+            for name, s in sl.items():
+                np.testing.assert_allclose(obs[s], src[name], rtol=1e-12, atol=1e-12,
+                                           err_msg=f"{env_id} {name}")
+            if env_id in ("Ant-v5", "Humanoid-v5"):
+                assert np.abs(obs[sl["cfrc_ext"]]).max() > 0, env_id  # a real check
+        finally:
+            env.close()
+
+
+def test_parse_obs_groups_errors_name_the_field_and_the_known_groups():
+    from continuous.obs_groups import obs_group_columns, parse_obs_groups
+
+    assert parse_obs_groups("Ant-v5", "") == ()
+    assert parse_obs_groups("Ant-v5", " qvel , qpos") == ("qpos", "qvel")  # observation order
+    np.testing.assert_array_equal(obs_group_columns("Ant-v5", ("qvel", "qpos")), np.arange(27))
+    with pytest.raises(ValueError, match=r"cost_obs_groups: unknown group 'cfrc' \(Ant-v5's "
+                                         r"groups: qpos, qvel, cfrc_ext; the actions"):
+        parse_obs_groups("Ant-v5", "qpos,cfrc")
+    with pytest.raises(ValueError, match=r"cost_obs_groups: ' , ' selects no group"):
+        parse_obs_groups("Ant-v5", " , ")
+    with pytest.raises(ValueError, match="cost_obs_groups: group 'qpos' given twice"):
+        parse_obs_groups("Ant-v5", "qpos,qpos")
+    with pytest.raises(ValueError, match="cost_obs_groups: CartPole-v1 has no named "
+                                         "observation groups"):
+        parse_obs_groups("CartPole-v1", "qpos")

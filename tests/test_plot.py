@@ -89,6 +89,22 @@ def test_pca_board_in_standardised_units():
         pca_board(x, scale=(m[:3], sd[:3]))
 
 
+def test_pca_board_of_selected_columns_holds_the_others_at_the_expert_mean():
+    """With columns C (a reward's feature selection) the plane is the top-variance plane of
+    the coordinates C: the components are 0 elsewhere, the board holds the other coordinates
+    at the expert mean, and the explained shares are over C's covariance."""
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(300, 5)) * np.array([100.0, 1.0, 2.0, 50.0, 1.0])
+    cols = np.array([1, 2, 4])
+    b = pca_board(x, n=5, columns=cols)
+    assert np.all(b.components[:, [0, 3]] == 0)
+    np.testing.assert_allclose(b.features.double().numpy()[:, [0, 3]],
+                               np.broadcast_to(x.mean(0)[[0, 3]], (25, 2)), rtol=1e-6)
+    ev = np.linalg.eigvalsh(np.cov(x[:, cols].T, bias=True))
+    np.testing.assert_allclose(b.explained, ev[::-1][:2] / ev.sum(), rtol=1e-9)
+    assert b.projected.var(0).sum() == pytest.approx(ev[-2:].sum(), rel=1e-9)
+
+
 @pytest.fixture(scope="module")
 def tiny_runs(tmp_path_factory):
     """Tiny WAIL, GAIL and BC CartPole runs from demos of an untrained policy."""

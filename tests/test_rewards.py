@@ -15,7 +15,11 @@ from continuous.networks import GaussianPolicy, ValueNet
 from continuous.rewards import (
     FeatureScaler,
     OccupancySamples,
+    cost_feature_columns,
+    cost_feature_groups,
+    cost_shares,
     demo_samples,
+    expert_diameter,
     gail_discriminator_loss,
     gail_reward,
     ground_cost,
@@ -477,3 +481,95 @@ def test_feature_scaler_state_round_trip_and_old_files():
     # final_model.pt files written before absorbing_flag existed hold mean and std only
     old = FeatureScaler.from_state({"mean": sc.mean, "std": sc.std})
     assert old.absorbing_flag == 1.0
+
+
+ANT = EnvSpec("Ant-v5", obs_dim=105, discrete=False, act_dim=8, action_low=(-1.0,) * 8,
+              action_high=(1.0,) * 8, max_episode_steps=1000)
+
+
+def test_cost_feature_columns_and_groups_of_a_selection():
+    """Ant's qpos + qvel selection keeps observation columns 0..26 and the 8 action columns
+    105..112; the groups list the kept blocks in the scaler's output order, then the actions;
+    "" keeps everything (no columns); a task without groups is one observation block."""
+    assert cost_feature_columns(ANT, "") is None
+    np.testing.assert_array_equal(cost_feature_columns(ANT, "qvel,qpos"),
+                                  np.r_[np.arange(27), np.arange(105, 113)])
+    np.testing.assert_array_equal(cost_feature_columns(ANT, "cfrc_ext"), np.arange(27, 113))
+    assert cost_feature_groups(ANT, "") == (("qpos", 13), ("qvel", 14), ("cfrc_ext", 78),
+                                            ("actions", 8))
+    assert cost_feature_groups(ANT, "cfrc_ext,qpos") == (("qpos", 13), ("cfrc_ext", 78),
+                                                         ("actions", 8))
+    assert cost_feature_groups(SPEC, "") == (("observation", 2), ("actions", 1))
+    with pytest.raises(ValueError, match="cost_obs_groups: unknown group 'qacc'"):
+        cost_feature_columns(ANT, "qacc")
+
+
+def test_scaler_columns_select_what_the_cost_and_the_reward_net_see():
+    """With columns C the scaler gives the full map's columns C, bit for bit; the reward input
+    is (B, |C| + 1); the ground cost and the expert diameter are the Euclidean ones on those
+    coordinates; the state round trip keeps C and files without columns see every feature."""
+    torch.manual_seed(0)
+    feats = torch.randn(6, 5) * 3 + 1
+    absorbing = torch.tensor([False, True, False, False, True, False])
+    full = FeatureScaler(feats.mean(0), feats.std(0))
+    cols = np.array([0, 3, 4])
+    sel = full.with_columns(cols)
+    assert sel.feature_dim == 3 and full.feature_dim == 5
+    assert torch.equal(sel(feats), full(feats)[:, cols])
+    x = reward_inputs(feats, absorbing, sel)
+    assert x.shape == (6, 4)
+    assert torch.equal(x[:, :3], full(feats)[:, cols] * (~absorbing)[:, None].float())
+    s = OccupancySamples(feats, absorbing, torch.full((6,), 1 / 6, dtype=torch.float64))
+    c = ground_cost(s, s, sel, absorbing_cost=100.0).numpy()
+    z = full(feats.double())[:, cols].numpy()
+    real = ~absorbing.numpy()
+    np.testing.assert_allclose(c[np.ix_(real, real)], cdist(z[real], z[real]), atol=1e-12)
+    assert expert_diameter(s, sel) == pytest.approx(cdist(z[real], z[real]).max(), rel=1e-6)
+    back = FeatureScaler.from_state(sel.state_dict())
+    assert torch.equal(back.columns, sel.columns) and back.feature_dim == 3
+    assert "columns" not in full.state_dict()  # default files unchanged
+    assert FeatureScaler.from_state(full.state_dict()).columns is None
+    for bad in ([], [3, 0], [0, 5], [[0, 1]]):
+        with pytest.raises(ValueError, match="columns must be a non-empty increasing"):
+            full.with_columns(bad)
+
+
+def test_cost_shares_sum_to_one_and_match_a_hand_computation():
+    """On 3 policy and 2 expert samples (one absorbing on each side, left out) of 3 features
+    split into groups (2, 1): each share is the group's sum over pairs of squared scaled
+    differences over the total, computed by loops; with columns the shares are over the kept
+    coordinates. No real sample on a side gives None."""
+    xf = torch.tensor([[1.0, 2.0, 0.5], [0.0, 0.0, 0.0], [-1.0, 4.0, 2.0], [3.0, -2.0, 1.0]])
+    yf = torch.tensor([[0.5, 1.0, -1.0], [2.0, 0.0, 3.0], [0.0, 0.0, 0.0]])
+    xa = torch.tensor([False, True, False, False])
+    ya = torch.tensor([False, False, True])
+    x = OccupancySamples(xf, xa, torch.full((4,), 0.25, dtype=torch.float64))
+    y = OccupancySamples(yf, ya, torch.full((3,), 1 / 3, dtype=torch.float64))
+    sc = FeatureScaler(torch.tensor([0.5, 1.0, -0.5]), torch.tensor([2.0, 0.5, 4.0]))
+
+    def by_hand(scaler, groups):
+        zx = [(r - scaler.mean.double()) / scaler.std.double() for r, a in zip(xf.double(), xa, strict=True)
+              if not a]
+        zy = [(r - scaler.mean.double()) / scaler.std.double() for r, a in zip(yf.double(), ya, strict=True)
+              if not a]
+        cols = list(range(3)) if scaler.columns is None else scaler.columns.tolist()
+        per = [sum(float(a[k] - b[k]) ** 2 for a in zx for b in zy) for k in cols]
+        out, start = {}, 0
+        for name, n in groups:
+            out[f"cost_share/{name}"] = sum(per[start:start + n]) / sum(per)
+            start += n
+        return out
+
+    groups = (("qpos", 2), ("actions", 1))
+    got = cost_shares(x, y, sc, groups)
+    assert got == pytest.approx(by_hand(sc, groups), rel=1e-12)
+    assert sum(got.values()) == pytest.approx(1.0, rel=1e-12)
+    sel = sc.with_columns([1, 2])
+    got = cost_shares(x, y, sel, (("qvel", 1), ("actions", 1)))
+    assert got == pytest.approx(by_hand(sel, (("qvel", 1), ("actions", 1))), rel=1e-12)
+    assert sum(got.values()) == pytest.approx(1.0, rel=1e-12)
+    only_abs = OccupancySamples(xf[1:2], xa[1:2], torch.ones(1, dtype=torch.float64))
+    assert cost_shares(only_abs, y, sc, groups) == {"cost_share/qpos": None,
+                                                   "cost_share/actions": None}
+    with pytest.raises(ValueError, match="groups cover 2 features, the scaler gives 3"):
+        cost_shares(x, y, sc, (("qpos", 1), ("actions", 1)))

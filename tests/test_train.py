@@ -25,6 +25,7 @@ from continuous.demos import Demonstrations, save_demos, shipped_demos_path
 from continuous.envs import env_spec, resolve_env_id
 from continuous.networks import ScalarNet, make_policy
 from continuous.plot import plot_groups, plot_runs
+from continuous.rewards import reward_inputs
 from continuous.train import (
     BASE_DEFAULTS,
     TASK_DEFAULTS,
@@ -122,6 +123,84 @@ def test_absorbing_input_validation():
 def _metrics(run_dir):
     recs = [json.loads(ln) for ln in (run_dir / "metrics.jsonl").read_text().splitlines()]
     return [{k: v for k, v in r.items() if not k.startswith("time/")} for r in recs]
+
+
+@pytest.mark.parametrize("kw,msg", [
+    (dict(cost_obs_groups="qpos,qacc"),
+     r"cost_obs_groups: unknown group 'qacc' \(Hopper-v5's groups: qpos, qvel; the actions "
+     r"are always kept\)"),
+    (dict(cost_obs_groups=","), r"cost_obs_groups: ',' selects no group \(Hopper-v5's groups"),
+    (dict(env="cartpole", cost_obs_groups="qpos"),
+     r"cost_obs_groups: CartPole-v1 has no named observation groups \(tasks with groups: "
+     r"Hopper-v5"),
+    (dict(algo="bc", cost_obs_groups="qpos"), r"cost_obs_groups chooses what a WAIL / GAIL "
+                                              r"reward sees; algo 'bc' learns no reward"),
+])
+def test_cost_obs_groups_validation(kw, msg):
+    with pytest.raises(ValueError, match=msg) as e:
+        check_config(TrainConfig(**{"env": "hopper", **kw}))
+    assert "\n" not in str(e.value)
+
+
+def test_cost_obs_groups_reward_is_saved_and_reloaded_as_trained(tmp_path, demo_files):
+    """A WAIL run whose cost sees Hopper's qvel and the actions: the reward net takes
+    6 + 3 + 1 inputs, final_model.pt's scaler carries the columns, and the frozen reward of
+    the run (reward transfer) and the plot's reward give the trainer's reward-net values on
+    the same features (absorbing rows included); the cost shares logged are qvel's and the
+    actions' only."""
+    from continuous._io import atomic_write_json
+    from continuous.plot import LearnedReward
+    from continuous.rewards import FrozenReward
+
+    cfg = check_config(_tiny("hopper", "wail", demo_files["hopper"], tmp_path,
+                             cost_obs_groups="qvel", log_cost_shares=True,
+                             reward_minibatch=256))
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    trainer = train_mod.Trainer(cfg, run_dir)
+    atomic_write_json({"config": dataclasses.asdict(cfg)}, run_dir / "config.json")
+    trainer.run()
+    assert trainer.reward_net.net[0].weight.shape[1] == 6 + 3 + 1
+    np.testing.assert_array_equal(trainer.scaler.columns.numpy(), np.arange(5, 14))
+    final = torch.load(run_dir / "final_model.pt", weights_only=False)
+    np.testing.assert_array_equal(np.asarray(final["scaler"]["columns"]), np.arange(5, 14))
+    torch.manual_seed(5)
+    feats = torch.randn(7, 14) * 2
+    absorbing = torch.tensor([False, True, False, False, False, True, False])
+    want = trainer._reward_fn()(feats, absorbing)
+    with torch.no_grad():
+        direct = trainer.reward_net(reward_inputs(feats, absorbing, trainer.scaler)).numpy()
+    np.testing.assert_array_equal(want, direct)
+    np.testing.assert_array_equal(FrozenReward.from_run(run_dir)(feats, absorbing), want)
+    real = ~absorbing
+    np.testing.assert_allclose(LearnedReward.load(run_dir)(feats[real]), want[real.numpy()],
+                               rtol=0, atol=1e-6)
+    for r in _metrics(run_dir):
+        shares = {k: v for k, v in r.items() if k.startswith("cost_share/")}
+        assert set(shares) == {"cost_share/qvel", "cost_share/actions"}
+        assert sum(shares.values()) == pytest.approx(1.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("algo", ["wail", "gail"])
+def test_log_cost_shares_changes_no_training_number(tmp_path, demo_files, algo):
+    """A tiny Hopper run with log_cost_shares has the metrics of the run without it, apart
+    from the cost_share/ keys (qpos, qvel, actions: in [0, 1], summing to 1), and the same
+    final evaluation."""
+    # 256 draws: real samples on both sides (a falling policy's mass is mostly absorbing)
+    off = train(_tiny("hopper", algo, demo_files["hopper"], tmp_path / "off",
+                      reward_minibatch=256))
+    on = train(_tiny("hopper", algo, demo_files["hopper"], tmp_path / "on",
+                     reward_minibatch=256, log_cost_shares=True))
+    m_off, m_on = _metrics(Path(off["run_dir"])), _metrics(Path(on["run_dir"]))
+    assert len(m_on) == len(m_off) >= 2
+    for a, b in zip(m_on, m_off, strict=True):
+        shares = {k: a.pop(k) for k in list(a) if k.startswith("cost_share/")}
+        assert a == b
+        assert set(shares) == {"cost_share/qpos", "cost_share/qvel", "cost_share/actions"}
+        assert all(0 <= v <= 1 for v in shares.values())
+        assert sum(shares.values()) == pytest.approx(1.0, rel=1e-12)
+    for k in ("eval_return_mean", "eval_return_std", "steps"):
+        assert on[k] == off[k]
 
 
 @pytest.mark.parametrize("algo", ["wail", "bc"])
