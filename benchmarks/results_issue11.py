@@ -11,17 +11,26 @@ from __future__ import annotations
 
 import numpy as np
 
+from report import statistics as S
+
+#: The word for a comparison the statistics cannot decide (report.statistics.compare).
+UNDECIDED = "undecided"
+
 
 def _verdict(a: list[float], b: list[float], above: str, below: str, same: str) -> str:
-    """Compare two cells' seeds: means further apart than the larger of the two seed standard
-    deviations (3 seeds: a rough screen, not a test) are called different; with fewer than 2
-    seeds in either cell nothing is called."""
+    """Compare two cells' seeds with :func:`report.statistics.compare`: ``above`` / ``below``
+    ("by" the difference of means) only when the 95 % bootstrap interval of P(a > b) excludes
+    1/2 **and** the exact Mann–Whitney test rejects at 5 % (at 3 seeds against 3 it never can:
+    docs/results/statistics.md), else ``same``; with fewer than 2 seeds in either cell nothing
+    is called. (The earlier screen, means further apart than both seed standard deviations,
+    called two cells of one distribution different 29 % of the time at 3 seeds.)"""
     if min(len(a), len(b)) < 2:
         return "too few seeds to compare yet"
-    diff = float(np.mean(a) - np.mean(b))
-    if abs(diff) <= max(np.std(a), np.std(b)):
+    verdict = S.compare(a, b)["verdict"]
+    if verdict == "undecided":
         return same
-    return f"{above if diff > 0 else below} by {abs(diff):.3f}"
+    diff = float(np.mean(a) - np.mean(b))
+    return f"{above if verdict == 'x' else below} by {abs(diff):.3f}"
 
 
 def ablation_section(d: dict | None, f, machine) -> list[str]:
@@ -71,12 +80,13 @@ def ablation_section(d: dict | None, f, machine) -> list[str]:
         a = [r["final"] for r in c["runs"]]
         b = [r["final"] for r in ref["runs"]]
         part = "" if len(a) == len(ref["runs"]) else f" ({len(a)} of {len(ref['runs'])} seeds so far)"
-        verdict = _verdict(a, b, "higher", "lower", "not separable from it at these seeds")
+        verdict = _verdict(a, b, "higher", "lower", f"{UNDECIDED} at these seeds")
         lines.append(f"{c['task']} {c['label']}{part}: {f(float(np.mean(a)))} against the default's "
                      f"{f(float(np.mean(b)))}, {verdict}")
     if lines:
-        out.append("\nEach cell against its default (computed; 'separable' = means further apart than both "
-                   "seed standard deviations): " + "; ".join(lines) + ".\n")
+        out.append("\nEach cell against its default (computed; 'higher / lower' only when the bootstrap "
+                   "interval of P(cell > default) excludes 1/2 and the exact Mann–Whitney test rejects "
+                   "at 5 %, docs/results/statistics.md): " + "; ".join(lines) + ".\n")
     missing = sum(1 for c in d["cells"] if not c["runs"])
     if missing:
         out.append(f"\n{missing} of {len(d['cells'])} cells are not run yet, so no conclusion on what drives "
@@ -114,7 +124,7 @@ def transfer_section(d: dict | None, f, machine) -> list[str]:
             a = [r["final"] for r in c["runs"]]
             b = [r["final"] for r in surv["runs"]]
             verdict = _verdict(a, b, "above survival-only", "below survival-only",
-                               "not separable from survival-only at these seeds")
+                               f"{UNDECIDED} against survival-only at these seeds")
             lines.append(f"{task}, frozen {rew.upper()}: {f(float(np.mean(a)))}, {verdict}")
     if lines:
         out.append("\nComputed comparisons: " + "; ".join(lines) + ".\n")
@@ -220,7 +230,7 @@ def _mean_of(cell: dict | None, key: str) -> float | None:
 
 def comparisons(d: dict) -> list[dict]:
     """Each of :data:`QUESTIONS` with both cells' seeds, the difference of means and the
-    verdict of :func:`_verdict` ("higher by x" / "lower by x" / "not separable" / too few)."""
+    verdict of :func:`_verdict` ("higher by x" / "lower by x" / "undecided" / too few)."""
     cells = {(c["task"], c["label"]): c for c in d["cells"]}
     out = []
     for q, task, label, ref in QUESTIONS:
@@ -231,21 +241,25 @@ def comparisons(d: dict) -> list[dict]:
                     "n": len(sa), "n_ref": len(sb),
                     "mean": float(np.mean(sa)) if sa else None,
                     "mean_ref": float(np.mean(sb)) if sb else None,
-                    "verdict": _verdict(sa, sb, "higher", "lower", "not separable")})
+                    "verdict": _verdict(sa, sb, "higher", "lower", UNDECIDED),
+                    "p_improvement": S.probability_of_improvement(sa, sb)
+                    if sa and sb else None})
     return out
 
 
 def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
     """The issue-11 conclusion, "what drives the result": every comparison computed from the
     two files (a table), then the reading, whose claims are each conditioned on a computed
-    verdict (a claim whose comparison is not separable or not run is not made)."""
+    verdict (a claim whose comparison is undecided or not run is not made)."""
     if d is None:
         return []
     rows = comparisons(d)
     out = ["### What drives the result (issue 11): the comparisons, computed\n",
            "Each line compares two cells of the ablation table above (1 demonstration, 1M steps, seeds 0–2); "
-           "'higher / lower by x' only when the means are further apart than both cells' seed standard "
-           "deviations, else 'not separable' (3 seeds: a screen, not a significance test).\n",
+           "'higher / lower by x' only when the 95 % bootstrap interval of P(cell > reference) excludes "
+           "1/2 and the exact Mann–Whitney test rejects at 5 %, else 'undecided' "
+           "(`report.statistics.compare`; at 3 seeds against 3 the test can never reject, so every "
+           "3-seed line here is undecided: docs/results/statistics.md).\n",
            "| question | task | cell | seeds | mean | reference | seeds | mean | verdict |",
            "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -274,7 +288,7 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
         claims.append("**The size of the survival constant moves the score**: on Hopper " + "; ".join(
             f"{q[len('survival constant '):]} the diameter is {v[(q, 'hopper')]['verdict']}" for q in sc) + ".")
     elif all(v.get((q, "hopper"), {}).get("n", 0) >= 2 for q in ("survival constant 0.5x", "survival constant 2x")):
-        claims.append("The size of the survival constant (0.5× and 2× the diameter) is not separable from the "
+        claims.append("The size of the survival constant (0.5× and 2× the diameter) is undecided against the "
                       "default on Hopper at 3 seeds.")
     r = v.get(("BC initialisation, WAIL", "hopper"))
     if r and r["n"] >= 2:
@@ -348,7 +362,7 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
             claims.append(f"With everything on, WAIL against GAIL on {task}: {f(r['mean'])} vs "
                           f"{f(r['mean_ref'])} ({r['verdict']}).")
         r = v.get(("WAIL against BC (defaults)", task))
-        if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"] != "not separable":
+        if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"] != UNDECIDED:
             claims.append(f"Against BC on {task}: {f(r['mean'])} vs {f(r['mean_ref'])} ({r['verdict']}).")
     if transfer is not None:
         tc = {(c["task"], c["reward"]): c for c in transfer["cells"]}
@@ -356,24 +370,32 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
             w, s = tc.get((task, "wail")), tc.get((task, "survival"))
             if w and s and w["n"] >= 2 and s["n"] >= 2:
                 verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in s["runs"]],
-                                   "above", "below", "not separable from")
+                                   "above", "below", "undecided against")
                 word, _, by = verdict.partition(" by ")
                 claims.append(f"Re-trained from scratch on the frozen WAIL potential, {task} scores "
                               f"{f(w['final_mean'])}, {word} the survival-only reward "
                               f"({f(s['final_mean'])})" + (f" by {by}" if by else "") + ".")
-    no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == "not separable"
+    no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == UNDECIDED
                   for t in ("hopper", "walker"))
     no_bc_edge = says("WAIL against GAIL, no BC init", "hopper", "higher")
     if no_edge and says("absorbing states, WAIL", "walker", "lower"):
         claims.append(
             "**So:** with the defaults (BC initialisation, 1 demonstration with all its pairs) nothing in "
-            "this grid shows WAIL ahead of GAIL (not separable on either task); what WAIL cannot do "
+            "this grid shows WAIL ahead of GAIL (undecided on either task); what WAIL cannot do "
             "without is the absorbing state, and its learned reward acts, late in training, mostly as a "
             "survival bonus whose size is the absorbing cost (the survival-gap column above)"
             + ("; WAIL's advantage shows where the paper put it, from a random initial policy, where "
                "GAIL's discriminator saturates." if no_bc_edge else
                ". The neural result is driven by the DAC absorbing-state construction around the "
                "potential, not shown to be driven by optimal transport."))
+    apart = [r for r in rows if r["verdict"] == UNDECIDED and r["n"] >= 2 and r["n_ref"] >= 2
+             and r["p_improvement"] in (0.0, 1.0)]
+    if apart:
+        claims.append(
+            "**Undecided, but every seed of one cell lies beyond every seed of the other** (P = "
+            "1 or 0; more seeds would decide these first): " + "; ".join(
+                f"{r['question']} on {r['task']}, {f(r['mean'])} against {f(r['mean_ref'])}"
+                for r in apart) + ".")
     if claims:
         out.append("\n**Reading.** " + " ".join(claims) + "\n")
     return out

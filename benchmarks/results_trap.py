@@ -188,7 +188,7 @@ def section(res_dir: Path, f) -> list[str]:
                            f"{f(s['final_length'], 1)} | {f(s['final_gap'], 2)} | {score} |")
             scores.append(done)
         if all(scores):
-            v = _verdict(scores[1], scores[0], "higher", "lower", "within the seeds' spread")
+            v = _verdict(scores[1], scores[0], "higher", "lower", "undecided")
             verdicts.append(f"{task}: at cost c {f(float(np.mean(scores[1])), 3)} ± "
                             f"{f(float(np.std(scores[1])), 3)} ({len(scores[1])} seeds) against "
                             f"{f(float(np.mean(scores[0])), 3)} ± {f(float(np.std(scores[0])), 3)} "
@@ -198,6 +198,7 @@ def section(res_dir: Path, f) -> list[str]:
         out.append("Runs whose gap was never negative: " + "; ".join(
             f"{label} {sum(v)} of {len(v)}" for label, v in never.items()) + ".\n")
     if verdicts:
-        out.append("Normalised scores, mean ± std over the finished seeds (a difference is called one when "
-                   "the means are further apart than the larger seed std): " + "; ".join(verdicts) + ".\n")
+        out.append("Normalised scores, mean ± std over the finished seeds (a difference is called one "
+                   "only when the bootstrap interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
+                   "test rejects at 5 %, docs/results/statistics.md): " + "; ".join(verdicts) + ".\n")
     return out

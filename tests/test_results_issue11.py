@@ -6,9 +6,15 @@ from benchmarks.make_results_md import f
 from benchmarks.results_issue11 import _verdict, reacher_section
 
 
-def test_verdict_needs_a_gap_larger_than_both_seed_stds():
-    assert _verdict([1.0, 1.0], [0.0, 0.0], "up", "down", "same") == "up by 1.000"
-    assert _verdict([0.0, 0.2], [0.1, 0.1], "up", "down", "same") == "same"  # gap 0 <= std 0.1
+def test_verdict_is_the_statistics_verdict():
+    up = [1.0, 1.1, 1.2, 1.3, 1.4]
+    down = [0.0, 0.1, 0.2, 0.3, 0.4]
+    assert _verdict(up, down, "up", "down", "same") == "up by 1.000"  # 5 vs 5, all apart
+    assert _verdict(down, up, "up", "down", "same") == "down by 1.000"
+    # 3 seeds against 3 never decide (the exact Mann-Whitney test's smallest p is 0.1), however
+    # far apart: what the earlier screen called "separable" here is undecided
+    assert _verdict([1.0, 1.1, 1.2], [0.0, 0.1, 0.2], "up", "down", "same") == "same"
+    assert _verdict([0.0, 0.2], [0.1, 0.1], "up", "down", "same") == "same"
     assert _verdict([0.5], [0.0, 0.0], "up", "down", "same") == "too few seeds to compare yet"
 
 
@@ -38,19 +44,26 @@ def test_conclusion_claims_only_what_its_verdicts_say():
     def cell(task, label, scores):
         return {"task": task, "label": label, "runs": [{"final": x} for x in scores]}
 
-    d = {"cells": [cell("walker", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 0.85]),
-                   cell("walker", "WAIL, absorbing off", [0.05, 0.02, 0.06]),
-                   cell("walker", "GAIL, absorbing on (default)", [0.8, 1.0, 0.95]),
-                   cell("walker", "GAIL, absorbing off", [0.92, 0.97, 0.9]),
-                   cell("hopper", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 1.0]),
-                   cell("hopper", "GAIL, absorbing on (default)", [0.5, 0.9, 1.0])]}
+    d = {"cells": [cell("walker", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 0.85, 0.88, 0.91]),
+                   cell("walker", "WAIL, absorbing off", [0.05, 0.02, 0.06, 0.03, 0.04]),
+                   cell("walker", "GAIL, absorbing on (default)", [0.8, 1.0, 0.95, 0.9, 0.85]),
+                   cell("walker", "GAIL, absorbing off", [0.92, 0.97, 0.9, 0.83, 0.96]),
+                   cell("hopper", "WAIL, absorbing cost 1x (default)", [0.9, 0.95, 1.0, 0.97, 0.93]),
+                   cell("hopper", "GAIL, absorbing on (default)", [0.5, 0.9, 1.0, 0.96, 0.7])]}
     text = "\n".join(conclusion_section(d, None, f))
     assert "Absorbing states are what lets WAIL work" in text
     assert "GAIL does not need them" in text and "**So:**" in text
     # WAIL far ahead of GAIL on walker: no "nothing shows WAIL ahead" claim
-    d["cells"][2] = cell("walker", "GAIL, absorbing on (default)", [0.1, 0.12, 0.11])
+    d["cells"][2] = cell("walker", "GAIL, absorbing on (default)", [0.1, 0.12, 0.11, 0.13, 0.14])
     text = "\n".join(conclusion_section(d, None, f))
     assert "**So:**" not in text and "(higher by" in text
+    # the same cells with 3 seeds decide nothing: no claim, the separation is listed instead
+    for c in d["cells"]:
+        c["runs"] = c["runs"][:3]
+    text = "\n".join(conclusion_section(d, None, f))
+    assert "Absorbing states are what lets WAIL work" not in text and "(higher by" not in text
+    assert "every seed of one cell lies beyond every seed of the other" in text
+    assert "absorbing states, WAIL on walker, 0.043 against 0.900" in text
     assert conclusion_section(None, None, f) == []
 
 
@@ -68,7 +81,7 @@ def test_reward_lr_claim_counts_lost_policies_from_the_runs():
                    cell("walker", "WAIL, reward lr 1e-4", lr)]}
     text = "\n".join(conclusion_section(d, None, f))
     assert "**A smaller reward learning rate (1e-4)**" in text
-    assert "walker 0.923 against 0.897 at 3e-4 (not separable)" in text
+    assert "walker 0.923 against 0.897 at 3e-4 (undecided)" in text
     assert "1 of 3 at 1e-4 (walker seed 1 0.800 after 1.000)" in text
     assert "1 of 3 at 3e-4 (walker seed 0 0.700 after 1.000)" in text
     d["cells"][1]["runs"] = lr[:1]  # one seed: no claim
