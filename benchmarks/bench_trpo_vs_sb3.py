@@ -197,7 +197,8 @@ def summarize(runs_dir: Path = RUNS_DIR) -> dict:
             "seeds": [r["seed"] for r in rs],
             "normalized_score": sc.tolist(), "return_mean": [r["eval_return_mean"] for r in rs],
             "score_mean": float(sc.mean()), "score_std": float(sc.std(ddof=1)) if len(sc) > 1
-            else None, "steps_per_s": sp.tolist(), "steps_per_s_mean": float(sp.mean())}
+            else None, "steps_per_s": sp.tolist(), "steps_per_s_mean": float(sp.mean()),
+            "curves": [[[p["steps"], p["episode_return"]] for p in r["curve"]] for r in rs]}
     for cell in tasks.values():
         base = cell.get("sb3")
         for label, c in cell.items():

@@ -169,16 +169,31 @@ def _bootstrap(stat: Callable[..., np.ndarray], flat: list[np.ndarray], confiden
     if all(np.ptp(x) == 0 for x in flat):  # every resample equals the observed runs
         v = float(stat(*flat))
         return v, v
-    res = stats.bootstrap(flat, stat, n_resamples=n_resamples, vectorized=True, axis=-1,
-                          paired=False, confidence_level=confidence, method="percentile",
-                          rng=np.random.default_rng(seed))
+    # a sample of one run (or of equal runs) resamples to itself: held fixed, since
+    # scipy.stats.bootstrap needs two or more observations in each sample it resamples
+    free = [k for k, x in enumerate(flat) if np.ptp(x) > 0]
+
+    def stat_free(*arrays, axis=-1):
+        full = list(flat)
+        shape = arrays[0].shape[:-1]
+        for k in range(len(flat)):
+            if k not in free:
+                full[k] = np.broadcast_to(flat[k], (*shape, flat[k].size))
+        for k, arr in zip(free, arrays, strict=True):
+            full[k] = arr
+        return stat(*full)
+
+    res = stats.bootstrap([flat[k] for k in free], stat_free, n_resamples=n_resamples,
+                          vectorized=True, axis=-1, paired=False, confidence_level=confidence,
+                          method="percentile", rng=np.random.default_rng(seed))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
 def interval_estimate(statistic: str, scores: Scores, other: Scores | None = None, *,
                       confidence: float = 0.95, n_resamples: int = 20_000,
                       seed: int = 0) -> Interval:
-    """``statistic`` ('iqm', 'mean', or 'p_improvement' of ``scores`` over ``other``) with its
+    """``statistic`` ('iqm', 'mean'; 'p_improvement' or 'mean_difference', mean of ``scores``
+    minus mean of ``other``, of ``scores`` over ``other``) with its
     stratified percentile-bootstrap interval: each task's runs (of each learner) resampled with
     replacement on their own (module docstring); ``seed`` fixes the resamples."""
     if statistic in ("iqm", "mean"):
@@ -186,17 +201,21 @@ def interval_estimate(statistic: str, scores: Scores, other: Scores | None = Non
             raise ValueError(f"statistic {statistic!r} takes one set of scores")
         flat = _tasks(scores, "scores")
         stat = _iqm if statistic == "iqm" else _mean
-    elif statistic == "p_improvement":
+    elif statistic in ("p_improvement", "mean_difference"):
         if other is None:
-            raise ValueError("statistic 'p_improvement' needs other (the runs of Y)")
+            raise ValueError(f"statistic {statistic!r} needs other (the runs of Y)")
         xs, ys = _two(scores, other)
         flat, m = xs + ys, len(xs)
 
-        def stat(*arrays, axis=-1):
-            return _poi(arrays[:m], arrays[m:])
+        if statistic == "p_improvement":
+            def stat(*arrays, axis=-1):
+                return _poi(arrays[:m], arrays[m:])
+        else:
+            def stat(*arrays, axis=-1):
+                return _mean(*arrays[:m]) - _mean(*arrays[m:])
     else:
-        raise ValueError(f"statistic must be 'iqm', 'mean' or 'p_improvement', got "
-                         f"{statistic!r}")
+        raise ValueError(f"statistic must be 'iqm', 'mean', 'p_improvement' or "
+                         f"'mean_difference', got {statistic!r}")
     lo, hi = _bootstrap(stat, flat, confidence, n_resamples, seed)
     return Interval(float(stat(*flat)), lo, hi, confidence, tuple(x.size for x in flat))
 

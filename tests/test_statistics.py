@@ -98,6 +98,16 @@ def test_bootstrap_is_stratified():
     assert ci.low == ci.high == pytest.approx(0.5)
 
 
+def test_a_single_run_is_held_fixed():
+    # one run resamples to itself: the interval of the difference is that of the other mean
+    x = np.array([0.2, 0.4, 0.9])
+    one = S.interval_estimate("mean_difference", x, [0.5], seed=0)
+    alone = S.interval_estimate("mean", x, seed=0)
+    assert one.estimate == pytest.approx(x.mean() - 0.5)
+    assert one.low == pytest.approx(alone.low - 0.5) and one.high == pytest.approx(alone.high - 0.5)
+    assert S.interval_estimate("mean", [0.7]).low == 0.7
+
+
 def test_p_improvement_interval_contains_the_estimate_and_stays_in_0_1():
     rng = np.random.default_rng(3)
     x, y = rng.normal(0.1, 1, 6), rng.normal(0, 1, 6)
@@ -105,6 +115,17 @@ def test_p_improvement_interval_contains_the_estimate_and_stays_in_0_1():
     assert 0 <= ci.low <= ci.estimate <= ci.high <= 1
     assert ci.estimate == pytest.approx(S.probability_of_improvement(x, y))
     assert ci.n_runs == (6, 6)
+
+
+def test_mean_difference_interval_matches_a_hand_rolled_bootstrap():
+    rng = np.random.default_rng(4)
+    x, y = rng.normal(1.0, 0.3, 8), rng.normal(0.5, 0.2, 6)
+    ci = S.interval_estimate("mean_difference", x, y, n_resamples=20_000, seed=0)
+    assert ci.estimate == pytest.approx(x.mean() - y.mean())
+    r = np.random.default_rng(5)
+    d = (x[r.integers(0, 8, (20_000, 8))].mean(1) - y[r.integers(0, 6, (20_000, 6))].mean(1))
+    lo, hi = np.quantile(d, [0.025, 0.975])
+    assert ci.low == pytest.approx(lo, abs=0.01) and ci.high == pytest.approx(hi, abs=0.01)
 
 
 # ------------------------------------------------------------------ tests and verdicts
@@ -171,5 +192,7 @@ def test_bad_statistic_and_confidence():
         S.interval_estimate("median", [1.0, 2.0])
     with pytest.raises(ValueError, match=r"^confidence must be in \(0, 1\)"):
         S.interval_estimate("mean", [1.0, 2.0], confidence=95)
+    with pytest.raises(ValueError, match=r"^statistic .mean_difference. needs other"):
+        S.interval_estimate("mean_difference", [1.0, 2.0])
     with pytest.raises(ValueError, match=r"^statistic .p_improvement. needs other"):
         S.interval_estimate("p_improvement", [1.0, 2.0])

@@ -1,0 +1,180 @@
+"""Write ``docs/results/policy_step.md``: our TRPO beside sb3-contrib's on the true reward.
+
+Reads ``benchmarks/results/trpo_vs_sb3.json`` (``python -m benchmarks.bench_trpo_vs_sb3
+summarize``) and draws ``docs/figures/policy_step_curves.png`` from the learning curves it
+holds. Every number on the page comes from those files.
+
+Run: ``python -m report.policy_step`` (``--check``: write nothing, exit 1 if the page or the
+figure is out of date).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from report import statistics as S
+
+ROOT = Path(__file__).resolve().parents[1]
+SUMMARY = ROOT / "benchmarks" / "results" / "trpo_vs_sb3.json"
+PAGE = ROOT / "docs" / "results" / "policy_step.md"
+FIGURE = ROOT / "docs" / "figures" / "policy_step_curves.png"
+
+#: What each label of ours means (the overrides are in the JSON; this is the reading).
+LABELS = {
+    "before": "the defaults before this comparison (16 x 320 steps per update, lambda 0.97, "
+              "max KL 0.02, initial log-std -0.5)",
+    "fast": "16 x 128 steps per update, lambda 0.95, max KL 0.01, initial log-std 0 (CG and "
+            "value fit as before); the defaults now",
+    "zoo": "sb3-contrib's settings in our code: 2 x 1024 steps, lambda 0.95, max KL 0.01, "
+           "25 CG steps on every sample, 20 value epochs of 128, initial log-std 0",
+    "fast_batch5120": "'fast' with 16 x 320 steps per update (the old batch)",
+    "fast_logstd-0.5": "'fast' with the old initial log-std -0.5",
+}
+
+#: Settings whose values differ between the labels, in the order the table shows them.
+SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
+                "fvp_stride", "vf_epochs", "vf_minibatch")
+
+
+def _fmt(x: float, nd: int = 3) -> str:
+    return f"{x:.{nd}f}"
+
+
+def _interval(d: dict, nd: int = 3) -> str:
+    return f"{_fmt(d['estimate'], nd)} [{_fmt(d['low'], nd)}, {_fmt(d['high'], nd)}]"
+
+
+def _short(env_id: str) -> str:
+    return env_id.split("-")[0]
+
+
+def build_page(summary: dict) -> str:
+    """The page's Markdown from the summary JSON."""
+    tasks = summary["tasks"]
+    m = summary["machine"]
+    lines = [
+        "# The policy step beside sb3-contrib's TRPO",
+        "",
+        "[← results](index.md) · [TRPO + GAE](../algorithms/trpo.md)",
+        "",
+        "Every imitation run here is TRPO on a learned reward, so the policy step bounds what "
+        "WAIL and GAIL can show. `benchmarks/bench_trpo_vs_sb3.py` trains our TRPO "
+        "(`python -m continuous.train --algo rl --reward-from env`) and sb3-contrib's `TRPO` "
+        "with the RL Baselines3 Zoo's tuned MuJoCo settings on each task's true reward for 1M "
+        "steps, and scores both with the same evaluator (50 deterministic episodes on unseen "
+        "seeds, normalised by the shipped expert: expert 1, random 0). Throughput is training "
+        "steps over training wall time, one single-threaded run per core "
+        f"({m['cpu']}, {m['cores']} cores; torch {m['versions']['torch']}, "
+        f"mujoco {m['versions']['mujoco']}; sb3-contrib in the run files).",
+        "",
+        "Intervals are 95 % stratified-bootstrap intervals over seeds (`report.statistics`); "
+        "with 3 seeds they are wide, and the verdict of P(ours > sb3) needs the exact "
+        "Mann–Whitney test too, which 3 seeds against 3 can never pass (smallest p = 0.1): "
+        "at 3 seeds \"undecided\" is the only honest verdict, and the table says so.",
+        "",
+        "## Score and speed per task",
+        "",
+        "| task | implementation | seeds | normalised score per seed | mean [95 % CI] | "
+        "steps/s | score / sb3 | speed / sb3 | ours − sb3 [95 % CI] | P(ours > sb3) [95 % CI] | "
+        "verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for env_id, cells in tasks.items():
+        base = cells.get("sb3")
+        order = ["sb3", *sorted(k for k in cells if k != "sb3")]
+        for label in order:
+            c = cells.get(label)
+            if c is None:
+                continue
+            runs = ", ".join(_fmt(x) for x in c["normalized_score"])
+            mean_ci = S.interval_estimate("mean", np.asarray(c["normalized_score"])).as_dict()
+            row = [_short(env_id), "sb3-contrib" if label == "sb3" else f"ours: {label}",
+                   str(len(c["seeds"])), runs, _interval(mean_ci),
+                   f"{c['steps_per_s_mean']:.0f}"]
+            if label == "sb3" or base is None:
+                row += ["", "", "", "", ""]
+            else:
+                cmp = S.compare(c["normalized_score"], base["normalized_score"])
+                verdict = {"x": "ours ahead", "y": "sb3 ahead"}.get(cmp["verdict"], "undecided")
+                diff = S.interval_estimate("mean_difference", c["normalized_score"],
+                                           base["normalized_score"]).as_dict()
+                row += [f"{c['score_ratio_to_sb3']:.2f}", f"{c['speed_ratio_to_sb3']:.2f}",
+                        _interval(diff), _interval(cmp["p_improvement"], 2), verdict]
+            lines.append("| " + " | ".join(row) + " |")
+    lines += ["", "## What the labels are", "",
+              "| label | settings | " + " | ".join(SETTING_KEYS) + " |",
+              "|---|---|" + "---|" * len(SETTING_KEYS)]
+    seen: dict[str, dict] = {}
+    for cells in tasks.values():
+        for label, c in cells.items():
+            if label != "sb3":
+                seen.setdefault(label, c["settings"])
+    for label, st in sorted(seen.items()):
+        lines.append(f"| {label} | {LABELS.get(label, '')} | "
+                     + " | ".join(str(st.get(k)) for k in SETTING_KEYS) + " |")
+    zoo = next((c["settings"] for cells in tasks.values() for k, c in cells.items()
+                if k == "sb3"), None)
+    if zoo is not None:
+        lines += ["", "sb3-contrib (RL Zoo, `hyperparams/trpo.yml`): "
+                  + ", ".join(f"{k} {v}" for k, v in zoo.items())
+                  + "; 64 x 64 tanh networks, initial log-std 0, `VecNormalize` "
+                  "(observations and rewards). HalfCheetah: target KL 0.04."]
+    lines += ["", "## Learning curves", "",
+              "Mean true return of the last 20 training episodes (stochastic policy) after "
+              "each update, per seed.", "",
+              f"![learning curves](../figures/{FIGURE.name})", ""]
+    return "\n".join(lines)
+
+
+def draw_figure(summary: dict, path: Path) -> None:
+    """Learning curves per task, one colour per implementation / label, one line per seed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = list(summary["tasks"])
+    fig, axes = plt.subplots(1, len(tasks), figsize=(4.2 * len(tasks), 3.4), squeeze=False)
+    labels = sorted({lb for c in summary["tasks"].values() for lb in c})
+    colours = {lb: f"C{i}" for i, lb in enumerate(labels)}
+    for ax, env_id in zip(axes[0], tasks, strict=True):
+        for label, c in summary["tasks"][env_id].items():
+            for k, curve in enumerate(c["curves"]):
+                ax.plot([p[0] / 1e6 for p in curve], [p[1] for p in curve], lw=0.8,
+                        color=colours[label], label=label if k == 0 else None)
+        ax.set_title(env_id)
+        ax.set_xlabel("environment steps (M)")
+        ax.set_ylabel("training return")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90, metadata={"Software": None})
+    plt.close(fig)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(prog="python -m report.policy_step", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--check", action="store_true",
+                    help="write nothing; exit 1 if the page is out of date")
+    a = ap.parse_args(argv)
+    summary = json.loads(SUMMARY.read_text())
+    text = build_page(summary)
+    if a.check:
+        if not PAGE.exists() or PAGE.read_text() != text:
+            print(f"{PAGE} is out of date: run python -m report.policy_step")
+            sys.exit(1)
+        return
+    PAGE.parent.mkdir(parents=True, exist_ok=True)
+    PAGE.write_text(text)
+    draw_figure(summary, FIGURE)
+    print(PAGE)
+
+
+if __name__ == "__main__":
+    main()
