@@ -51,7 +51,8 @@ def _method(algo: str, settings: dict) -> str:
 #: deterministic policy, does not touch the torch RNG: continuous.rollout.evaluate;
 #: log_cost_shares only logs the cost's shares per feature group, drawing no random number)
 NOT_SETTINGS = ("env", "algo", "demos", "seed", "steps", "demo_subsample", "out", "progress",
-                "checkpoint_every", "monitor_episodes", "monitor_every", "log_cost_shares")
+                "checkpoint_every", "monitor_episodes", "monitor_every", "log_cost_shares",
+                "w1_every")
 
 
 #: The policy step of runs made with today's defaults (``OurCell.policy_step``).

@@ -267,6 +267,11 @@ class TrainConfig:
     demonstration it more than doubles the return reached after 300k steps. Task-dependent."""
     eval_episodes: int = 50
     """Episodes of the final evaluation (deterministic policy)."""
+    w1_every: int = 10
+    """Iterations between the exact-W1 diagnostic ``wail/w1_real`` (POT's network simplex on the
+    real samples of the last reward minibatch, about 50 ms on 512 x 512 pairs: every iteration
+    it was about 40 % of WAIL's reward step, benchmarks/results/bench_continuous.json); 0 =
+    never. Monitoring only: no training number depends on it."""
     monitor_episodes: int = 0
     """If > 0, also evaluate this many deterministic episodes every monitor_every iterations."""
     monitor_every: int = 10
@@ -388,7 +393,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
     for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
-                 "reference_steps", "entropy_weight"):
+                 "w1_every", "reference_steps", "entropy_weight"):
         if getattr(cfg, name) < 0:
             raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
     for name in ("epsilon", "reward_lr", "vf_lr", "bc_lr", "max_kl"):
@@ -744,7 +749,8 @@ class Trainer:
     def _wail_split_metrics(self, xs, ys, r_s, r_t) -> dict:
         r"""The dual objective's real and absorbing parts, logged apart: absorbing masses of
         the minibatch, the exact W1 between the *real* policy and expert samples (each
-        renormalised, same ground cost; POT's network simplex), the real-sample potential gap,
+        renormalised, same ground cost; POT's network simplex; every ``w1_every``-th iteration,
+        counted from 0), the real-sample potential gap,
         the gap between real policy samples and the absorbing state, and the fraction of
         real pairs whose cost is truncated at twice the absorbing cost."""
         import ot
@@ -757,7 +763,8 @@ class Trainer:
                               truncate=self.cfg.absorbing)[xr][:, yr]
             a = np.full(int(xr.sum()), 1.0 / int(xr.sum()))
             b = np.full(int(yr.sum()), 1.0 / int(yr.sum()))
-            out["wail/w1_real"] = float(ot.emd2(a, b, sub.numpy()))
+            if self.cfg.w1_every and self.iteration % self.cfg.w1_every == 0:
+                out["wail/w1_real"] = float(ot.emd2(a, b, sub.numpy()))
             out["wail/potential_gap_real"] = float(r_t[yr].mean() - r_s[xr].mean())
             out["wail/cost_truncated_frac"] = (
                 float((sub >= 2.0 * self.absorbing_cost - 1e-12).double().mean())

@@ -28,12 +28,13 @@ SETTINGS = dict(env="hopper", demos=1, seed=3, steps=3 * 4 * 64, n_envs=4, steps
                 vf_lr=1e-3, vf_epochs=10, vf_minibatch=256, log_std_init=-0.5,
                 entropy_weight=0.0, epsilon=0.01, reward_lr=3e-4, reward_steps=5,
                 reward_minibatch=128, standardize=True, bc_init_epochs=5, eval_episodes=2,
-                demo_subsample=20, progress=False)
+                demo_subsample=20, w1_every=1, progress=False)
 
 
-def run_metrics(algo: str, out: Path) -> list[dict]:
-    """The metrics lines of a fresh run of ``algo`` with :data:`SETTINGS`, without ``time/``."""
-    res = train(TrainConfig(algo=algo, out=str(out), **SETTINGS))
+def run_metrics(algo: str, out: Path, **over) -> list[dict]:
+    """The metrics lines of a fresh run of ``algo`` with :data:`SETTINGS` (and ``over``),
+    without ``time/``."""
+    res = train(TrainConfig(algo=algo, out=str(out), **(SETTINGS | over)))
     rows = [json.loads(ln) for ln in
             (Path(res["run_dir"]) / "metrics.jsonl").read_text().splitlines()]
     rows = [{k: v for k, v in r.items() if not k.startswith("time/")} for r in rows]
@@ -51,6 +52,18 @@ def test_metrics_are_bit_identical_to_the_reference(algo, tmp_path):
         assert a == b, f"{algo}: line {i} differs: " + ", ".join(
             f"{k}: {a.get(k)!r} != {b.get(k)!r}" for k in sorted(set(a) | set(b))
             if a.get(k) != b.get(k))
+
+
+def test_the_w1_diagnostic_changes_no_training_number(tmp_path):
+    """``w1_every`` is monitoring: logging W1 every 2nd iteration leaves every other metric of
+    the reference run as it was, and drops ``wail/w1_real`` from the odd iterations (0-based)."""
+    ref = json.loads(REFERENCE.read_text())["wail"]
+    now = run_metrics("wail", tmp_path, w1_every=2)
+    for i, (a, b) in enumerate(zip(now, ref, strict=True)):
+        if "iteration" in b and (b["iteration"] - 1) % 2 == 1:
+            assert "wail/w1_real" not in a
+            b = {k: v for k, v in b.items() if k != "wail/w1_real"}
+        assert a == b, f"line {i}"
 
 
 if __name__ == "__main__":
