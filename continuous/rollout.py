@@ -158,12 +158,11 @@ class Sampler:
             nxt, rew, term, trunc, infos = self.envs.step(env_action(self.spec, a))
             nxt = np.asarray(nxt, dtype=np.float64)
             done = np.logical_or(term, trunc)
-            real_next = nxt.copy()
-            if done.any():
+            nobs_b[t] = nxt
+            if done.any():  # the state after an ending step is its final observation
                 fin = infos["final_obs"]
                 for i in np.flatnonzero(done):
-                    real_next[i] = fin[i]
-            nobs_b[t] = real_next
+                    nobs_b[t, i] = fin[i]
             rew_b[t], term_b[t], trunc_b[t] = rew, term, trunc
             self.ep_return += rew
             self.ep_len += 1

@@ -335,9 +335,12 @@ def fit_value(
         raise ValueError(f"returns has shape {tuple(returns.shape)}, expected ({n},)")
     for _ in range(epochs):
         perm = torch.randperm(n, generator=generator)
+        # one gather per epoch, then contiguous slices: the same minibatches as indexing with
+        # perm[i : i + minibatch_size] each time, with one copy instead of n / minibatch_size
+        obs_p, ret_p = obs_normalized[perm], returns[perm]
         for i in range(0, n, minibatch_size):
-            idx = perm[i : i + minibatch_size]
-            loss = (value_net(obs_normalized[idx]) - returns[idx]).pow(2).mean()
+            loss = (value_net(obs_p[i : i + minibatch_size])
+                    - ret_p[i : i + minibatch_size]).pow(2).mean()
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
