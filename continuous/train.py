@@ -150,8 +150,9 @@ class TrainConfig:
     demos: int = 1
     """Number of expert trajectories used (the first N of the demo file)."""
     steps: int | None = None
-    """Environment steps of training (WAIL/GAIL), rounded up to whole iterations; BC uses
-    bc_epochs instead. Task-dependent."""
+    """Environment steps of training (WAIL/GAIL), rounded up to whole iterations of n_envs *
+    steps_per_env (MuJoCo's default 1M runs 489 iterations of 2048: 1,001,472 steps; a chosen
+    budget that is rounded says so once); BC uses bc_epochs instead. Task-dependent."""
     seed: int = 0
     """Seed of environments, networks and minibatches."""
     out: str = "runs"
@@ -811,7 +812,11 @@ class Trainer:
         # whole iterations; BC: epochs, or one run of GAIL's protocol
         total = ((1 if cfg.bc_protocol == "gail" else cfg.bc_epochs) if is_bc
                  else -(-cfg.steps // batch) * batch)
-        if not is_bc and total != cfg.steps:
+        default_steps = TASK_DEFAULTS.get(self.spec.env_id, {}).get("steps",
+                                                                     BASE_DEFAULTS["steps"])
+        if not is_bc and total != cfg.steps and self.iteration == 0 and (
+                cfg.steps != default_steps):
+            # said once, for a budget the user chose (the default's rounding is in --help)
             print(f"note: steps={cfg.steps} is rounded up to {total}: training runs whole "
                   f"iterations of n_envs * steps_per_env = {batch} steps", file=sys.stderr)
         # what a stop saves: the state after the last whole iteration (before BC init at first)

@@ -677,6 +677,34 @@ def test_run_prints_its_directory_and_the_rounding_of_steps(tmp_path, demo_files
     assert json.loads((run / "results.json").read_text())["steps"] == 64
 
 
+def test_the_rounding_note_is_for_a_chosen_budget_once(tmp_path, demo_files, capsys,
+                                                       monkeypatch):
+    """The task's default budget is rounded silently (``--help`` says how); a chosen one is
+    noted on the first start only, not again on a resume."""
+    seen = []
+
+    def no_training(self, *a):
+        seen.append(self.iteration)
+        self.iteration = 3  # as if it had run: a later start is a resume
+
+    monkeypatch.setattr(train_mod.Trainer, "_train_loop", no_training)
+    monkeypatch.setattr(train_mod.Trainer, "finish", lambda self: {
+        "env_id": "CartPole-v1", "algo": "wail", "demos": 1, "seed": 0, "eval_return_mean": 0.0,
+        "eval_return_std": 0.0, "eval_episodes": 0, "normalized_score": None})
+    args = [a for a in _cli(demo_files["cartpole"], tmp_path / "a") if a not in ("--steps", "64")]
+    main(args)  # CartPole's default 200,000 steps: 196 iterations of 1024 with --n-envs 2 x 16
+    assert "note: steps=" not in capsys.readouterr().err
+    tr = train_mod.Trainer(train_mod.TrainConfig(env="cartpole", steps=40, n_envs=2,
+                                                 steps_per_env=16, progress=False,
+                                                 demo_file=str(demo_files["cartpole"])),
+                           tmp_path)
+    tr.run()
+    assert "note: steps=40 is rounded up to 64" in capsys.readouterr().err
+    tr.run()  # iteration 3 now: a resume
+    assert "note: steps=" not in capsys.readouterr().err
+    assert seen == [0, 0, 3]  # the CLI run, the first start, the resume
+
+
 # ------------------------------------------------------------------ run directories
 
 
