@@ -18,8 +18,8 @@ One iteration of WAIL (Algorithm 1) / GAIL:
 BC maximises the expert actions' likelihood with Adam and uses no environment steps except
 for evaluation.
 
-Task-dependent options (``--steps``, ``--n-envs``, ``--steps-per-env``, ``--max-kl``,
-``--epsilon``, ``--bc-epochs``, ``--bc-init-epochs``) default to the task's values in
+Task-dependent options (``--steps``, ``--n-envs``, ``--steps-per-env``, ``--max-kl``, ``--lam``,
+``--log-std-init``, ``--epsilon``, ``--bc-epochs``, ``--bc-init-epochs``) default to the task's values in
 ``TASK_DEFAULTS`` (else ``BASE_DEFAULTS``); ``train(TrainConfig(...))`` resolves them the same
 way (:class:`TrainConfig`) and ``config.json`` holds the values used. ``--steps`` is rounded
 up to whole iterations of ``n_envs * steps_per_env`` steps (the run says so).
