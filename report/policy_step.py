@@ -68,7 +68,9 @@ def build_page(summary: dict) -> str:
         "with the RL Baselines3 Zoo's tuned MuJoCo settings on each task's true reward for 1M "
         "steps, and scores both with the same evaluator (50 deterministic episodes on unseen "
         "seeds, normalised by the shipped expert: expert 1, random 0). Throughput is training "
-        "steps over training wall time, one single-threaded run per core "
+        "steps over training wall time, one single-threaded run per core, with other work on "
+        "the machine at times (each run file records its load average; an in-process ratio to "
+        "random stepping is `benchmarks/bench_continuous.py`'s) "
         f"({m['cpu']}, {m['cores']} cores; torch {m['versions']['torch']}, "
         f"mujoco {m['versions']['mujoco']}; sb3-contrib in the run files).",
         "",
@@ -93,8 +95,10 @@ def build_page(summary: dict) -> str:
                 continue
             runs = ", ".join(_fmt(x) for x in c["normalized_score"])
             mean_ci = S.interval_estimate("mean", np.asarray(c["normalized_score"])).as_dict()
+            one = len(c["seeds"]) < 2  # no interval from one seed
             row = [_short(env_id), "sb3-contrib" if label == "sb3" else f"ours: {label}",
-                   str(len(c["seeds"])), runs, _interval(mean_ci),
+                   str(len(c["seeds"])), runs,
+                   f"{_fmt(mean_ci['estimate'])} [—]" if one else _interval(mean_ci),
                    f"{c['steps_per_s_mean']:.0f}"]
             if label == "sb3" or base is None:
                 row += ["", "", "", "", ""]
@@ -103,9 +107,13 @@ def build_page(summary: dict) -> str:
                 verdict = {"x": "ours ahead", "y": "sb3 ahead"}.get(cmp["verdict"], "undecided")
                 diff = S.interval_estimate("mean_difference", c["normalized_score"],
                                            base["normalized_score"]).as_dict()
+                few = min(len(c["seeds"]), len(base["seeds"])) < 2
                 row += [f"{c['score_ratio_to_sb3']:.2f}", f"{c['speed_ratio_to_sb3']:.2f}",
-                        _interval(diff), _interval(cmp["p_improvement"], 2), verdict]
+                        f"{_fmt(diff['estimate'])} [—]" if few else _interval(diff),
+                        "—" if few else _interval(cmp["p_improvement"], 2),
+                        "too few seeds" if few else verdict]
             lines.append("| " + " | ".join(row) + " |")
+    lines += _reading(tasks)
     lines += ["", "## What the labels are", "",
               "| label | settings | " + " | ".join(SETTING_KEYS) + " |",
               "|---|---|" + "---|" * len(SETTING_KEYS)]
@@ -129,6 +137,50 @@ def build_page(summary: dict) -> str:
               "each update, per seed.", "",
               f"![learning curves](../figures/{FIGURE.name})", ""]
     return "\n".join(lines)
+
+
+#: One-setting changes of "fast" and what each tests.
+ABLATIONS = {"fast_batch5120": "the batch (16 x 320 = 5120 steps per update instead of 2048)",
+             "fast_logstd-0.5": "the initial log-std (-0.5 instead of 0)"}
+
+
+def _mean_text(c: dict) -> str:
+    n = len(c["seeds"])
+    return f"{np.mean(c['normalized_score']):.3f} ({n} seed{'s' if n > 1 else ''})"
+
+
+def _reading(tasks: dict) -> list[str]:
+    """Computed sentences: ours against sb3-contrib per task, the earlier defaults, and each
+    one-setting change of "fast" against "fast" on the same seeds."""
+    out = ["", "## Reading", ""]
+    for env_id, cells in tasks.items():
+        fast, sb3, before = cells.get("fast"), cells.get("sb3"), cells.get("before")
+        parts = []
+        if fast and sb3:
+            diff = S.interval_estimate("mean_difference", fast["normalized_score"],
+                                       sb3["normalized_score"]).as_dict()
+            level = ("too few seeds for an interval (2 or more on each side)"
+                     if min(len(fast["seeds"]), len(sb3["seeds"])) < 2 else
+                     "at least level with sb3-contrib (the interval of the difference lies "
+                     "above 0)" if diff["low"] >= 0 else
+                     "below sb3-contrib (the interval lies below 0)" if diff["high"] < 0 else
+                     "the interval contains 0: neither ahead at these seeds")
+            parts.append(f"ours {_mean_text(fast)} against sb3-contrib's {_mean_text(sb3)}: "
+                         f"difference {_interval(diff)}, {level}; "
+                         f"{fast['steps_per_s_mean'] / sb3['steps_per_s_mean']:.1f} times "
+                         "its steps per second")
+        if fast and before:
+            parts.append(f"the earlier defaults reach {_mean_text(before)}")
+        for label, what in ABLATIONS.items():
+            c = cells.get(label)
+            if c and fast:
+                same = [fast["normalized_score"][fast["seeds"].index(sd)]
+                        for sd in c["seeds"] if sd in fast["seeds"]]
+                parts.append(f"changing only {what} gives {_mean_text(c)} against "
+                             f"{np.mean(same):.3f} for 'fast' on the same seed(s)")
+        if parts:
+            out.append(f"* **{_short(env_id)}**: " + "; ".join(parts) + ".")
+    return out if len(out) > 3 else []
 
 
 def draw_figure(summary: dict, path: Path) -> None:
