@@ -126,8 +126,12 @@ def read_json(path: str | os.PathLike, what: str, *, expect: type | None = dict,
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as e:
-        torn = "truncated (the text ends inside the document), " if e.pos >= len(
-            text.rstrip()) or e.msg.startswith("Unterminated") else ""
+        # torn: an object or array whose error sits in its last line (a partial token such as
+        # `nu` or `-` included), where a write cut short leaves it; a mistake further up, or
+        # text that never was JSON, is not torn
+        torn = "truncated (the text ends inside the document), " if e.msg.startswith(
+            "Unterminated") or (e.pos > 0 and text.lstrip()[:1] in "{["
+                                and "\n" not in text[e.pos:].strip()) else ""
         raise ValueError(f"{what}: {p} is not valid JSON: {torn}{e.msg} (line {e.lineno}, "
                          f"column {e.colno})") from None
     if expect is not None and not isinstance(doc, expect):

@@ -34,6 +34,7 @@ LABELS = {
            "25 CG steps on every sample, 20 value epochs of 128, initial log-std 0",
     "fast_batch5120": "'fast' with 16 x 320 steps per update (the old batch)",
     "fast_logstd-0.5": "'fast' with the old initial log-std -0.5",
+    "fast_kl0.04": "'fast' with max KL 0.04 (the RL Zoo's HalfCheetah target KL)",
 }
 
 #: Settings whose values differ between the labels, in the order the table shows them.
@@ -141,7 +142,8 @@ def build_page(summary: dict) -> str:
 
 #: One-setting changes of "fast" and what each tests.
 ABLATIONS = {"fast_batch5120": "the batch (16 x 320 = 5120 steps per update instead of 2048)",
-             "fast_logstd-0.5": "the initial log-std (-0.5 instead of 0)"}
+             "fast_logstd-0.5": "the initial log-std (-0.5 instead of 0)",
+             "fast_kl0.04": "the KL bound (0.04, the RL Zoo's HalfCheetah setting, instead of 0.01)"}
 
 
 def _mean_text(c: dict) -> str:

@@ -27,6 +27,11 @@ BAD_JSON = [
      r"Unterminated string starting at \(line 3, column 5\)$"),
     ("cut-after-a-value", TEXT[:32].encode(), ValueError,
      r"^results: .*f\.json is not valid JSON: truncated"),
+    ("cut-inside-a-literal", b'{"config": {"env": "cartpole",\n  "reward_from": nu', ValueError,
+     r"^results: .*f\.json is not valid JSON: truncated \(the text ends inside the document\), "
+     r"Expecting value \(line 2, column 18\)$"),
+    ("mistake-above-the-end", b'{"config": {"env" "cartpole"},\n "x": 1\n}', ValueError,
+     r"^results: .*f\.json is not valid JSON: Expecting ':' delimiter"),
     ("not-json", b"key = 1\n", ValueError,
      r"^results: .*f\.json is not valid JSON: Expecting value \(line 1, column 1\)$"),
     ("binary", b"\xff\xfe\x00garbage", ValueError,
