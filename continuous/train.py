@@ -329,6 +329,12 @@ TASK_DEFAULTS: dict[str, dict] = {
     "MountainCar-v0": dict(n_envs=8, steps_per_env=128, steps=500_000, epsilon=0.001,
                            max_kl=0.01, bc_init_epochs=0, lam=0.97, log_std_init=-0.5),
     "HalfCheetah-v5": dict(epsilon=0.001),
+    # initial log-std -0.5, not 0: TRPO on Ant's true reward, 1M steps, seed 0, scored 0.090 at
+    # log-std 0 and 0.770 at -0.5 with everything else the same (0.807 on the earlier policy
+    # step; benchmarks/results/trpo_vs_sb3_runs/ant__*). A likely reason, not tested further:
+    # at sigma = 1 the control cost of the 8 clipped action coordinates (0.5 |a|^2, 2.1 a step)
+    # is twice the healthy reward 1 (at sigma = 0.61: 1.2), so early episodes pay to end
+    "Ant-v5": dict(log_std_init=-0.5),
     # the paper's epsilon (Table tbl:wail_parameters), as HalfCheetah's and Reacher's; every
     # Humanoid run of the sweeps set it explicitly (reduced.toml)
     "Humanoid-v5": dict(epsilon=0.001),

@@ -759,6 +759,7 @@ def test_library_gets_the_task_defaults():
     hop, cart = TrainConfig(env="hopper"), TrainConfig(env="cartpole")
     assert (hop.steps_per_env, hop.lam, hop.log_std_init) == (128, 0.95, 0.0)
     assert (cart.steps_per_env, cart.lam, cart.log_std_init) == (128, 0.97, -0.5)
+    assert TrainConfig(env="ant").log_std_init == -0.5  # measured: 0 keeps Ant from walking
 
 
 @pytest.mark.parametrize("env_id", [*sorted(TASK_DEFAULTS), "Hopper-v5"])
