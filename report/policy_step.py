@@ -29,7 +29,7 @@ LABELS = {
     "before": "the defaults before this comparison (16 x 320 steps per update, lambda 0.97, "
               "max KL 0.02, initial log-std -0.5)",
     "fast": "16 x 128 steps per update, lambda 0.95, max KL 0.01, initial log-std 0 (CG and "
-            "value fit as before); the defaults now",
+            "value fit as before); the defaults now, except Ant's log-std (-0.5)",
     "zoo": "sb3-contrib's settings in our code: 2 x 1024 steps, lambda 0.95, max KL 0.01, "
            "25 CG steps on every sample, 20 value epochs of 128, initial log-std 0",
     "fast_batch5120": "'fast' with 16 x 320 steps per update (the old batch)",
@@ -167,8 +167,10 @@ def _reading(tasks: dict) -> list[str]:
                      "above 0)" if diff["low"] >= 0 else
                      "below sb3-contrib (the interval lies below 0)" if diff["high"] < 0 else
                      "the interval contains 0: neither ahead at these seeds")
+            few = min(len(fast["seeds"]), len(sb3["seeds"])) < 2
             parts.append(f"ours {_mean_text(fast)} against sb3-contrib's {_mean_text(sb3)}: "
-                         f"difference {_interval(diff)}, {level}; "
+                         f"difference {_fmt(diff['estimate']) if few else _interval(diff)}, "
+                         f"{level}; "
                          f"{fast['steps_per_s_mean'] / sb3['steps_per_s_mean']:.1f} times "
                          "its steps per second")
         if fast and before:
