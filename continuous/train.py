@@ -164,9 +164,9 @@ class TrainConfig:
     steps_per_env: int | None = None
     """Steps per environment per iteration (batch = n_envs * steps_per_env; the paper's
     50000 is too large for a 1M-step budget; MuJoCo 16 x 128 = 2048, sb3-contrib / RL Zoo's
-    batch: 2.5 times the updates of the earlier 16 x 320, and with lambda 0.95, max KL 0.01 and
-    log-std 0 it matches sb3-contrib's TRPO per sample, docs/results/policy_step.md).
-    Task-dependent."""
+    batch: 2.5 times the updates of the earlier 16 x 320; with lambda 0.95, max KL 0.01 and
+    log-std 0 Hopper's true reward reaches sb3-contrib's TRPO score or more, Walker2d and
+    HalfCheetah somewhat below it so far, docs/results/policy_step.md). Task-dependent."""
     gamma: float | None = None
     """Discount factor (paper's TRPO table: 0.995 for MuJoCo with 2000-step episodes)."""
     lam: float | None = None
