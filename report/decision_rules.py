@@ -7,10 +7,9 @@ Run: ``python -m report.decision_rules`` (``--check``: write nothing, exit 1 if 
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from pathlib import Path
+
+from report._page import page_main
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCE = ROOT / "studies" / "decision_rules" / "decision_rules.json"
@@ -82,20 +81,7 @@ def build_page(data: dict) -> str:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m report.decision_rules", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--check", action="store_true",
-                    help="write nothing; exit 1 if the page is out of date")
-    a = ap.parse_args(argv)
-    text = build_page(json.loads(SOURCE.read_text()))
-    if a.check:
-        if not PAGE.exists() or PAGE.read_text() != text:
-            print(f"{PAGE} is out of date: run python -m report.decision_rules")
-            sys.exit(1)
-        return
-    PAGE.parent.mkdir(parents=True, exist_ok=True)
-    PAGE.write_text(text)
-    print(PAGE)
+    page_main("python -m report.decision_rules", __doc__, SOURCE, PAGE, build_page, argv=argv)
 
 
 if __name__ == "__main__":

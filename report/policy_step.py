@@ -10,14 +10,12 @@ figure is out of date).
 
 from __future__ import annotations
 
-import argparse
-import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from report import statistics as S
+from report._page import page_main
 
 ROOT = Path(__file__).resolve().parents[1]
 SUMMARY = ROOT / "benchmarks" / "results" / "trpo_vs_sb3.json"
@@ -214,22 +212,8 @@ def draw_figure(summary: dict, path: Path) -> None:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(prog="python -m report.policy_step", description=__doc__,
-                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--check", action="store_true",
-                    help="write nothing; exit 1 if the page is out of date")
-    a = ap.parse_args(argv)
-    summary = json.loads(SUMMARY.read_text())
-    text = build_page(summary)
-    if a.check:
-        if not PAGE.exists() or PAGE.read_text() != text:
-            print(f"{PAGE} is out of date: run python -m report.policy_step")
-            sys.exit(1)
-        return
-    PAGE.parent.mkdir(parents=True, exist_ok=True)
-    PAGE.write_text(text)
-    draw_figure(summary, FIGURE)
-    print(PAGE)
+    page_main("python -m report.policy_step", __doc__, SUMMARY, PAGE, build_page,
+              lambda summary: draw_figure(summary, FIGURE), argv)
 
 
 if __name__ == "__main__":
