@@ -131,19 +131,20 @@ class _TimedTrainer:
                 "us_per_step": {k: 1e6 * v / steps for k, v in parts.items()}}
 
 
-def _parse_variant(text: str) -> dict:
-    """``"vf_minibatch=1280,vf_epochs=5"`` -> TrainConfig overrides (values as Python
-    literals); unknown keys are refused by name."""
+def parse_train_overrides(items: list[str], option: str) -> dict:
+    """``["vf_minibatch=1280", "lam=0.95"]`` -> TrainConfig overrides (values as Python
+    literals, else strings); a malformed item or an unknown key is refused naming ``option``
+    (also :mod:`benchmarks.bench_trpo_vs_sb3`'s ``--set``)."""
     import ast
     import dataclasses
 
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     over = {}
-    for item in text.split(","):
+    for item in items:
         key, sep, value = item.partition("=")
         if not sep or key.strip() not in fields:
-            raise SystemExit(f"--variant {text!r}: {item!r} is not KEY=VALUE with a TrainConfig "
-                             f"field as KEY")
+            raise SystemExit(f"{option}: {item!r} is not KEY=VALUE with a TrainConfig field as "
+                             "KEY")
         try:
             over[key.strip()] = ast.literal_eval(value.strip())
         except (ValueError, SyntaxError):
@@ -166,7 +167,7 @@ def main(argv=None) -> None:
                         "(e.g. vf_minibatch=1280: the speed a numerics-changing option buys); "
                         "repeatable")
     a = p.parse_args(argv)
-    variants = {v: _parse_variant(v) for v in a.variant}
+    variants = {v: parse_train_overrides(v.split(","), f"--variant {v!r}") for v in a.variant}
     torch.set_num_threads(1)
     spec = env_spec(a.env)
     task_cfg = TrainConfig(env=a.env)

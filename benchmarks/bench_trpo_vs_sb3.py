@@ -43,6 +43,7 @@ import numpy as np
 import torch
 
 from benchmarks._machine import RESULTS_DIR, machine_info, write_result
+from benchmarks.bench_continuous import parse_train_overrides
 from continuous.envs import env_spec, resolve_env_id, short_name
 from continuous.rollout import evaluate
 from continuous.train import TrainConfig, expert_reference, normalized_score, train
@@ -78,7 +79,8 @@ class _SB3Deterministic(torch.nn.Module):
 
 def run_sb3(env: str, seed: int, steps: int) -> dict:
     """Train sb3-contrib's TRPO with the Zoo's settings; curve, speed and final evaluation."""
-    from sb3_contrib import TRPO  # optional extra (trpo-reference): imported only here
+    import sb3_contrib  # optional extra (trpo-reference): imported only here
+    from sb3_contrib import TRPO
     from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
@@ -106,8 +108,6 @@ def run_sb3(env: str, seed: int, steps: int) -> dict:
     venv.training = False
     ev = evaluate(_SB3Deterministic(model, venv), env_spec(env_id), 50,
                   seed=EVAL_SEED_OFFSET + seed)
-    import sb3_contrib
-
     return {"impl": "sb3", "label": "sb3", "settings": {"n_envs": n_envs, **hp},
             "steps": int(model.num_timesteps), "wall_time_s": wall,
             "eval_return_mean": ev.mean, "eval_return_std": ev.std,
@@ -133,29 +133,6 @@ def run_ours(env: str, seed: int, steps: int, overrides: dict) -> dict:
             "eval_return_mean": res["eval_return_mean"],
             "eval_return_std": res["eval_return_std"],
             "eval_length_mean": res["eval_length_mean"], "curve": curve}
-
-
-def _parse_value(v: str):
-    for cast in (int, float):
-        try:
-            return cast(v)
-        except ValueError:
-            pass
-    return {"true": True, "false": False}.get(v.lower(), v)
-
-
-def parse_overrides(items: list[str]) -> dict:
-    """``["lam=0.95", "n_envs=2"]`` -> ``{"lam": 0.95, "n_envs": 2}`` (TrainConfig fields)."""
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    out = {}
-    for it in items:
-        if "=" not in it:
-            raise SystemExit(f"error: --set {it!r}: expected NAME=VALUE")
-        k, v = it.split("=", 1)
-        if k not in known:
-            raise SystemExit(f"error: --set {k}: not a TrainConfig field")
-        out[k] = _parse_value(v)
-    return out
 
 
 def run_one(env: str, impl: str, seed: int, steps: int, label: str, overrides: dict) -> Path:
@@ -225,7 +202,7 @@ def main(argv=None) -> None:
     sub.add_parser("summarize", help="collect the run files into trpo_vs_sb3.json")
     a = p.parse_args(argv)
     if a.cmd == "run":
-        over = parse_overrides(a.set)
+        over = parse_train_overrides(a.set, "--set")
         if a.impl == "sb3" and (over or a.label != "default"):
             p.error("--set and --label are for --impl ours")
         print(run_one(a.env, a.impl, a.seed, a.steps, a.label, over), file=sys.stderr)

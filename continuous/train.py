@@ -818,10 +818,8 @@ class Trainer:
         # whole iterations; BC: epochs, or one run of GAIL's protocol
         total = ((1 if cfg.bc_protocol == "gail" else cfg.bc_epochs) if is_bc
                  else -(-cfg.steps // batch) * batch)
-        default_steps = TASK_DEFAULTS.get(self.spec.env_id, {}).get("steps",
-                                                                     BASE_DEFAULTS["steps"])
         if not is_bc and total != cfg.steps and self.iteration == 0 and (
-                cfg.steps != default_steps):
+                cfg.steps != TrainConfig(env=cfg.env).steps):  # not the task's default
             # said once, for a budget the user chose (the default's rounding is in --help)
             print(f"note: steps={cfg.steps} is rounded up to {total}: training runs whole "
                   f"iterations of n_envs * steps_per_env = {batch} steps", file=sys.stderr)
