@@ -15,12 +15,14 @@ The paper's side is :mod:`benchmarks.paper_values`. Each side is on its own norm
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import statistics
 from dataclasses import dataclass
 from pathlib import Path
 
 from benchmarks import paper_values as pv
+from continuous.config import EARLIER_POLICY_STEPS, TrainConfig
 
 TITLE = "Ours beside the paper"
 
@@ -71,10 +73,6 @@ def config_settings(config: dict) -> dict | None:
     A run whose config holds exactly the values of one of ``EARLIER_POLICY_STEPS`` ran on that
     policy step: those fields are then not settings of the run, and the step's name is returned
     under ``"policy_step"`` (the results keep runs of different policy steps apart)."""
-    import dataclasses
-
-    from continuous.train import EARLIER_POLICY_STEPS, TrainConfig
-
     try:
         base = dataclasses.asdict(TrainConfig(env=config["env"], algo=config["algo"]))
     except (KeyError, TypeError, ValueError):
