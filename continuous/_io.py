@@ -2,7 +2,7 @@
 torch checkpoints) whose errors name the file and the defect, RNG state capture, dataclass ->
 argparse and the command lines' parser (:class:`CLIParser`), checks of user input (field types,
 seeds, output directories) that name the option at fault. torch is imported where it is
-used, so that the plotting command lines, which need only matplotlib, stay light."""
+used, so that :mod:`continuous.config`, which imports this module, loads without torch."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ import ast
 import dataclasses
 import hashlib
 import inspect
+import io
 import itertools
 import json
 import math
@@ -52,9 +53,7 @@ def atomic_write_with(path: str | os.PathLike, write: Callable[[BinaryIO], Any])
 
 def atomic_torch_save(obj: Any, path: str | os.PathLike) -> None:
     """``torch.save`` through a temporary file and ``os.replace`` (never a half-written file)."""
-    import io
-
-    import torch
+    import torch  # lazy: continuous.config imports _io and must load without torch
 
     buf = io.BytesIO()
     torch.save(obj, buf)
@@ -189,7 +188,7 @@ def read_torch(path: str | os.PathLike, what: str, *, require: tuple[str, ...] =
     the loader's first message line is quoted), or, when ``require`` is given, not a dict with
     those keys.
     """
-    import torch
+    import torch  # lazy: continuous.config imports _io and must load without torch
 
     p = _existing_file(path, what)
     if p.stat().st_size == 0:
@@ -221,14 +220,14 @@ def _json_default(x):
 def rng_state() -> dict:
     """States of python's and torch's global RNGs (the code never draws from numpy's global
     RNG: environments carry their own generators, captured by the sampler)."""
-    import torch
+    import torch  # lazy: continuous.config imports _io and must load without torch
 
     return {"python": random.getstate(), "torch": torch.get_rng_state()}
 
 
 def set_rng_state(st: dict) -> None:
     """Restore :func:`rng_state`."""
-    import torch
+    import torch  # lazy: continuous.config imports _io and must load without torch
 
     random.setstate(st["python"])
     torch.set_rng_state(st["torch"])
@@ -249,7 +248,7 @@ def check_seed(seed: Any, name: str = "seed") -> None:
 
 def seed_everything(seed: int) -> None:
     """Seed python's and torch's global RNGs."""
-    import torch
+    import torch  # lazy: continuous.config imports _io and must load without torch
 
     random.seed(seed)
     torch.manual_seed(seed)
@@ -380,14 +379,12 @@ def dataclass_from_args(cls, args: argparse.Namespace, **overrides):
     return cls(**kw)
 
 
-def fill_task_defaults(cfg, base: dict, per_task: dict) -> None:
-    """Set each task-dependent field of the config dataclass ``cfg`` that is still ``None`` to
-    ``per_task[env_id][name]``, else ``base[name]`` (``env_id`` resolved from ``cfg.env``).
-    The ``__post_init__`` of ``TrainConfig`` and ``ExpertConfig``: library and CLI alike."""
-    from continuous.envs import resolve_env_id
-
-    unset = [k for k in base if getattr(cfg, k) is None]
-    if unset:
-        task = per_task.get(resolve_env_id(cfg.env), {})
-        for k in unset:
-            setattr(cfg, k, task.get(k, base[k]))
+def package_relative(p: str | os.PathLike) -> str:
+    """``p`` relative to the directory that holds the ``continuous`` package (e.g.
+    ``continuous/data/hopper/demos.npz``) when it lies inside it, else ``p`` unchanged: result
+    files then carry no absolute paths of the machine they ran on."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        return Path(p).resolve().relative_to(root).as_posix()
+    except ValueError:  # outside the package tree (a user's file): keep it as given
+        return str(p)

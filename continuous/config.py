@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from continuous._io import check_fields, check_seed, fill_task_defaults
-from continuous.envs import resolve_env_id
+from continuous._io import check_fields, check_seed
+from continuous.envs import fill_task_defaults, resolve_env_id
 from continuous.obs_groups import parse_obs_groups
 from wail_ref._validation import check_memory
 

@@ -56,7 +56,12 @@ import os
 import zipfile
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+
+from continuous._io import atomic_write_bytes
+from continuous.demonstrations import Demonstrations
+from continuous.envs import env_spec
 
 FORMAT = "wail-ref/replay/1"
 _KEYS = ("format", "env_id", "seeds", "actions", "rewards", "episode_boundaries", "terminated",
@@ -76,14 +81,12 @@ def trajectory_digest(observations: np.ndarray, final_observation: np.ndarray,
 
 
 def _versions() -> str:
-    import gymnasium
-
     try:
-        import mujoco
+        import mujoco  # lazy: only the version is read; classic-control tasks work without it
         mj = mujoco.__version__
     except ImportError:  # classic control only
         mj = "none"
-    return f"mujoco {mj}, gymnasium {gymnasium.__version__}, numpy {np.__version__}"
+    return f"mujoco {mj}, gymnasium {gym.__version__}, numpy {np.__version__}"
 
 
 class ReplayMismatch(ValueError):
@@ -101,8 +104,6 @@ def _replay(env_id: str, seeds: np.ndarray, actions: np.ndarray, boundaries: np.
     terminated, ended_at)`` per trajectory; ``ended_at`` is the step after which the
     environment ended the episode early, ``-1`` if it had not ended at the recorded end, and
     ``None`` if it ended exactly there."""
-    import gymnasium as gym
-
     env = gym.make(env_id)
     try:
         for k, seed in enumerate(seeds):
@@ -136,9 +137,6 @@ def save_replay_demos(demos, seeds, path: str | os.PathLike, source_sha256: str 
     Raises ``ValueError`` naming the argument: ``seeds`` of the wrong length or not integers,
     or the trajectory (and step) whose replay differs, with the likely cause.
     """
-    from continuous._io import atomic_write_bytes
-    from continuous.envs import env_spec
-
     seeds = np.asarray(seeds)
     n = demos.n_trajectories
     if seeds.shape != (n,) or not np.issubdtype(seeds.dtype, np.integer):
@@ -237,9 +235,6 @@ def _replay_cached(path: str, size: int, mtime_ns: int, n: int):
     """The rebuilt trajectories of ``path`` (first ``n``); keyed by the file's size and mtime,
     so that a changed file is replayed again. Demonstrations are immutable, so sharing one
     rebuilt copy between loads is safe (Humanoid's 25 take ~16 s to replay)."""
-    from continuous.demos import Demonstrations
-    from continuous.envs import env_spec
-
     d = read_replay_header(path)
     spec = env_spec(d["env_id"])
     length = d["rewards"].shape[0]

@@ -200,3 +200,14 @@ def discounted_return_std(rewards: np.ndarray, dones: np.ndarray, ret: np.ndarra
         ret[dones[t]] = 0.0
     rms.update(rets.reshape(-1, 1))
     return math.sqrt(rms.var[0] + 1e-8)
+
+
+def fill_task_defaults(cfg, base: dict, per_task: dict) -> None:
+    """Set each task-dependent field of the config dataclass ``cfg`` that is still ``None`` to
+    ``per_task[env_id][name]``, else ``base[name]`` (``env_id`` resolved from ``cfg.env``).
+    The ``__post_init__`` of ``TrainConfig`` and ``ExpertConfig``: library and CLI alike."""
+    unset = [k for k in base if getattr(cfg, k) is None]
+    if unset:
+        task = per_task.get(resolve_env_id(cfg.env), {})
+        for k in unset:
+            setattr(cfg, k, task.get(k, base[k]))

@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from continuous import expert_sac
 from continuous._io import (
     CLIParser,
     add_dataclass_arguments,
@@ -56,6 +57,7 @@ from continuous._io import (
     check_seed,
     dataclass_from_args,
     fill_task_defaults,
+    package_relative,
     prepare_dir,
     read_json,
     read_torch,
@@ -63,6 +65,7 @@ from continuous._io import (
     seed_everything,
     set_rng_state,
 )
+from continuous.demos import DEMO_SEED, Demonstrations, save_demos, save_export_demos
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -70,27 +73,12 @@ from continuous.envs import (
     resolve_env_id,
     short_name,
 )
-from continuous.networks import ValueNet, make_policy
+from continuous.expert_export import PUBLISHED, reference_stats, return_stats  # noqa: F401
+from continuous.networks import SCRIPTED, ScriptedMountainCar, ValueNet, make_policy  # noqa: F401
 from continuous.rollout import Sampler, evaluate
 from continuous.trpo import update_policy
 
 DATA_DIR = Path(__file__).resolve().parent / "data"
-
-#: Expert returns reported by the paper (Table "Environments details", gym v2 tasks with
-#: 2000-step episodes for MuJoCo, so not directly comparable to the v5 / 1000-step tasks) and
-#: TD3 (Fujimoto et al. 2018, Table 1, 1M steps, v1 tasks, 1000-step episodes).
-PUBLISHED = {
-    "CartPole-v1": {"paper_expert": 500.00, "paper_random": 23.10},
-    "Acrobot-v1": {"paper_expert": -69.04, "paper_random": -494.72},
-    "MountainCar-v0": {"paper_expert": -98.38, "paper_random": -500.00},
-    "Hopper-v5": {"paper_expert": 7089.25, "paper_random": 17.68, "td3_1M": 3564.07},
-    "Walker2d-v5": {"paper_expert": 8281.99, "paper_random": 1.04, "td3_1M": 4682.82},
-    "HalfCheetah-v5": {"paper_expert": 8777.48, "paper_random": -1321.26, "td3_1M": 9636.95},
-    "Ant-v5": {"paper_expert": 7580.65, "paper_random": -489.26, "td3_1M": 4372.44},
-    "Humanoid-v5": {"paper_expert": 8266.71, "paper_random": 103.72},
-    "Reacher-v5": {"paper_expert": -231.18, "paper_random": -4370.74, "td3_1M": -3.60},
-}
-
 
 @dataclass
 class ExpertConfig:
@@ -304,8 +292,9 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
             if cfg.scale_rewards:
                 rew = rew / discounted_return_std(rew, b.dones, ret_acc, ret_rms, cfg.gamma)
             upd = update_policy(
-                policy, value, vopt, b.obs, b.actions, b.next_obs, rew, b.terminated, b.dones,
-                0.0, cfg.gamma, cfg.lam, cfg.max_kl, cfg.damping, cfg.vf_epochs, cfg.vf_minibatch,
+                policy, value, vopt, b, rew, 0.0, gamma=cfg.gamma, lam=cfg.lam,
+                max_kl=cfg.max_kl, damping=cfg.damping, vf_epochs=cfg.vf_epochs,
+                vf_minibatch=cfg.vf_minibatch,
             )
             obs_rms.update(b.obs.reshape(-1, spec.obs_dim))
             policy.normalizer.set_stats(obs_rms.mean, obs_rms.var, obs_rms.count)
@@ -354,37 +343,9 @@ def train_expert(cfg: ExpertConfig, log=print) -> Path:
     return run_dir
 
 
-def _return_stats(ev) -> dict:
-    """Return and episode-length summary of a deterministic-policy evaluation."""
-    return {"mean": ev.mean, "std": ev.std, "n_episodes": len(ev.returns),
-            "mean_length": float(np.mean(ev.lengths)), "min_length": int(np.min(ev.lengths)),
-            "deterministic": True}
-
-
-def _reference_stats(ev_rand, demos, spec, demo_actions: str = "mean",
-                     demo_file: str = "demos.npz") -> dict:
-    """The ``stats.json`` entries shared by trained and scripted experts: the random policy's
-    return, the demos' summary (``actions``: ``mean`` or ``sampled``; ``file``: the name they
-    were written under), the published references and the creation time."""
-    return {
-        "random_return": {"mean": ev_rand.mean, "std": ev_rand.std,
-                          "n_episodes": len(ev_rand.returns),
-                          "policy": "uniform random actions"},
-        "demos": {"file": demo_file, "n_trajectories": demos.n_trajectories,
-                  "mean_return": float(np.mean(demos.returns)),
-                  "mean_length": float(np.mean(demos.lengths)),
-                  "deterministic": demo_actions == "mean", "actions": demo_actions},
-        "published": PUBLISHED.get(spec.env_id, {}),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-    }
-
-
 def export_expert(cfg: ExpertConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json."""
-    from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
-    from continuous.train import package_relative
-
     check_expert_config(cfg)
     torch.set_num_threads(1)
     spec = env_spec(cfg.env)
@@ -461,10 +422,10 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
         "training_steps_total": total_steps,
         # finished = the training loop ended having reached the configured budget
         "training_finished": final is not None and final["steps"] >= cfg.steps,
-        "expert_return": _return_stats(ev),
+        "expert_return": return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
+        **reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported {chosen} to {out_dir}: expert {ev.mean:.1f} +- {ev.std:.1f}, "
@@ -472,28 +433,9 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     return stats
 
 
-class ScriptedMountainCar(torch.nn.Module):
-    """Energy pumping for MountainCar: push in the direction of the velocity (action 2 if
-    velocity >= 0, else 0). A *scripted* expert (``stats.json`` says so): TRPO was not run on
-    this sparse-reward task, where a uniform random policy never reached the goal in 50
-    evaluation episodes, so on-policy TRPO would get no learning signal without extra
-    exploration. Note gymnasium's v0 has a 200-step limit (the paper used 500)."""
-
-    discrete = True
-
-    def mode(self, obs: torch.Tensor) -> torch.Tensor:
-        """Action indices (B,)."""
-        return torch.where(obs[:, 1] >= 0, 2, 0)
-
-
-SCRIPTED = {"MountainCar-v0": ScriptedMountainCar}
-
-
 def export_scripted(cfg: ExpertConfig, log=print) -> dict:
     """Evaluate the scripted expert of the task and write demos and stats.json (no policy
     weights: ``expert_policy.pt`` names the controller)."""
-    from continuous.demos import DEMO_SEED, Demonstrations, save_demos
-
     check_expert_config(cfg)
     spec = env_spec(cfg.env)
     if spec.env_id not in SCRIPTED:
@@ -520,8 +462,8 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
         "seed": cfg.seed,
         "training_steps_total": 0,
         "training_finished": None,
-        "expert_return": _return_stats(ev),
-        **_reference_stats(ev_rand, demos, spec),
+        "expert_return": return_stats(ev),
+        **reference_stats(ev_rand, demos, spec),
     }
     atomic_write_json(stats, out_dir / "stats.json")
     log(f"exported scripted expert to {out_dir}: {ev.mean:.1f} +- {ev.std:.1f}, "
@@ -597,8 +539,6 @@ def main(argv=None) -> None:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
     if learner == "sac":
-        from continuous import expert_sac
-
         expert_sac.main(rest)
         return
     try:

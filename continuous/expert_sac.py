@@ -82,6 +82,7 @@ from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 
@@ -95,7 +96,6 @@ from continuous._io import (
     check_fields,
     check_seed,
     dataclass_from_args,
-    fill_task_defaults,
     prepare_dir,
     read_json,
     read_torch,
@@ -103,7 +103,9 @@ from continuous._io import (
     rng_state,
     set_rng_state,
 )
-from continuous.envs import env_spec, resolve_env_id, short_name
+from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
+from continuous.envs import env_spec, fill_task_defaults, resolve_env_id, short_name
+from continuous.expert_export import reference_stats, return_stats
 from continuous.networks import SquashedGaussianPolicy, load_expert_policy
 from continuous.rollout import evaluate
 
@@ -150,7 +152,7 @@ class MissingExtraError(ImportError):
 def require_sb3():
     """Import stable-baselines3 or raise :class:`MissingExtraError` naming the extra."""
     try:
-        import stable_baselines3
+        import stable_baselines3  # lazy: the optional extra expert-sac, needed only to train
     except ImportError as e:
         raise MissingExtraError(
             f"--learner sac needs stable-baselines3 >= {SB3_MIN[0]}.{SB3_MIN[1]}, which is not "
@@ -377,10 +379,8 @@ def make_model(cfg: SACConfig, spec):
 
     Observations are cast to float32 (``DtypeObservation``): the networks compute in float32
     anyway, and it halves the replay buffer (Humanoid: 348 floats per observation)."""
-    import gymnasium as gym
-
     sb3 = require_sb3()
-    from stable_baselines3.common.logger import Logger
+    from stable_baselines3.common.logger import Logger  # lazy: the optional extra expert-sac
 
     with warnings.catch_warnings():  # "Box low's precision lowered": the bounds are +-inf
         warnings.simplefilter("ignore", UserWarning)
@@ -535,7 +535,7 @@ class SACRun:
         """Load ``replay_buffer.pkl`` when the checkpoint says it was written at its own step and
         the buffer's fill (position, full, capacity) is the one the checkpoint recorded; returns
         how the buffer comes back: ``"restored"``, or why it is refilled instead."""
-        from stable_baselines3.common.save_util import load_from_pkl
+        from stable_baselines3.common.save_util import load_from_pkl  # lazy: extra expert-sac
 
         n = int(ck["num_timesteps"])
         if not self.buffer_path.is_file():
@@ -645,7 +645,7 @@ def buffer_mismatch(ck: dict, rb=None) -> str | None:
     its own step (``replay_buffer_steps``; a periodic checkpoint or a kill writes none), and the
     buffer must be a stable-baselines3 ``ReplayBuffer`` with the fill (capacity, position, full)
     the checkpoint recorded. ``rb=None`` checks the step only."""
-    from stable_baselines3.common.buffers import ReplayBuffer
+    from stable_baselines3.common.buffers import ReplayBuffer  # lazy: extra expert-sac
 
     n, fill = int(ck["num_timesteps"]), ck.get("replay_buffer_fill")
     if ck.get("replay_buffer_steps") != n:
@@ -722,9 +722,6 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     """Choose the better of ``best.pt`` / ``final.pt`` / ``checkpoint.pt`` over
     ``final_episodes`` deterministic episodes and write policy, demos and stats.json (needs
     torch only: the checkpoints hold the actor as a :class:`SquashedGaussianPolicy`)."""
-    from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
-    from continuous.expert import _reference_stats, _return_stats
-
     check_sac_config(cfg)
     torch.set_num_threads(1)
     spec = _spec(cfg)
@@ -805,10 +802,10 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
                        "policy for refill_steps environment steps (counted in "
                        "training_steps_total) with no gradient update; a resumed run is not "
                        "bit-identical to an uninterrupted one",
-        "expert_return": _return_stats(ev),
+        "expert_return": return_stats(ev),
         "expert_return_stochastic": {"mean": ev_sto.mean, "std": ev_sto.std,
                                      "mean_length": float(np.mean(ev_sto.lengths))},
-        **_reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
+        **reference_stats(ev_rand, demos, spec, cfg.demo_actions, demo_file),
         "published_sac": PUBLISHED_SAC.get(spec.env_id, {}),
     }
     atomic_write_json(stats, out_dir / "stats.json")

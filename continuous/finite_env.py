@@ -60,8 +60,13 @@ import gymnasium as gym
 import numpy as np
 import torch
 
-from continuous.demos import Demonstrations
-from wail_ref import FiniteMDP, garnet, soft_value_iteration
+from continuous._io import CLIParser, atomic_torch_save, atomic_write_json
+from continuous.demos import DATA_DIR, Demonstrations, save_demos
+from continuous.envs import env_spec
+from continuous.networks import CategoricalPolicy
+from continuous.rewards import OccupancySamples
+from continuous.rollout import evaluate
+from wail_ref import FiniteMDP, expected_return, garnet, soft_value_iteration
 from wail_ref.costs import euclidean_cost
 from wail_ref.occupancy import occupancy_measure
 
@@ -274,8 +279,6 @@ def exact_policy_network(policy: np.ndarray, hidden: tuple[int, int] = (100, 100
     :math:`t\,e_s` with :math:`t = \tanh(\tanh 1)`, and the output layer's column s is
     :math:`\log\pi(\cdot\mid s)/t` (log 0 replaced by -60). Needs :math:`S \le` the hidden width.
     """
-    from continuous.networks import CategoricalPolicy
-
     pi = np.asarray(policy, dtype=np.float64)
     if pi.ndim != 2 or np.any(pi < 0) or np.any(np.abs(pi.sum(axis=1) - 1.0) > 1e-6):
         raise ValueError(f"policy: expected an (S, A) array with rows summing to 1, got {pi.shape}")
@@ -318,8 +321,6 @@ def sample_demonstrations(
     ``terminated`` all False). Their unweighted step frequencies estimate :math:`\\rho_\\pi`
     (:func:`demonstrations_occupancy`).
     """
-    from continuous.envs import env_spec
-
     spec = env_spec(env_id)
     net = exact_policy_network(policy)
     return Demonstrations.from_policy(net, spec, int(n_trajectories), seed=seed,
@@ -341,8 +342,6 @@ def demonstrations_occupancy(demos: Demonstrations, n_states: int, n_actions: in
 def occupancy_samples(rho: np.ndarray):
     r""":class:`continuous.rewards.OccupancySamples` of all S·A one-hot pairs with weights
     ``rho`` (flat order ``s * A + a``): an exact measure in the neural code's format."""
-    from continuous.rewards import OccupancySamples
-
     r = np.asarray(rho, dtype=np.float64)
     if r.ndim != 2 or np.any(r < 0) or abs(r.sum() - 1.0) > 1e-8:
         raise ValueError("rho: expected an (S, A) probability array")
@@ -370,12 +369,6 @@ def samples_occupancy(samples, n_states: int, n_actions: int) -> tuple[np.ndarra
 def export_finite_garnet(n_demos: int = 20, seed: int = 0, out_dir: str | Path | None = None,
                          log=print) -> dict:
     """Write ``demos.npz``, ``expert_policy.pt`` and ``stats.json`` of ``finite-garnet``."""
-    from continuous._io import atomic_torch_save, atomic_write_json
-    from continuous.demos import DATA_DIR, save_demos
-    from continuous.envs import env_spec
-    from continuous.rollout import evaluate
-    from wail_ref import expected_return
-
     out = Path(out_dir) if out_dir is not None else DATA_DIR / "finite-garnet"
     out.mkdir(parents=True, exist_ok=True)
     mdp, pi = finite_garnet_mdp(), finite_garnet_expert()
@@ -426,8 +419,6 @@ def export_finite_garnet(n_demos: int = 20, seed: int = 0, out_dir: str | Path |
 
 
 def main(argv=None) -> None:
-    from continuous._io import CLIParser
-
     p = CLIParser(prog="python -m continuous.finite_env",
                   description="Write the shipped data of finite-garnet.")
     p.add_argument("--demos", type=int, default=20, help="number of demonstrations")

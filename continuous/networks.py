@@ -27,6 +27,9 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Independent, Normal
 
+from continuous._io import read_torch
+from continuous.envs import env_spec
+
 
 def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100),
         activation: type[nn.Module] = nn.Tanh) -> nn.Sequential:
@@ -286,6 +289,24 @@ class SquashedGaussianPolicy(nn.Module):
         return pol
 
 
+class ScriptedMountainCar(nn.Module):
+    """Energy pumping for MountainCar: push in the direction of the velocity (action 2 if
+    velocity >= 0, else 0). A *scripted* expert (``stats.json`` says so): TRPO was not run on
+    this sparse-reward task, where a uniform random policy never reached the goal in 50
+    evaluation episodes, so on-policy TRPO would get no learning signal without extra
+    exploration. Note gymnasium's v0 has a 200-step limit (the paper used 500)."""
+
+    discrete = True
+
+    def mode(self, obs: torch.Tensor) -> torch.Tensor:
+        """Action indices (B,)."""
+        return torch.where(obs[:, 1] >= 0, 2, 0)
+
+
+#: The scripted experts by task (``expert_policy.pt`` files with ``scripted`` name one).
+SCRIPTED = {"MountainCar-v0": ScriptedMountainCar}
+
+
 def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
     """The policy of an ``expert_policy.pt`` (a path or the loaded dict), ready for
     ``mode`` / ``sample``; with ``spec`` (an ``EnvSpec``), ``ValueError`` unless it was made
@@ -295,11 +316,9 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
     finite-garnet's exact expert): :func:`make_policy` with ``hidden``, observation
     normalisation in the ``state_dict``; ``"sac"`` (:mod:`continuous.expert_sac`):
     :class:`SquashedGaussianPolicy` with ``obs_dim``, ``hidden`` and the action bounds. A file with
-    ``scripted`` gives the named controller of :mod:`continuous.expert`. Needs torch only
+    ``scripted`` gives the named controller of :data:`SCRIPTED`. Needs torch only
     (never stable-baselines3)."""
     if not isinstance(ck, dict):
-        from continuous._io import read_torch
-
         path, ck = ck, read_torch(ck, "expert policy")  # names the file: empty, truncated
         if not isinstance(ck, dict):
             raise ValueError(f"expert policy: {path} holds a {type(ck).__name__}, not an "
@@ -307,8 +326,6 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
     if spec is not None and ck.get("env_id") != spec.env_id:
         raise ValueError(f"the expert policy is for {ck.get('env_id')!r}, not {spec.env_id!r}")
     if "scripted" in ck:
-        from continuous.expert import SCRIPTED
-
         return SCRIPTED[ck["env_id"]]()
     kind = ck.get("kind")
     if kind == "sac":
@@ -316,8 +333,6 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
                                      ck["action_high"], tuple(ck["hidden"]))
     elif kind is None:
         if spec is None:
-            from continuous.envs import env_spec
-
             spec = env_spec(ck["env_id"])
         pol = make_policy(spec, hidden=tuple(ck["hidden"]))
     else:

@@ -48,13 +48,19 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import torch
 import torch.nn.functional as F
 
+from continuous._io import read_json, read_torch
 from continuous.envs import EnvSpec
+from continuous.networks import ScalarNet
 from continuous.obs_groups import OBS_GROUPS, obs_group_columns, parse_obs_groups
+from continuous.rollout import env_action
+from wail_ref.regularized import ot_dual_objective
 
 
 def sa_features(obs: np.ndarray | torch.Tensor, actions, spec: EnvSpec) -> torch.Tensor:
@@ -121,8 +127,6 @@ def rollout_samples(batch, spec: EnvSpec, use_absorbing: bool = True) -> Occupan
     length) adds an absorbing sample of weight :math:`H - T`, :math:`H` = the time limit.
     Actions are clipped to the bounds as the environment received them.
     """
-    from continuous.rollout import env_action
-
     obs = batch.obs.reshape(-1, spec.obs_dim)
     act = env_action(spec, batch.actions.reshape(obs.shape[0], *batch.actions.shape[2:]))
     feat = sa_features(obs, act, spec)
@@ -341,10 +345,6 @@ def random_reference_features(spec: EnvSpec, n_steps: int = 2000, seed: int = 0
     One environment seeded with ``seed`` (actions from its action space seeded with ``seed``);
     these steps are preprocessing, not training steps.
     """
-    import gymnasium as gym
-
-    from continuous.rollout import env_action
-
     env = gym.make(spec.env_id)
     try:
         env.action_space.seed(seed)
@@ -423,8 +423,6 @@ def wail_dual_objective(reward_net: torch.nn.Module, source: OccupancySamples,
     r"""The regularised OT dual of Eq. (reg_ot) for the potential ``reward_net`` (a scalar
     to *maximise*), evaluated by :func:`wail_ref.regularized.ot_dual_objective` on the weighted
     samples ``source`` (policy) and ``target`` (expert), with the cost of :func:`ground_cost`."""
-    from wail_ref.regularized import ot_dual_objective
-
     r_s = reward_net(reward_inputs(source.features, source.absorbing, scaler)).double()
     r_t = reward_net(reward_inputs(target.features, target.absorbing, scaler)).double()
     cost = ground_cost(source, target, scaler, absorbing_cost, truncate)
@@ -466,8 +464,6 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
         with absorbing states, else 0 (always 0 for the environment's reward: the MDP's own
         termination).
     """
-    from continuous.rollout import env_action
-
     if getattr(reward_fn, "kind", None) == "env":
         rewards = np.array(batch.rewards, dtype=np.float64)  # a copy, as the learned rewards are
         return rewards, np.zeros_like(rewards)
@@ -512,11 +508,6 @@ class FrozenReward:
         feature columns the reward saw (``TrainConfig.cost_obs_groups``). Raises ``FileNotFoundError``
         (not a finished run) or ``ValueError`` naming the file (empty, truncated or torn, not a
         WAIL / GAIL model; :func:`continuous._io.read_torch`, :func:`~continuous._io.read_json`)."""
-        from pathlib import Path
-
-        from continuous._io import read_json, read_torch
-        from continuous.networks import ScalarNet
-
         run_dir = Path(run_dir)
         fm, cf = run_dir / "final_model.pt", run_dir / "config.json"
         if not fm.is_file() or not cf.is_file():

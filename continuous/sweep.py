@@ -93,9 +93,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from continuous._io import CLIParser, atomic_write_bytes, atomic_write_json, check_seed, read_json
 from continuous.demos import demo_fingerprints
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
+from continuous.plot import _save
 from continuous.train import (
     ALGOS,
     TASK_DEFAULTS,
@@ -538,13 +541,10 @@ def plot_sweep(rows: list[dict], out_png: str | Path, axes: tuple[str, ...] = ()
     """Normalised score vs number of demonstrations (paper Fig. 2): one panel per task, one
     line per algorithm (and value of the extra axes), mean +- std over the seeds' runs with
     ``status == ok``; the panel title states the training budget(s)."""
-    import matplotlib
+    import matplotlib  # lazy: only the figure needs matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    from continuous.plot import _save
+    import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
     tasks = list(dict.fromkeys(r["task"] for r in rows))
     ncol = min(3, len(tasks))
@@ -645,7 +645,7 @@ def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int =
     if address is not None:
         check_address(address)
     try:
-        import ray
+        import ray  # lazy: Ray is the optional extra sweep
     except ImportError:
         raise SystemExit("the sweep runs on Ray: pip install '.[sweep]' (or pip install "
                          "'ray>=2.9')") from None

@@ -27,6 +27,8 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Distribution, Independent, Normal, kl_divergence
 
+from continuous.rollout import RolloutBatch
+
 
 def compute_gae(
     rewards: np.ndarray,
@@ -363,13 +365,10 @@ def update_policy(
     policy: nn.Module,
     value_net: nn.Module,
     value_optimizer: torch.optim.Optimizer,
-    obs: np.ndarray,
-    actions: np.ndarray,
-    next_obs: np.ndarray,
-    rewards: np.ndarray,
-    terminated: np.ndarray,
-    dones: np.ndarray,
+    batch: RolloutBatch,
+    rewards: np.ndarray | None = None,
     terminal_values: np.ndarray | float = 0.0,
+    *,
     gamma: float = 0.99,
     lam: float = 0.97,
     max_kl: float = 0.01,
@@ -382,19 +381,26 @@ def update_policy(
 ) -> PolicyUpdateResult:
     r"""GAE advantages on ``rewards``, one :func:`trpo_step`, then :func:`fit_value`.
 
-    The value of the state after step t is :math:`V(s_{t+1})` (``next_obs``, which holds the
-    final observation at time-limit truncations, so these are bootstrapped) except where the
-    episode *terminated*, where it is ``terminal_values`` (0 for the true MDP; the absorbing
-    state's value :math:`r(s_\text{abs})/(1-\gamma)` for learned rewards). Advantages are
-    standardised before the TRPO step.
+    The value of the state after step t is :math:`V(s_{t+1})` (``batch.next_obs``, which holds
+    the final observation at time-limit truncations, so these are bootstrapped) except where
+    the episode *terminated*, where it is ``terminal_values`` (0 for the true MDP; the
+    absorbing state's value :math:`r(s_\text{abs})/(1-\gamma)` for learned rewards). Advantages
+    are standardised before the TRPO step.
 
     Parameters
     ----------
-    obs, next_obs : (T, N, obs_dim) raw observations.
-    actions : (T, N, act_dim) or (T, N).
-    rewards, terminated, dones : (T, N).
+    batch : the :class:`~continuous.rollout.RolloutBatch` (``obs``, ``next_obs`` (T, N,
+        obs_dim) raw observations; ``actions`` (T, N, act_dim) or (T, N); ``terminated``,
+        ``dones`` (T, N)).
+    rewards : (T, N) rewards to learn from (default ``batch.rewards``, the true ones).
     terminal_values : scalar or (T, N).
+    gamma, lam, max_kl, damping : discount, GAE lambda, trust region, Fisher damping.
+    vf_epochs, vf_minibatch, generator : value regression (:func:`fit_value`).
+    fvp_stride, cg_iters : of :func:`trpo_step`.
     """
+    obs, actions, next_obs = batch.obs, batch.actions, batch.next_obs
+    terminated, dones = batch.terminated, batch.dones
+    rewards = batch.rewards if rewards is None else rewards
     t_, n_ = rewards.shape
     obs_t = torch.as_tensor(obs.reshape(t_ * n_, -1), dtype=torch.float32)
     nobs_t = torch.as_tensor(next_obs.reshape(t_ * n_, -1), dtype=torch.float32)

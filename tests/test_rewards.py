@@ -255,8 +255,8 @@ def test_trpo_update_invariant_to_reward_constant_with_absorbing_states():
                 vn.net[-1].bias.add_(shift_c / (1 - gamma))
         opt = torch.optim.Adam(vn.parameters(), lr=1e-3)
         tv = (r_abs + shift_c) / (1 - gamma) if absorbing else 0.0
-        update_policy(pi, vn, opt, b.obs, b.actions, b.next_obs, r + shift_c, b.terminated,
-                      b.dones, tv, gamma=gamma, lam=0.95, max_kl=0.01, vf_epochs=0)
+        update_policy(pi, vn, opt, b, r + shift_c, tv, gamma=gamma, lam=0.95, max_kl=0.01,
+                      vf_epochs=0)
         return flat_params(pi)
 
     torch.testing.assert_close(run(c, True), run(0.0, True), rtol=1e-5, atol=1e-6)

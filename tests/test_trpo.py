@@ -292,6 +292,7 @@ def test_update_policy_bootstraps_truncation_and_cuts_the_trace(monkeypatch):
     (termination wins). Every episode end cuts the lambda-trace; the last step of the batch,
     not an episode end, bootstraps V(next_obs) and carries no trace beyond the batch."""
     import continuous.trpo as trpo_mod
+    from continuous.rollout import RolloutBatch
     from continuous.trpo import update_policy
 
     rng = np.random.default_rng(0)
@@ -363,9 +364,10 @@ def test_update_policy_bootstraps_truncation_and_cuts_the_trace(monkeypatch):
     monkeypatch.setattr(trpo_mod, "trpo_step", spy_step)
     monkeypatch.setattr(trpo_mod, "fit_value", spy_fit)
     opt = torch.optim.Adam(value_net.parameters(), lr=1e-3)
-    res = update_policy(policy, value_net, opt, obs, actions, next_obs, rewards, terminated,
-                        terminated | truncated, terminal_values=c_term, gamma=gamma, lam=lam,
-                        vf_epochs=1)
+    batch = RolloutBatch(obs, actions, next_obs, rewards, terminated, truncated,
+                         np.zeros((t_, n_), dtype=np.int64), (), ())
+    res = update_policy(policy, value_net, opt, batch, rewards, terminal_values=c_term,
+                        gamma=gamma, lam=lam, vf_epochs=1)
     # float32 networks: values agree to float32 rounding (values and rewards are O(1))
     np.testing.assert_allclose(seen["returns"].numpy().reshape(t_, n_), ret_hand, atol=1e-5)
     a = adv_hand.ravel()

@@ -314,7 +314,7 @@ def check_cvxpy_solver(solver: object, name: str = "solver") -> str:
     The message lists the installed ones (``cvxpy.installed_solvers()``); whether the solver
     handles the problem's cones is checked when solving.
     """
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     installed = cp.installed_solvers()
     if not isinstance(solver, str) or solver.upper() not in installed:

@@ -36,6 +36,7 @@ the exact routes are meant for :math:`n \lesssim 200` (the cvxpy ones for :math:
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -48,7 +49,7 @@ from wail_ref._validation import (
     check_cvxpy_solver,
     check_positive,
 )
-from wail_ref.costs import as_cost_matrix
+from wail_ref.costs import as_cost_matrix, as_graph
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import (
     _check_mdp,
@@ -57,6 +58,7 @@ from wail_ref.occupancy import (
     occupancy_measure,
     policy_from_occupancy,
 )
+from wail_ref.ot import wasserstein
 from wail_ref.planning import soft_value_iteration, temperature_for
 
 __all__ = [
@@ -146,9 +148,7 @@ def _solve_cvxpy(
     a ``ValueError`` naming ``entropy_weight``, else a ``RuntimeError``. A solver without
     exponential cones is a ``ValueError`` naming ``solver``.
     """
-    import warnings
-
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     kwargs = CLARABEL_TOLERANCES if solver == "CLARABEL" else {}
     try:
@@ -215,8 +215,6 @@ def apprenticeship_objective(
     mdp : FiniteMDP; policy : (S, A); rho_E : (S, A) probability array; cost : (n, n);
     entropy_weight : float >= 0.
     """
-    from wail_ref.ot import wasserstein
-
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight", allow_zero=True)
     q = _measure(rho_E, mdp, "rho_E")
@@ -446,7 +444,7 @@ def wasserstein_apprenticeship(
     in ~0.15 s (CLARABEL, one core). For graph metrics on larger MDPs use
     :func:`wasserstein_apprenticeship_graph` (:math:`O(m)` flow variables).
     """
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
@@ -521,9 +519,7 @@ def wasserstein_apprenticeship_graph(
     -------
     ApprenticeshipResult with ``plan`` = the (m,) optimal signed edge flow.
     """
-    import cvxpy as cp
-
-    from wail_ref.costs import as_graph
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
@@ -648,7 +644,7 @@ def adversarial_apprenticeship(
     mdp : FiniteMDP; rho_E : (S, A) probability array; cost : (n, n) (a metric);
     entropy_weight : float > 0; solver : cvxpy solver with exponential cones.
     """
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
@@ -768,7 +764,7 @@ def irl_psi(
     mdp : FiniteMDP; rho_E : (S, A) probability array; cost : (n, n) ground cost;
     entropy_weight : float > 0 (the paper's Eq. (GAIL_IRL) has 1); solver : cvxpy solver.
     """
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")
@@ -924,7 +920,7 @@ def gail_apprenticeship(
     ----------
     mdp : FiniteMDP; rho_E : (S, A) probability array; entropy_weight : float > 0.
     """
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     lam = check_positive(entropy_weight, "entropy_weight")

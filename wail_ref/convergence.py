@@ -53,6 +53,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import zeta
 
 from wail_ref._validation import (
     as_finite_array,
@@ -64,9 +65,16 @@ from wail_ref._validation import (
     check_positive,
     readonly,
 )
+from wail_ref.apprenticeship import (
+    _entropy_term,
+    _solve_cvxpy,
+    flow_constraints,
+    wasserstein_apprenticeship,
+)
 from wail_ref.costs import as_cost_matrix
 from wail_ref.mdp import FiniteMDP
 from wail_ref.occupancy import _check_mdp, _neg_log_policy
+from wail_ref.ot import wasserstein
 from wail_ref.planning import temperature_for
 
 __all__ = [
@@ -131,8 +139,6 @@ def schedule_ball_radius(kind: str, delta0: float, gamma: float, *, start: int =
     ``"power"`` the tail :math:`\sum_{k\ge k_0}(k+1)^{-p/2}` is evaluated with the Hurwitz zeta
     function.
     """
-    from scipy.special import zeta
-
     d0 = check_positive(delta0, "delta0")
     k0 = check_int(start, "start", minimum=0)
     scale = np.sqrt(2.0 * d0) / (1.0 - float(gamma))
@@ -401,8 +407,6 @@ def wail_tabular(
     -------
     Algorithm1Result
     """
-    from wail_ref.ot import wasserstein
-
     mdp = _check_mdp(mdp)
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions
     q = as_probability_array(rho_E, "rho_E", shape=(S, A))
@@ -424,8 +428,6 @@ def wail_tabular(
     r = np.zeros(n) if init_reward is None else as_finite_array(
         init_reward, "init_reward", shape=(S, A)).ravel().copy()
     if optimum is None or optimal_objective is None:
-        from wail_ref.apprenticeship import wasserstein_apprenticeship
-
         ref = wasserstein_apprenticeship(mdp, q, D, lam)
         optimum, optimal_objective = ref.occupancy, ref.objective
     rho_opt = as_probability_array(optimum, "optimum", shape=(S, A)).ravel()
@@ -604,9 +606,7 @@ def regularized_apprenticeship(
     -------
     (value, rho (S, A)): the optimal value and occupancy (``rho`` itself when given).
     """
-    import cvxpy as cp
-
-    from wail_ref.apprenticeship import _entropy_term, _solve_cvxpy, flow_constraints
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     mdp = _check_mdp(mdp)
     S, A, n = mdp.n_states, mdp.n_actions, mdp.n_state_actions

@@ -27,6 +27,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from wail_ref._validation import as_finite_array, check_positive
 from wail_ref.costs import _check_metric_basics, euclidean_cost
@@ -166,7 +167,7 @@ def _mmd(delta: np.ndarray, k: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def _solve(prob) -> None:
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     prob.solve(solver=cp.CLARABEL)
     if prob.status not in (cp.OPTIMAL, cp.OPTIMAL_INACCURATE):
@@ -174,7 +175,7 @@ def _solve(prob) -> None:
 
 
 def _tv_sup(delta: np.ndarray) -> tuple[float, np.ndarray]:
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     r = cp.Variable(delta.size)
     prob = cp.Problem(cp.Maximize(delta @ r), [cp.norm(r, "inf") <= 1])
@@ -183,7 +184,7 @@ def _tv_sup(delta: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def _mmd_sup(delta: np.ndarray, k: np.ndarray) -> tuple[float, np.ndarray]:
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     lam, vec = np.linalg.eigh(k)
     keep = lam > 1e-12 * max(1.0, float(lam.max()))
@@ -197,8 +198,7 @@ def _mmd_sup(delta: np.ndarray, k: np.ndarray) -> tuple[float, np.ndarray]:
 
 
 def _w1_sup(delta: np.ndarray, c: np.ndarray) -> tuple[float, np.ndarray]:
-    import cvxpy as cp
-    import scipy.sparse as sp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     n = delta.size
     ii, jj = np.nonzero(~np.eye(n, dtype=bool))

@@ -306,7 +306,7 @@ def wasserstein(
 
 
 def _solve_emd(a: np.ndarray, b: np.ndarray, c: np.ndarray, max_iter: int):
-    import ot
+    import ot  # lazy: POT loads only when an exact OT solve runs
 
     plan, log = ot.emd(a, b, c, numItermax=max_iter, log=True)
     if log.get("warning") is not None:
@@ -362,7 +362,7 @@ def _solve_highs_dual(p, q, c, I, J) -> np.ndarray:
 
 
 def _solve_cvxpy(a: np.ndarray, b: np.ndarray, c: np.ndarray):
-    import cvxpy as cp
+    import cvxpy as cp  # lazy: cvxpy takes about a second to import; only the convex solvers need it
 
     k, m = c.shape
     b = b * (a.sum() / b.sum())
@@ -522,7 +522,7 @@ def _solve_flow_network(
     recomputed in float64 on the real lengths).
     """
     try:
-        import pylmcf
+        import pylmcf  # lazy: the LEMON bindings load only for solver='network'
     except ImportError as exc:  # pragma: no cover - pylmcf is a runtime dependency
         raise ImportError(
             "solver='network' needs pylmcf (pip install pylmcf); or use solver='ipm'"
@@ -564,7 +564,7 @@ def _solve_flow_lp(cost: np.ndarray, a_eq: sp.csc_array, b_eq: np.ndarray, solve
     """min cost^T x s.t. a_eq x = b_eq, x >= 0 with HiGHS; returns (x, row duals)."""
     if solver == "ipm":
         try:
-            import highspy
+            import highspy  # lazy: HiGHS' own bindings load only for solver='ipm'
         except ImportError:  # scipy's bundled HiGHS (always crosses over: slower)
             highspy = None
         if highspy is not None:

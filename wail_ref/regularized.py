@@ -63,6 +63,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from scipy.optimize import minimize
 
 from wail_ref._validation import (
     as_finite_array,
@@ -312,8 +313,6 @@ def maximize_ot_dual(
     -------
     RegularizedOTResult
     """
-    from scipy.optimize import minimize
-
     eps = check_positive(epsilon, "epsilon")
     _check_reg(regularization)
     if potentials not in POTENTIALS:

@@ -53,6 +53,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import minimize
 
 from wail_ref._validation import check_int, check_positive
 from wail_ref.algorithms._common import (
@@ -268,8 +269,7 @@ class WAIL:
 
     def _best_response(self, r, I_t, J_t, c_ij, a_t, b_t) -> None:
         """Warm-started L-BFGS maximisation of :math:`L` over ``r`` (in place)."""
-        import torch
-        from scipy.optimize import minimize
+        import torch  # lazy: `import wail_ref` needs no torch
 
         from wail_ref.regularized import ot_dual_objective
 
@@ -295,7 +295,7 @@ class WAIL:
 
     def _policy_reward(self, r, b_t, J_t, cost, seen, J, cost_np) -> np.ndarray:
         """The reward the policy step sees (module docstring: ``policy_reward``, fill)."""
-        import torch
+        import torch  # lazy: `import wail_ref` needs no torch
 
         from wail_ref.regularized import ot_dual_objective
 
