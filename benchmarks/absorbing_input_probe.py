@@ -55,21 +55,18 @@ def probe(cfg, iterations: int, log=print) -> list[dict]:
     import torch
 
     from continuous.rewards import reward_inputs, rollout_samples
-    from continuous.train import Trainer
+    from continuous.trainer import Trainer, TrainerCallback
 
     if cfg.algo != "wail" or not cfg.absorbing:
         raise ValueError("probe: needs a WAIL config with absorbing states")
-    tr = Trainer(cfg, None)
-    if cfg.bc_init_epochs > 0:
-        tr.bc_iteration(cfg.bc_init_epochs)
     seen = {}
-    collect = tr.sampler.collect
 
-    def keep(*a, **k):
-        seen["batch"] = collect(*a, **k)
-        return seen["batch"]
+    class KeepBatch(TrainerCallback):
+        def on_collect(self, trainer, batch):
+            seen["batch"] = batch
 
-    tr.sampler.collect = keep
+    tr = Trainer(cfg, None, callbacks=[KeepBatch()])
+    tr.pretrain()
     net, sc, ex = tr.reward_net, tr.scaler, tr.expert
     params = list(net.parameters())
 

@@ -54,6 +54,7 @@ from continuous.learners import fit_potential
 from continuous.rewards import FeatureScaler, reward_inputs, rollout_samples
 from continuous.rollout import Sampler
 from continuous.train import TASK_DEFAULTS
+from continuous.trainer import TrainerCallback
 from wail_ref import (
     causal_entropy,
     empirical_occupancy,
@@ -279,12 +280,20 @@ def reward_section(quick: bool) -> dict:
 # ----------------------------------------------------------------------------- policy
 
 
-def _kl_decay(delta0: float, k0: float, power: float = 2.0):
-    """Trust region delta_k = delta0 / (1 + k / k0)^power, set through the fit callback (the
-    Trainer reads ``cfg.max_kl`` every iteration); sum sqrt(delta_k) < inf for power > 2."""
-    def cb(k, trainer, m):
-        trainer.cfg.max_kl = delta0 / (1.0 + k / k0) ** power
-    return cb
+class _KLDecay(TrainerCallback):
+    """Trust region delta_k = delta0 / (1 + k / k0)^power of iteration k (0-based), set on the
+    Trainer before each iteration (``Trainer.max_kl``); sum sqrt(delta_k) < inf for power > 2."""
+
+    def __init__(self, delta0: float, k0: float, power: float = 2.0):
+        self.delta0, self.k0, self.power = delta0, k0, power
+
+    def on_iteration_start(self, trainer):
+        trainer.max_kl = self.delta0 / (1.0 + trainer.iteration / self.k0) ** self.power
+
+
+def _kl_decay(delta0: float, k0: float, power: float = 2.0) -> list[TrainerCallback]:
+    """The Trainer callbacks of the schedule :class:`_KLDecay`."""
+    return [_KLDecay(delta0, k0, power)]
 
 
 def _tail(occs: list, target: np.ndarray, frac: float = 0.2) -> dict:
@@ -320,7 +329,7 @@ def policy_section(quick: bool) -> dict:
     for name, (temp, cfg, cb) in runs.items():
         t0 = time.process_time()
         res = continuous.soft_rl(mdp, r_star, temp, steps=iters * 1024, seed=0,
-                                 config={**base, **cfg}, callback=cb)
+                                 config={**base, **cfg}, callbacks=cb or ())
         occs = [occupancy_measure(mdp, p) for p in res.info["policy_tables"]]
         v_opt = float(mdp.mu0 @ right.v)
         soft_gap = []
@@ -430,7 +439,7 @@ def loop_section(quick: bool) -> dict:
         for seed in seeds if not quick else (0,):
             t1 = time.process_time()
             res = continuous.WAIL(entropy_weight=lam, epsilon=eps, steps=n_it * 1024,
-                                  config={**base, **cfg}).fit(mdp, demos, seed=seed, callback=cb)
+                                  config={**base, **cfg}).fit(mdp, demos, seed=seed, callbacks=cb or ())
             d = curves(res.info["policy_tables"], rho_star, wail_obj, J_star,
                        (("fixed_point", rho_fp), ("rho_reg", rho_reg), ("rho_E", rho_E)))
             d["cpu_s"] = time.process_time() - t1

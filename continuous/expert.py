@@ -56,7 +56,6 @@ from continuous._io import (
     check_fields,
     check_seed,
     dataclass_from_args,
-    fill_task_defaults,
     package_relative,
     prepare_dir,
     read_json,
@@ -70,6 +69,7 @@ from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
     env_spec,
+    fill_task_defaults,
     resolve_env_id,
     short_name,
 )

@@ -41,7 +41,7 @@ s'] + 2[a \ne a']}`, is :func:`onehot_cost` (:func:`wail_ref.euclidean_cost` of
 
 **Registration.** :func:`register_finite_mdp` registers any MDP under a gymnasium id (derived
 from a digest of the MDP unless given), so that ``gym.make``, :class:`continuous.rollout.Sampler`
-and :class:`continuous.train.Trainer` take it like any task. One MDP ships with data:
+and :class:`continuous.trainer.Trainer` take it like any task. One MDP ships with data:
 ``wail_ref/FiniteGarnet-v0`` (short name ``finite-garnet``, :func:`finite_garnet_mdp`), whose
 expert is the exact soft-optimal policy (:func:`finite_garnet_expert`), with demonstrations,
 ``expert_policy.pt`` and ``stats.json`` in ``continuous/data/finite-garnet/``

@@ -3,11 +3,12 @@ r"""The tabular learners' interface for the neural code: ``continuous.WAIL(...).
 :mod:`wail_ref.algorithms` has frozen dataclasses of hyper-parameters with
 ``fit(mdp, demonstrations, seed) -> LearnerResult(policy, reward, info)``. The classes here
 have the same shape over the machinery of ``python -m continuous.train``: ``fit`` builds a
-:class:`~continuous.train.TrainConfig`, a :class:`~continuous.train.Trainer` (with the
+:class:`~continuous.config.TrainConfig`, a :class:`~continuous.trainer.Trainer` (with the
 in-memory demonstrations), runs its iterations (BC pre-training, then
-:meth:`~continuous.train.Trainer.adversarial_iteration` until ``steps``) and returns a
-:class:`NeuralLearnerResult`: the policy network, the learned reward as a callable on
-state-actions (:class:`LearnedReward`) and the per-iteration metrics. It writes no files
+:meth:`~continuous.trainer.Trainer.adversarial_iteration` until ``steps``) and returns a
+:class:`NeuralLearnerResult`: the policy network, the learned reward
+(:class:`continuous.rewards.LearnedReward`: ``reward.state_actions(observations, actions)``,
+``reward(features)``) and the per-iteration metrics. It writes no files
 (``train`` and the CLI, which also checkpoint and evaluate, stay as they are).
 
 ``env`` is a gymnasium task (short name or id) or a :class:`wail_ref.FiniteMDP`, which is run
@@ -33,62 +34,23 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
+from continuous.config import BASE_DEFAULTS, TASK_DEFAULTS, TrainConfig
 from continuous.demos import Demonstrations
-from continuous.envs import EnvSpec, resolve_env_id
+from continuous.envs import env_spec, resolve_env_id
 from continuous.finite_env import env_id_for, finite_mdp_of, policy_table
-from continuous.rewards import FeatureScaler, reward_inputs, sa_features
-from continuous.train import BASE_DEFAULTS, TASK_DEFAULTS, TrainConfig, Trainer
+from continuous.networks import ScalarNet, make_policy
+from continuous.rewards import FeatureScaler, LearnedReward, wail_dual_objective
+from continuous.trainer import Trainer, TrainerCallback
 from wail_ref import FiniteMDP, Trajectories, temperature_for
 
 __all__ = ["BC", "GAIL", "WAIL", "LearnedReward", "NeuralLearnerResult", "fit_potential", "soft_rl"]
-
-
-@dataclass(frozen=True, eq=False)
-class LearnedReward:
-    r"""A learned reward as a callable on state-actions: ``reward(observations, actions)``.
-
-    WAIL: the Kantorovich potential :math:`r_w(s, a)` (high on the expert); GAIL:
-    :math:`-\log D(s, a)` with :math:`D = \sigma(f)` the discriminator.
-
-    Attributes
-    ----------
-    net : the reward / discriminator network (:class:`continuous.networks.ScalarNet`).
-    scaler : the :class:`~continuous.rewards.FeatureScaler` applied to :math:`[s, a]` (with
-        the feature columns of ``TrainConfig.cost_obs_groups``, if any).
-    algo : ``"wail"`` or ``"gail"``.
-    spec : the task's :class:`~continuous.envs.EnvSpec`.
-    """
-
-    net: torch.nn.Module
-    scaler: FeatureScaler
-    algo: str
-    spec: EnvSpec
-
-    def _out(self, feat: torch.Tensor, absorbing: torch.Tensor) -> np.ndarray:
-        with torch.no_grad():
-            out = self.net(reward_inputs(feat, absorbing, self.scaler))
-            if self.algo == "gail":
-                out = F.softplus(-out)
-        return out.double().numpy()
-
-    def __call__(self, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
-        """Rewards of B real state-actions: observations (B, obs_dim), actions (B,) indices or
-        (B, act_dim); returns (B,) float64."""
-        feat = sa_features(observations, actions, self.spec)
-        return self._out(feat, torch.zeros(feat.shape[0], dtype=torch.bool))
-
-    def absorbing_value(self) -> float:
-        """Reward of the absorbing state (:mod:`continuous.rewards`)."""
-        d = self.spec.obs_dim + self.spec.act_dim
-        return float(self._out(torch.zeros(1, d), torch.ones(1, dtype=torch.bool))[0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -99,7 +61,8 @@ class NeuralLearnerResult:
     Attributes
     ----------
     policy : the policy network (``dist``, ``mode``, ``sample``; :mod:`continuous.networks`).
-    reward : :class:`LearnedReward` or None (BC).
+    reward : :class:`~continuous.rewards.LearnedReward` (the live reward net: it follows
+        training) or None (BC).
     info : dict with ``wall_time_s``, ``env_samples`` (training steps sampled), ``iterations``,
         ``uses_model`` (False), ``metrics`` (one dict per iteration, the keys of
         ``metrics.jsonl``), ``config`` (the :class:`~continuous.train.TrainConfig` as a dict),
@@ -132,7 +95,7 @@ class NeuralLearnerResult:
 
 def _reward_table(reward: LearnedReward, S: int, A: int) -> np.ndarray:
     obs = np.repeat(np.eye(S, dtype=np.float32), A, axis=0)
-    return reward(obs, np.tile(np.arange(A), S)).reshape(S, A)
+    return reward.state_actions(obs, np.tile(np.arange(A), S)).reshape(S, A)
 
 
 def _resolve_env(env: object, demonstrations: object) -> tuple[str, FiniteMDP | None]:
@@ -194,8 +157,9 @@ def _run(trainer: Trainer, cfg: TrainConfig, mdp: FiniteMDP | None,
     metrics: list[dict] = []
     tables: list[np.ndarray] = []
     rtables: list[np.ndarray] = []
-    reward = None if cfg.algo == "bc" else LearnedReward(trainer.reward_net, trainer.scaler,
-                                                         cfg.algo, trainer.spec)
+    reward = None if cfg.algo == "bc" else LearnedReward(cfg.algo, trainer.reward_net,
+                                                         trainer.scaler, cfg.absorbing,
+                                                         trainer.spec)
 
     def record(m: dict) -> None:
         metrics.append({"iteration": trainer.iteration, "steps": trainer.steps_done, **m})
@@ -206,19 +170,10 @@ def _run(trainer: Trainer, cfg: TrainConfig, mdp: FiniteMDP | None,
         if callback is not None:
             callback(trainer.iteration, trainer, m)
 
-    if cfg.algo == "bc":
-        chunk = max(1, cfg.bc_epochs // 20)
-        while trainer.bc_epochs_done < cfg.bc_epochs:
-            m = trainer.bc_iteration(min(chunk, cfg.bc_epochs - trainer.bc_epochs_done))
-            trainer.iteration += 1
-            record(m)
-    else:
-        if cfg.bc_init_epochs > 0:
-            trainer.bc_iteration(cfg.bc_init_epochs)
-        while trainer.steps_done < cfg.steps:
-            m = trainer.adversarial_iteration()
-            trainer.iteration += 1
-            record(m)
+    trainer.pretrain()
+    while not trainer.budget_spent():
+        record(trainer.step())
+    if trainer.sampler is not None:
         trainer.sampler.close()
     info: dict[str, Any] = {
         "wall_time_s": time.perf_counter() - t0,
@@ -281,7 +236,8 @@ class WAIL:
                        self.entropy_weight, self.config)
 
     def fit(self, env: object, demonstrations: Demonstrations, seed: int = 0,
-            callback: Callable[[int, Trainer, dict], None] | None = None) -> NeuralLearnerResult:
+            callback: Callable[[int, Trainer, dict], None] | None = None,
+            callbacks: Sequence[TrainerCallback] = ()) -> NeuralLearnerResult:
         """Learn from ``demonstrations`` on ``env`` (never reading its reward).
 
         Parameters
@@ -290,6 +246,8 @@ class WAIL:
         demonstrations : :class:`continuous.demos.Demonstrations` of that task (all are used).
         seed : seeds the environments, networks and minibatches.
         callback : optional ``callback(iteration, trainer, metrics)`` after every iteration.
+        callbacks : :class:`~continuous.trainer.TrainerCallback` hooks of the Trainer (e.g. a
+            trust-region schedule through ``on_iteration_start``).
 
         Returns
         -------
@@ -299,7 +257,7 @@ class WAIL:
         env_id, mdp = _resolve_env(env, demos)
         cfg = _config(self._algo, env_id, mdp, demos, seed, self._fields(),
                       self.entropy_weight, self.config)
-        return _run(Trainer(cfg, None, demos=demos), cfg, mdp, callback)
+        return _run(Trainer(cfg, None, demos=demos, callbacks=callbacks), cfg, mdp, callback)
 
 
 @dataclass(frozen=True)
@@ -329,18 +287,21 @@ class BC:
     name: str = "BC"
 
     def fit(self, env: object, demonstrations: Demonstrations, seed: int = 0,
-            callback: Callable[[int, Trainer, dict], None] | None = None) -> NeuralLearnerResult:
-        """Clone the demonstrated actions; ``reward`` is None (as :class:`wail_ref.BC`)."""
+            callback: Callable[[int, Trainer, dict], None] | None = None,
+            callbacks: Sequence[TrainerCallback] = ()) -> NeuralLearnerResult:
+        """Clone the demonstrated actions; ``reward`` is None (as :class:`wail_ref.BC`);
+        ``callback``, ``callbacks`` as in :meth:`WAIL.fit`."""
         demos = _check_demos(demonstrations)
         env_id, mdp = _resolve_env(env, demos)
         fields = {"bc_epochs": self.epochs, "bc_lr": self.lr, "bc_minibatch": self.minibatch}
         cfg = _config("bc", env_id, mdp, demos, seed, fields, None, self.config)
-        return _run(Trainer(cfg, None, demos=demos), cfg, mdp, callback)
+        return _run(Trainer(cfg, None, demos=demos, callbacks=callbacks), cfg, mdp, callback)
 
 
 def soft_rl(env: object, reward: np.ndarray | Callable, temperature: float, *, steps: int,
             seed: int = 0, config: Mapping[str, Any] | None = None,
-            callback: Callable[[int, Trainer, dict], None] | None = None) -> NeuralLearnerResult:
+            callback: Callable[[int, Trainer, dict], None] | None = None,
+            callbacks: Sequence[TrainerCallback] = ()) -> NeuralLearnerResult:
     r"""The neural policy step alone: TRPO + GAE on a fixed reward with the entropy term, the
     counterpart of ``wail_ref.soft_value_iteration(mdp, reward, temperature)``.
 
@@ -357,10 +318,8 @@ def soft_rl(env: object, reward: np.ndarray | Callable, temperature: float, *, s
     temperature : :math:`\alpha \ge 0` (per step; for the paper's :math:`\lambda` pass
         ``wail_ref.temperature_for(lam, gamma)``).
     steps, seed, config : training steps, seed, other ``TrainConfig`` fields.
+    callback, callbacks : as in :meth:`WAIL.fit`.
     """
-    from continuous.envs import env_spec
-    from continuous.networks import make_policy
-
     env_id, mdp = _resolve_env(env, None)
     if not temperature >= 0:
         raise ValueError(f"temperature: must be >= 0, got {temperature}")
@@ -385,7 +344,8 @@ def soft_rl(env: object, reward: np.ndarray | Callable, temperature: float, *, s
     extra = {"reward_steps": 1, "reward_minibatch": 8, **(config or {})}
     cfg = _config("wail", env_id, mdp, dummy, seed, {"steps": steps}, None, extra)
     cfg = dataclasses.replace(cfg, entropy_weight=float(temperature))
-    res = _run(Trainer(cfg, None, demos=dummy, reward_fn=fn), cfg, mdp, callback)
+    res = _run(Trainer(cfg, None, demos=dummy, reward_fn=fn, callbacks=callbacks), cfg, mdp,
+               callback)
     info = {k: v for k, v in res.info.items() if k != "reward_tables"}
     return NeuralLearnerResult(res.policy, None, info, mdp)
 
@@ -419,9 +379,6 @@ def fit_potential(source, target, epsilon: float, regularization: str = "l2", *,
     -------
     the trained :class:`continuous.networks.ScalarNet` (input :func:`continuous.rewards.reward_inputs`).
     """
-    from continuous.networks import ScalarNet
-    from continuous.rewards import wail_dual_objective
-
     d = source.features.shape[1]
     scaler = FeatureScaler.identity(d) if scaler is None else scaler
     if net is None:

@@ -15,19 +15,25 @@ JSON file (``--json PATH``, default beside the PNG).
 
 from __future__ import annotations
 
+import argparse
 import json
 import shlex
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
+import torch
 
 from continuous._io import CLIParser, read_json, read_jsonl, read_torch
+from continuous.config import TrainConfig
+from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
+from continuous.envs import env_spec
+from continuous.networks import make_policy
 
-if TYPE_CHECKING:  # torch is imported where it is used (the curves need only matplotlib)
-    import torch
+# the run's learned reward (one reader of final_model.pt), re-exported where the notebooks
+# import it from
+from continuous.rewards import LearnedReward, sa_features
 
 PANELS = (
     ("train/episode_return", "true episode return (monitoring)"),
@@ -39,9 +45,9 @@ PANELS = (
 )
 
 
-def _save(fig, out: str | Path) -> Path:
+def save_figure(fig, out: str | Path) -> Path:
     """Lay out, write ``fig`` as a PNG to ``out`` (parents created), close it."""
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: matplotlib loads only when a figure is drawn
 
     fig.tight_layout()
     out = Path(out)
@@ -49,6 +55,9 @@ def _save(fig, out: str | Path) -> Path:
     fig.savefig(out, dpi=110)
     plt.close(fig)
     return out
+
+
+_save = save_figure  # the earlier, private name
 
 
 def read_metrics(run_dir: str | Path) -> list[dict]:
@@ -63,10 +72,10 @@ def read_metrics(run_dir: str | Path) -> list[dict]:
 
 def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:
     """Draw the panels that at least one run has, save a PNG to ``out``, return its path."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib loads only when a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
     runs = {Path(d).name: read_metrics(d) for d in run_dirs}
     present = [(k, t) for k, t in PANELS
@@ -94,7 +103,7 @@ def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:
         ax.grid(alpha=0.3)
     handles = [plt.Line2D([], [], color=c, label=n) for n, c in colors.items()]
     axes[0][0].legend(handles=handles, fontsize=6)
-    return _save(fig, out)
+    return save_figure(fig, out)
 
 
 def _group_name(run_dir: Path) -> str:
@@ -107,10 +116,10 @@ def plot_groups(run_dirs: list[str | Path], out: str | Path,
     """Mean +- std over seeds of each ``{env}__{algo}__d{demos}`` group, one panel per key,
     on the union grid of environment steps (linear interpolation); BC (no environment steps)
     as a dashed level: the mean of its runs' final evaluations (``results.json``)."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib loads only when a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
     groups: dict[str, list[list[dict]]] = {}
     finals: dict[str, list[float]] = {}
@@ -146,15 +155,35 @@ def plot_groups(run_dirs: list[str | Path], out: str | Path,
         ax.set_xlabel("environment steps", fontsize=8)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7)
-    return _save(fig, out)
+    return save_figure(fig, out)
+
+
+#: The ``--help`` text of ``python -m continuous.plot``: its two commands.
+_COMMANDS = """Training curves and reward surfaces of runs of continuous.train.
+
+commands:
+  RUN_DIR...                  training curves: one panel per metric (true return, evaluations,
+                              WAIL dual / GAIL discriminator / BC loss, entropy) against
+                              environment steps, one colour per run
+  reward-surface RUN_DIR...   the learned reward of WAIL / GAIL runs on the PCA plane of the
+                              expert's state-actions (paper Fig. 3), with an empirical
+                              Lipschitz constant per run (numbers in a JSON file)"""
 
 
 def main(argv=None) -> None:
+    """``python -m continuous.plot``: the curves, or ``reward-surface`` (:func:`reward_surface_main`)."""
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["reward-surface"]:
         return reward_surface_main(argv[1:])
-    p = CLIParser(prog="python -m continuous.plot", description=__doc__)
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p = CLIParser(
+        prog="python -m continuous.plot",
+        usage="%(prog)s RUN_DIR... [--out PNG] [--group]\n"
+              "       %(prog)s reward-surface RUN_DIR... [options]",
+        description=_COMMANDS, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="The options above are the curves'; `python -m continuous.plot reward-surface "
+               "--help` lists those of reward-surface.")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                   help="run directories of continuous.train (each has metrics.jsonl)")
     p.add_argument("--out", default=None,
                    help="PNG path (default: RUN_DIR/curves.png of the first run)")
     p.add_argument("--group", action="store_true",
@@ -208,8 +237,6 @@ def pca_board(features, n: int = 80, pad: float = 0.5, scale=None, columns=None)
     (e.g. a reward's ``FeatureScaler.columns``, ``TrainConfig.cost_obs_groups``): the PCA of
     these coordinates only; the components are 0 on the others, so the board holds them at the
     expert mean (default: all)."""
-    import torch
-
     feat = torch.as_tensor(np.asarray(features, dtype=np.float64))
     if feat.ndim != 2 or feat.shape[0] < 2:
         raise ValueError(f"features must be (L, D) with L >= 2, got {tuple(feat.shape)}")
@@ -242,55 +269,6 @@ def pca_board(features, n: int = 80, pad: float = 0.5, scale=None, columns=None)
         board = board * sd + m
     return PCABoard(board.float(), g1, g2, proj, mu.numpy(), pcs.numpy(), explained,
                     scale is not None)
-
-
-@dataclass(frozen=True)
-class LearnedReward:
-    r"""The policy reward of a finished WAIL / GAIL run (``final_model.pt``): :math:`r_w(s,a)`
-    for WAIL, :math:`-\log D(s,a)` for GAIL, on real (non-absorbing) state-action features."""
-
-    net: torch.nn.Module
-    scaler: object
-    algo: str
-    env_id: str
-
-    @staticmethod
-    def load(run_dir: str | Path) -> LearnedReward:
-        """Read ``RUN_DIR/final_model.pt`` (``ValueError`` naming the file when it is empty,
-        truncated or not a final model: :func:`continuous._io.read_torch`)."""
-        from continuous.networks import ScalarNet
-        from continuous.rewards import FeatureScaler
-
-        p = Path(run_dir) / "final_model.pt"
-        if not p.exists():
-            raise FileNotFoundError(f"no final_model.pt in {run_dir} (a finished run has one)")
-        final = read_torch(p, "RUN_DIR", require=("algo", "scaler", "reward_net", "env_id"))
-        if final["algo"] not in ("wail", "gail"):
-            raise ValueError(f"{run_dir} is a {final['algo']} run: only WAIL and GAIL learn a "
-                             "reward")
-        scaler = FeatureScaler.from_state(final["scaler"])
-        net = ScalarNet(scaler.feature_dim + 1)  # the saved columns (cost_obs_groups), if any
-        net.load_state_dict(final["reward_net"])
-        return LearnedReward(net, scaler, final["algo"], final["env_id"])
-
-    def __call__(self, features) -> np.ndarray:
-        """(B,) rewards of real features (B, D)."""
-        import torch
-
-        from continuous.rewards import gail_reward, reward_inputs
-
-        x = torch.as_tensor(np.asarray(features, dtype=np.float32))
-        with torch.no_grad():
-            out = self.net(reward_inputs(x, torch.zeros(x.shape[0], dtype=torch.bool),
-                                         self.scaler))
-            r = out if self.algo == "wail" else gail_reward(out)
-        return r.double().numpy()
-
-    def scaled(self, features) -> np.ndarray:
-        r"""Features in the standardised space of the ground cost, :math:`(x - \mu_E)/\sigma_E`."""
-        import torch
-
-        return self.scaler(torch.as_tensor(np.asarray(features, dtype=np.float32))).double().numpy()
 
 
 def reward_surface(reward: LearnedReward, board: PCABoard) -> tuple[np.ndarray, float, float]:
@@ -350,12 +328,6 @@ def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes
                            seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
     """The run's expert state-actions (the pairs its reward was trained on) and state-actions
     of its final (stochastic) policy, as features."""
-    from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
-    from continuous.envs import env_spec
-    from continuous.networks import make_policy
-    from continuous.rewards import sa_features
-    from continuous.train import TrainConfig
-
     cfg = TrainConfig(**read_json(run_dir / "config.json", "RUN_DIR", require=("config",))[
         "config"])
     spec = env_spec(cfg.env)
@@ -413,7 +385,7 @@ def run_reward_surface(run_dir: str | Path, n: int = 80, n_segments: int = 256,
     if pca not in PCA_SPACES:
         raise ValueError(f"pca must be one of {PCA_SPACES}, got {pca!r}")
     d = Path(run_dir)
-    reward = LearnedReward.load(d)
+    reward = LearnedReward.from_run(d, "RUN_DIR")
     expert, pol, info = _run_expert_and_policy(d, reward, policy_episodes, seed)
     scale = None if pca == "raw" else (reward.scaler.mean.numpy(), reward.scaler.std.numpy())
     board = pca_board(expert, n, scale=scale, columns=reward.scaler.columns)
@@ -460,10 +432,10 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
     :func:`draw_reward_surface`). Writes the PNG ``out`` and the numbers to ``json_out``
     (default: ``out`` with suffix ``.json``): ``{"command", "settings", "runs": [report,
     ...]}``."""
-    import matplotlib
+    import matplotlib  # lazy: matplotlib loads only when a figure is drawn
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
     fig, axes = plt.subplots(1, len(run_dirs), figsize=(5.5 * len(run_dirs), 4.3),
                              squeeze=False)
@@ -472,7 +444,7 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
         surf = run_reward_surface(d, n, n_segments, policy_episodes, seed, pca)
         report.append(surf.report)
         plt.colorbar(draw_reward_surface(ax, surf), ax=ax, label="reward, rescaled to [0, 1]")
-    png = _save(fig, out)
+    png = save_figure(fig, out)
     js = Path(json_out) if json_out is not None else png.with_suffix(".json")
     js.parent.mkdir(parents=True, exist_ok=True)
     doc = {"command": command, "figure": str(png),
@@ -484,6 +456,7 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
 
 
 def reward_surface_main(argv=None) -> None:
+    """``python -m continuous.plot reward-surface``."""
     argv = sys.argv[1:] if argv is None else list(argv)
     p = CLIParser(
         prog="python -m continuous.plot reward-surface",
@@ -491,7 +464,9 @@ def reward_surface_main(argv=None) -> None:
                     "Fig. 3) with an empirical Lipschitz constant of each reward along random "
                     "expert-to-policy segments (in the standardised [s, a] space of the ground "
                     "cost).")
-    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("run_dirs", nargs="+", metavar="RUN_DIR",
+                   help="finished WAIL / GAIL run directories of continuous.train (each has "
+                        "final_model.pt and config.json); one panel each")
     p.add_argument("--out", default=None,
                    help="PNG path (default: RUN_DIR/reward_surface.png of the first run)")
     p.add_argument("--json", default=None, dest="json_out",
@@ -502,10 +477,11 @@ def reward_surface_main(argv=None) -> None:
     p.add_argument("--policy-episodes", type=int, default=4,
                    help="episodes of the run's final stochastic policy giving the policy "
                         "state-actions (default 4)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the rollouts and segments")
+    p.add_argument("--seed", type=int, default=0, help="seed of the rollouts and segments (default 0)")
     p.add_argument("--pca", choices=PCA_SPACES, default="raw",
-                   help="PCA of the raw features (the paper's, default) or of the features "
-                        "standardised as in the ground cost")
+                   help="the plane of the picture: the PCA of the raw [s, a] features (raw, "
+                        "the paper's; default) or of the features standardised as in the "
+                        "ground cost (standardised)")
     a = p.parse_args(argv)
     out = a.out or Path(a.run_dirs[0]) / "reward_surface.png"
     command = "python -m continuous.plot reward-surface " + " ".join(shlex.quote(x) for x in argv)

@@ -56,7 +56,7 @@ import torch
 import torch.nn.functional as F
 
 from continuous._io import read_json, read_torch
-from continuous.envs import EnvSpec
+from continuous.envs import EnvSpec, env_spec
 from continuous.networks import ScalarNet
 from continuous.obs_groups import OBS_GROUPS, obs_group_columns, parse_obs_groups
 from continuous.rollout import env_action
@@ -458,7 +458,7 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
 
     Returns
     -------
-    rewards : (T, N) :math:`\hat r(s_t, a_t)`; for :meth:`FrozenReward.environment` the
+    rewards : (T, N) :math:`\hat r(s_t, a_t)`; for :meth:`LearnedReward.environment` the
         rollout's own rewards ``batch.rewards``.
     terminal_values : (T, N) value after a terminal step: :math:`\hat r(s_\text{abs})/(1-\gamma)`
         with absorbing states, else 0 (always 0 for the environment's reward: the MDP's own
@@ -482,10 +482,12 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
     return r.reshape(t_, n_), np.full((t_, n_), tv)
 
 
-@dataclass(frozen=True)
-class FrozenReward:
-    r"""A learned reward as the policy step's reward function: the current reward net during
-    WAIL / GAIL training, or a frozen one for re-training a fresh policy on it (``--algo rl``).
+@dataclass(frozen=True, eq=False)
+class LearnedReward:
+    r"""The learned reward as a function: one object for the policy step (the current reward
+    net during WAIL / GAIL training, a frozen one for re-training a fresh policy on it,
+    ``--algo rl``), the learners' results (:mod:`continuous.learners`) and the reward plots
+    (:mod:`continuous.plot`). :meth:`from_run` is the one reader of a run's ``final_model.pt``.
 
     ``kind`` is ``"wail"`` (the potential :math:`r_w`), ``"gail"`` (:math:`-\log D =
     \operatorname{softplus}(-f)`), ``"survival"`` (1 per real step, 0 in the absorbing state:
@@ -494,69 +496,130 @@ class FrozenReward:
     (Sec. 4, after Eq. (policy_gradient)) argues that WAIL's potential is a valid reward after
     training while GAIL's surrogate becomes constant; re-training from scratch on each
     measures that claim.
+
+    Attributes
+    ----------
+    kind : ``"wail"``, ``"gail"``, ``"survival"`` or ``"env"`` (also as ``algo``).
+    net : the reward / discriminator network (:class:`continuous.networks.ScalarNet`), or
+        ``None`` for ``survival`` / ``env``.
+    scaler : the :class:`FeatureScaler` applied to :math:`[s, a]` (with the feature columns of
+        ``TrainConfig.cost_obs_groups``, if any).
+    absorbing : whether the reward was learned with absorbing states.
+    spec : the task's :class:`~continuous.envs.EnvSpec` (needed by :meth:`state_actions`
+        and :meth:`absorbing_value`; ``None`` if unknown).
     """
 
     kind: str
     net: torch.nn.Module | None
     scaler: FeatureScaler | None
-    absorbing: bool
+    absorbing: bool = True
+    spec: EnvSpec | None = None
+
+    @property
+    def algo(self) -> str:
+        """``kind`` (the algorithm that learned the reward)."""
+        return self.kind
+
+    @property
+    def env_id(self) -> str | None:
+        """The task's gymnasium id (``None`` if ``spec`` is unknown)."""
+        return None if self.spec is None else self.spec.env_id
 
     @staticmethod
-    def from_run(run_dir) -> FrozenReward:
+    def from_run(run_dir, what: str = "reward_from") -> LearnedReward:
         """The final reward of a finished ``continuous.train`` run (``final_model.pt`` and the
         run's ``config.json`` for its absorbing-state setting); the saved scaler carries the
         feature columns the reward saw (``TrainConfig.cost_obs_groups``). Raises ``FileNotFoundError``
         (not a finished run) or ``ValueError`` naming the file (empty, truncated or torn, not a
-        WAIL / GAIL model; :func:`continuous._io.read_torch`, :func:`~continuous._io.read_json`)."""
+        WAIL / GAIL model; :func:`continuous._io.read_torch`, :func:`~continuous._io.read_json`);
+        messages start with ``what`` (the option or argument that named the run)."""
         run_dir = Path(run_dir)
         fm, cf = run_dir / "final_model.pt", run_dir / "config.json"
         if not fm.is_file() or not cf.is_file():
-            raise FileNotFoundError(f"reward_from: {run_dir} is not a finished run (needs "
+            raise FileNotFoundError(f"{what}: {run_dir} is not a finished run (needs "
                                     "final_model.pt and config.json)")
-        cfg = read_json(cf, "reward_from", require=("config",))["config"]
-        model = read_torch(fm, "reward_from")
+        cfg = read_json(cf, what, require=("config",))["config"]
+        model = read_torch(fm, what)
         if not isinstance(model, dict) or model.get("algo") not in ("wail", "gail"):
-            raise ValueError(f"reward_from: {fm} holds no learned WAIL/GAIL reward "
-                             f"(algo {model.get('algo') if isinstance(model, dict) else None!r})")
+            raise ValueError(f"{what}: {fm} holds no learned WAIL/GAIL reward "
+                             f"(algo {model.get('algo') if isinstance(model, dict) else None!r}"
+                             "; only WAIL and GAIL learn a reward)")
         missing = [k for k in ("reward_net", "scaler") if k not in model]
         if missing:
-            raise ValueError(f"reward_from: {fm} lacks the keys {missing} of a final model")
+            raise ValueError(f"{what}: {fm} lacks the keys {missing} of a final model")
         sd = model["reward_net"]
         net = ScalarNet(int(sd["net.0.weight"].shape[1]))
         net.load_state_dict(sd)
         net.requires_grad_(False)
         if not isinstance(cfg, dict):
-            raise ValueError(f"reward_from: {cf}: 'config' is a {type(cfg).__name__}, not an "
+            raise ValueError(f"{what}: {cf}: 'config' is a {type(cfg).__name__}, not an "
                              "object")
         sc = FeatureScaler.from_state(model["scaler"])
         if sc.feature_dim + 1 != int(sd["net.0.weight"].shape[1]):
-            raise ValueError(f"reward_from: {fm}: the reward net takes "
+            raise ValueError(f"{what}: {fm}: the reward net takes "
                              f"{int(sd['net.0.weight'].shape[1])} inputs but its scaler gives "
                              f"{sc.feature_dim} features (+1 absorbing input)")
-        return FrozenReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)))
+        spec = env_spec(model["env_id"]) if "env_id" in model else None
+        return LearnedReward(model["algo"], net, sc, bool(cfg.get("absorbing", True)), spec)
 
     @staticmethod
-    def survival() -> FrozenReward:
+    def survival() -> LearnedReward:
         """1 per real step, 0 in the absorbing state."""
-        return FrozenReward("survival", None, None, True)
+        return LearnedReward("survival", None, None, True)
 
     @staticmethod
-    def environment() -> FrozenReward:
+    def environment() -> LearnedReward:
         """The environment's own reward and a terminal value of 0 (TRPO on the true task: the
         return the policy step reaches from scratch at a given budget, the reference for
         imitation runs of that budget). Not a function of the features: :func:`policy_rewards`
         reads it from the rollout (``RolloutBatch.rewards``); calling it is an error.
         ``absorbing`` is ``False``: the MDP's own termination, whatever the run's absorbing
         setting."""
-        return FrozenReward("env", None, None, False)
+        return LearnedReward("env", None, None, False)
 
-    def __call__(self, features: torch.Tensor, absorbing: torch.Tensor) -> np.ndarray:
-        """Rewards (B,) of feature rows (B, D) with absorbing flags (B,) (no gradient)."""
+    def __call__(self, features, absorbing=None) -> np.ndarray:
+        """Rewards (B,) float64 of feature rows (B, D) (tensor or array,
+        :func:`sa_features`) with absorbing flags (B,) bool (default: all real); no gradient.
+        For observations and actions use :meth:`state_actions`."""
         if self.kind == "env":
             raise ValueError("the environment's reward is not a function of state-action "
                              "features: read it from the rollout (RolloutBatch.rewards)")
+        x = torch.as_tensor(np.asarray(features, dtype=np.float32)
+                            if not isinstance(features, torch.Tensor) else features)
+        if absorbing is None:
+            absorbing = torch.zeros(x.shape[0], dtype=torch.bool)
+        absorbing = torch.as_tensor(absorbing)
+        if absorbing.dtype != torch.bool:
+            raise TypeError(f"absorbing must be bool flags, got dtype {absorbing.dtype}: for "
+                            "observations and actions call state_actions(observations, "
+                            "actions)")
         if self.kind == "survival":
             return (~absorbing).double().numpy()
         with torch.no_grad():
-            out = self.net(reward_inputs(features, absorbing, self.scaler))
-            return (out if self.kind == "wail" else gail_reward(out)).numpy()
+            out = self.net(reward_inputs(x, absorbing, self.scaler))
+            return (out if self.kind == "wail" else gail_reward(out)).double().numpy()
+
+    def state_actions(self, observations: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        """Rewards of B real state-actions: observations (B, obs_dim), actions (B,) indices or
+        (B, act_dim); returns (B,) float64 (needs ``spec``)."""
+        return self(sa_features(observations, actions, self._spec()))
+
+    def absorbing_value(self) -> float:
+        """Reward of the absorbing state (:mod:`continuous.rewards`; needs ``spec``)."""
+        spec = self._spec()
+        d = spec.obs_dim + spec.act_dim
+        return float(self(torch.zeros(1, d), torch.ones(1, dtype=torch.bool))[0])
+
+    def scaled(self, features) -> np.ndarray:
+        r"""Features in the standardised space of the ground cost, :math:`(x - \mu_E)/\sigma_E`."""
+        return self.scaler(torch.as_tensor(np.asarray(features, dtype=np.float32))).double().numpy()
+
+    def _spec(self) -> EnvSpec:
+        if self.spec is None:
+            raise ValueError("this LearnedReward has no spec (the task): give one to "
+                             "evaluate state-actions")
+        return self.spec
+
+
+#: The name of :class:`LearnedReward` in earlier versions (the policy step's frozen reward).
+FrozenReward = LearnedReward

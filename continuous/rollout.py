@@ -76,7 +76,7 @@ def _env_state(env: gym.Env) -> dict:
             st["elapsed_steps"] = e._elapsed_steps
         e = e.env
     if hasattr(base, "data") and hasattr(base, "model"):  # MuJoCo
-        import mujoco
+        import mujoco  # lazy: only the MuJoCo tasks need the simulator's bindings
 
         spec = mujoco.mjtState.mjSTATE_INTEGRATION
         buf = np.empty(mujoco.mj_stateSize(base.model, spec))
@@ -102,7 +102,7 @@ def _set_env_state(env: gym.Env, st: dict) -> None:
             e._has_reset = True
         e = e.env
     if "mujoco" in st:
-        import mujoco
+        import mujoco  # lazy: only the MuJoCo tasks need the simulator's bindings
 
         mujoco.mj_setState(base.model, base.data, st["mujoco"], mujoco.mjtState.mjSTATE_INTEGRATION)
         mujoco.mj_forward(base.model, base.data)

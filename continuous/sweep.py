@@ -94,11 +94,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from continuous._io import CLIParser, atomic_write_bytes, atomic_write_json, check_seed, read_json
 from continuous.demos import demo_fingerprints
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
-from continuous.plot import _save
+from continuous.plot import save_figure
 from continuous.train import (
     ALGOS,
     TASK_DEFAULTS,
@@ -591,7 +592,7 @@ def plot_sweep(rows: list[dict], out_png: str | Path, axes: tuple[str, ...] = ()
             ax.legend(fontsize=7)
     for ax in list(axs.flat)[len(tasks):]:
         ax.set_visible(False)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 # ---------------------------------------------------------------------------- the driver
@@ -689,8 +690,6 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     others ``pending``). ``only_tasks`` (task names or gymnasium ids) runs only those tasks'
     points; the table still covers the whole grid. A Ray already initialised in this process
     is used as it is (and left running)."""
-    from tqdm import tqdm
-
     if max_workers is not None and max_workers < 1:
         raise ValueError(f"max_workers must be >= 1, got {max_workers}")
     selected = None

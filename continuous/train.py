@@ -85,7 +85,7 @@ from continuous.config import (  # noqa: F401
 )
 from continuous.demos import check_demo_subsample, demo_fingerprints, load_demos
 from continuous.envs import resolve_env_id, short_name
-from continuous.rewards import FrozenReward
+from continuous.rewards import LearnedReward
 from continuous.trainer import (  # noqa: F401
     TRAINERS,
     BCTrainer,
@@ -134,7 +134,7 @@ def train(cfg: TrainConfig, run_dir: Path | None = None) -> dict:
     demos = load_demos(demo_path(cfg), cfg.env, cfg.demos)
     check_demo_subsample(demos, cfg.demo_subsample)
     if cfg.algo == "rl" and cfg.reward_from not in ("survival", "env"):
-        FrozenReward.from_run(cfg.reward_from)
+        LearnedReward.from_run(cfg.reward_from)
     created = run_dir is None
     run_dir = make_run_dir(cfg) if created else prepare_dir(run_dir, "run_dir")
     print(f"run directory: {run_dir}", file=sys.stderr)

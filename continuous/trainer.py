@@ -21,7 +21,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import ClassVar
 
@@ -54,7 +54,7 @@ from continuous.envs import (
 from continuous.networks import ScalarNet, ValueNet, input_layer, make_policy
 from continuous.rewards import (
     FeatureScaler,
-    FrozenReward,
+    LearnedReward,
     cost_feature_columns,
     cost_feature_groups,
     cost_shares,
@@ -175,21 +175,12 @@ class TrainerCallback:
         evaluation, the metrics line and the checkpoint)."""
 
 
-class _FunctionCallback(TrainerCallback):
-    """:meth:`~TrainerCallback.on_iteration_end` as ``fn(iteration, trainer, metrics)``."""
-
-    def __init__(self, fn: Callable[[int, Trainer, dict], None]):
-        self.fn = fn
-
-    def on_iteration_end(self, trainer: Trainer, metrics: dict) -> None:
-        self.fn(trainer.iteration, trainer, metrics)
-
-
 class Trainer:
     """State of one run; :meth:`run` executes it (see the module docstring).
 
     ``Trainer(cfg, ...)`` returns the subclass of :data:`TRAINERS` for ``cfg.algo``; the
-    subclasses override :meth:`_reward_update` (the reward step), and BC the iteration itself.
+    subclasses override the reward step (:meth:`_reward_loss` and :meth:`_reward_metrics`, or
+    :meth:`_reward_step` as a whole) and BC the iteration itself (:meth:`iterate`).
     """
 
     #: ``TrainConfig.algo`` of the subclass.
@@ -212,7 +203,7 @@ class Trainer:
         self.callbacks = list(callbacks)
         torch.set_num_threads(1)
         self.spec = env_spec(cfg.env)
-        self.frozen: FrozenReward | None = self._frozen_reward()
+        self.frozen: LearnedReward | None = self._frozen_reward()
         if demos is not None:
             demos.check_spec(self.spec)
             demo_file = None
@@ -270,7 +261,7 @@ class Trainer:
         self.wall_time = 0.0
 
     # ---------------------------------------------------------------- what a variant sets
-    def _frozen_reward(self) -> FrozenReward | None:
+    def _frozen_reward(self) -> LearnedReward | None:
         """The fixed reward of the policy step (``None``: the one being learned)."""
         return None
 
@@ -355,7 +346,8 @@ class Trainer:
         if self.frozen is not None:
             return self.frozen
         # the current reward net, evaluated the way a frozen one is (one route for both)
-        return FrozenReward(self.cfg.algo, self.reward_net, self.scaler, self.cfg.absorbing)
+        return LearnedReward(self.cfg.algo, self.reward_net, self.scaler, self.cfg.absorbing,
+                             self.spec)
 
     def _reward_loss(self, xs, ys) -> torch.Tensor:
         """The loss one Adam step of the reward minimises on minibatches ``xs`` (policy) and
@@ -692,11 +684,11 @@ class FrozenRewardTrainer(Trainer):
 
     algo = "rl"
 
-    def _frozen_reward(self) -> FrozenReward:
+    def _frozen_reward(self) -> LearnedReward:
         cfg = self.cfg
-        frozen = (FrozenReward.survival() if cfg.reward_from == "survival"
-                  else FrozenReward.environment() if cfg.reward_from == "env"
-                  else FrozenReward.from_run(cfg.reward_from))
+        frozen = (LearnedReward.survival() if cfg.reward_from == "survival"
+                  else LearnedReward.environment() if cfg.reward_from == "env"
+                  else LearnedReward.from_run(cfg.reward_from))
         if frozen.kind != "env" and frozen.absorbing != cfg.absorbing:
             raise ValueError(f"absorbing={cfg.absorbing} but the reward of "
                              f"{cfg.reward_from} was learned with absorbing="

@@ -62,11 +62,11 @@ def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
     import functools
 
     import benchmarks.bc_protocol as bp
-    import continuous.train as train_mod
+    import continuous.trainer as trainer_mod
     from continuous.bc import fit_bc_validated
     from continuous.demos import load_demos, shipped_demos_path
 
-    monkeypatch.setattr(train_mod, "fit_bc_validated",
+    monkeypatch.setattr(trainer_mod, "fit_bc_validated",
                         functools.partial(fit_bc_validated, steps=40, eval_every=10))
     demos = load_demos(shipped_demos_path("hopper"), env_spec("hopper"))
     row = bp.run_cell("hopper", "gail", demos, 1, 0)

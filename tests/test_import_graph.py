@@ -144,16 +144,18 @@ def test_no_function_level_import_of_a_project_module_unless_listed():
 
 
 def test_lazy_third_party_imports_say_why():
-    """A function-level import of a third-party module has a comment (same line or the line
-    above) saying why it is not at the top."""
+    """A function-level import of a third-party module has a comment (on its line, or above it
+    or its group of imports) saying why it is not at the top."""
     _, _, lazy = _graph()
     bad = []
     for m, t, line, node, p in lazy:
         if t is not None:
             continue
         lines = p.read_text().splitlines()
-        here, above = lines[line - 1], lines[line - 2] if line > 1 else ""
-        if "#" not in here and not above.strip().startswith("#"):
+        here, k = lines[line - 1], line - 2
+        while k >= 0 and lines[k].strip().startswith(("import ", "from ")):
+            k -= 1  # a comment above a group of lazy imports covers the group
+        if "#" not in here and not (k >= 0 and lines[k].strip().startswith("#")):
             bad.append(f"{p.relative_to(ROOT)}:{line}: {here.strip()}")
     assert not bad, "lazy imports without a comment saying why:\n" + "\n".join(bad)
 

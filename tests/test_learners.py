@@ -211,7 +211,7 @@ def test_fit_result_mirrors_the_tabular_learner_result():
     # the reward callable on state-actions is the table, and is the reward network
     rt = res.reward_table()
     obs = np.eye(3, dtype=np.float32)[[0, 2, 1]]
-    np.testing.assert_allclose(res.reward(obs, np.array([1, 0, 1])), rt[[0, 2, 1], [1, 0, 1]],
+    np.testing.assert_allclose(res.reward.state_actions(obs, np.array([1, 0, 1])), rt[[0, 2, 1], [1, 0, 1]],
                                rtol=1e-5)  # float32 network, batch-size-dependent rounding
     np.testing.assert_allclose(res.info["reward_tables"][-1], rt, rtol=1e-5)
     assert np.isfinite(res.reward.absorbing_value())

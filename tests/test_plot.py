@@ -137,7 +137,7 @@ def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
         assert sc["max"] == pytest.approx(lip["max"] / span)
         assert r["expert_pairs"] > 0 and r["policy_pairs"] > 0
     # the surface is the reward on the board, rescaled to [0, 1]
-    rew = plot.LearnedReward.load(tiny_runs["gail"])
+    rew = plot.LearnedReward.from_run(tiny_runs["gail"])
     board = pca_board(np.zeros((3, 6)) + np.eye(3, 6), n=5)
     z, lo, hi = plot.reward_surface(rew, board)
     assert z.min() == 0.0 and z.max() == pytest.approx(1.0)

@@ -21,6 +21,7 @@ import pytest
 import torch
 
 from continuous import train as train_mod
+from continuous import trainer as trainer_mod
 from continuous.demos import Demonstrations, save_demos, shipped_demos_path
 from continuous.envs import env_spec, resolve_env_id
 from continuous.networks import ScalarNet, make_policy
@@ -173,7 +174,7 @@ def test_cost_obs_groups_reward_is_saved_and_reloaded_as_trained(tmp_path, demo_
     np.testing.assert_array_equal(want, direct)
     np.testing.assert_array_equal(FrozenReward.from_run(run_dir)(feats, absorbing), want)
     real = ~absorbing
-    np.testing.assert_allclose(LearnedReward.load(run_dir)(feats[real]), want[real.numpy()],
+    np.testing.assert_allclose(LearnedReward.from_run(run_dir)(feats[real]), want[real.numpy()],
                                rtol=0, atol=1e-6)
     for r in _metrics(run_dir):
         shares = {k: v for k, v in r.items() if k.startswith("cost_share/")}
@@ -306,7 +307,7 @@ def test_demo_subsample_feeds_the_expert_occupancy_and_bc(tmp_path, demo_files, 
         seen["obs"], seen["act"] = obs, act
         return [0.0]
 
-    monkeypatch.setattr(train_mod, "fit_bc", fake_fit)
+    monkeypatch.setattr(trainer_mod, "fit_bc", fake_fit)
     tr.bc_iteration(1)
     np.testing.assert_array_equal(seen["obs"], tr.demos.observations[sub.rows])
     np.testing.assert_array_equal(seen["act"], tr.demos.actions[sub.rows])
@@ -327,7 +328,7 @@ def test_bc_protocol_gail_runs_fit_bc_validated_once_on_the_kept_pairs(tmp_path,
         calls.append((np.array(obs), kw))
         return fit_bc_validated(policy, opt, obs, act, steps=30, eval_every=10, **kw)
 
-    monkeypatch.setattr(train_mod, "fit_bc_validated", spy)
+    monkeypatch.setattr(trainer_mod, "fit_bc_validated", spy)
     cfg = _tiny("hopper", "bc", demo_files["hopper"], tmp_path, demos=2, demo_subsample=2,
                 bc_protocol="gail")
     tr = train_mod.Trainer(cfg, tmp_path)
@@ -640,14 +641,14 @@ def test_signal_saves_checkpoint_and_resume_finishes(tmp_path, demo_files, capsy
 
 def test_ctrl_c_in_final_evaluation_gives_resume_hint(tmp_path, demo_files, monkeypatch, capsys):
     ref = train(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path / "a"))
-    orig = train_mod.evaluate
+    orig = trainer_mod.evaluate
 
     def interrupted(policy, spec, n, seed=0, **kw):
         if seed >= 5_000_000:  # the final evaluation
             raise KeyboardInterrupt
         return orig(policy, spec, n, seed=seed, **kw)
 
-    monkeypatch.setattr(train_mod, "evaluate", interrupted)
+    monkeypatch.setattr(trainer_mod, "evaluate", interrupted)
     with pytest.raises(SystemExit) as exc:
         train(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path / "b"))
     assert exc.value.code == 130
@@ -656,7 +657,7 @@ def test_ctrl_c_in_final_evaluation_gives_resume_hint(tmp_path, demo_files, monk
     assert "--resume" in err
     (run,) = (tmp_path / "b").iterdir()
     assert not (run / "results.json").exists()
-    monkeypatch.setattr(train_mod, "evaluate", orig)
+    monkeypatch.setattr(trainer_mod, "evaluate", orig)
     res = resume(run)
     assert res["eval_return_mean"] == ref["eval_return_mean"] and res["steps"] == ref["steps"]
 
