@@ -12,6 +12,7 @@ __all__ = list(_LEARNERS)
 
 def __getattr__(name: str):
     if name in _LEARNERS:
+        # PEP 562: learners needs torch; `import continuous.config` / `.envs` must not
         from continuous import learners
 
         return getattr(learners, name)

@@ -28,7 +28,9 @@ GAIL's and the WAIL paper's experiments.
 A task whose ``demos.npz`` would be too large to ship (Humanoid: 25 MB) ships
 ``demos.replay.npz`` instead: reset seeds and actions, from which :mod:`continuous.demo_replay`
 rebuilds the same arrays bit for bit (checked by a digest per trajectory); :func:`load_demos`
-reads either, and :func:`shipped_demos_path` returns whichever the task has.
+reads either, and :func:`shipped_demos_path` returns whichever the task has. The in-memory
+type :class:`Demonstrations` and its subsampling live in :mod:`continuous.demonstrations`
+(re-exported here), below both this module and :mod:`continuous.demo_replay`.
 
 Minari (Farama's standard for offline datasets of gymnasium tasks; optional, ``pip install
 ".[minari]"``): :func:`demos_from_minari` reads a *local* dataset (never downloads) and

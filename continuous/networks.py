@@ -16,6 +16,9 @@ The Gaussian policy has a state-independent log standard deviation (one paramete
 dimension), as in Schulman et al. (2015); sampled actions are clipped to the Box bounds only
 when sent to the environment, the stored (unclipped) action is the one whose log-probability
 the policy gradient uses.
+
+Also here: the scripted expert controllers (:data:`SCRIPTED`) and
+:func:`load_expert_policy`, the reader of every ``expert_policy.pt``.
 """
 
 from __future__ import annotations

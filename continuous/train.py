@@ -86,6 +86,13 @@ from continuous.config import (  # noqa: F401
 from continuous.demos import check_demo_subsample, demo_fingerprints, load_demos
 from continuous.envs import resolve_env_id, short_name
 from continuous.rewards import LearnedReward
+from continuous.runs import (  # noqa: F401
+    _truncate_metrics,
+    demo_path,
+    expert_reference,
+    load_checkpoint,
+    normalized_score,
+)
 from continuous.trainer import (  # noqa: F401
     TRAINERS,
     BCTrainer,
@@ -94,11 +101,6 @@ from continuous.trainer import (  # noqa: F401
     Trainer,
     TrainerCallback,
     WAILTrainer,
-    _truncate_metrics,
-    demo_path,
-    expert_reference,
-    load_checkpoint,
-    normalized_score,
 )
 
 
