@@ -141,7 +141,7 @@ class Trainer:
     #: ``TrainConfig.algo`` of the subclass.
     algo: ClassVar[str | None] = None
 
-    def __new__(cls, cfg: TrainConfig, *args, **kwargs):
+    def __new__(cls, cfg: TrainConfig | None = None, *args, **kwargs):
         if cls is Trainer:  # an unknown algo gets the base class, whose check_config says so
             cls = TRAINERS.get(getattr(cfg, "algo", None), Trainer)
         return super().__new__(cls)

@@ -791,3 +791,57 @@ def test_help_shows_each_default_once(capsys):
     assert ("(default: 0.95; cartpole 0.97, acrobot 0.97, mountaincar 0.97, finite-garnet 0.97)"
             in out)
     assert "(default: None)" not in out
+
+
+def test_trainer_is_the_algorithms_subclass_and_calls_its_callbacks(tmp_path, demo_files):
+    """``Trainer(cfg)`` is the subclass of ``cfg.algo``; callbacks see each iteration's
+    rollout and metrics, and a trust region set by ``on_iteration_start`` is the one TRPO
+    uses (its KL stays inside it); a no-op callback changes no number."""
+    from continuous.trainer import (
+        TRAINERS,
+        BCTrainer,
+        FrozenRewardTrainer,
+        GAILTrainer,
+        TrainerCallback,
+        WAILTrainer,
+    )
+
+    assert TRAINERS == {"wail": WAILTrainer, "gail": GAILTrainer, "rl": FrozenRewardTrainer,
+                        "bc": BCTrainer}
+    for algo, cls in (("wail", WAILTrainer), ("gail", GAILTrainer), ("bc", BCTrainer)):
+        tr = train_mod.Trainer(_tiny("cartpole", algo, demo_files["cartpole"], tmp_path), None)
+        assert type(tr) is cls and isinstance(tr, train_mod.Trainer)
+        if tr.sampler is not None:
+            tr.sampler.close()
+
+    seen = {"batches": [], "metrics": [], "kl": []}
+
+    class Spy(TrainerCallback):
+        def on_iteration_start(self, trainer):
+            trainer.max_kl = 1e-4 * (1 + trainer.iteration)
+            seen["kl"].append(trainer.max_kl)
+
+        def on_collect(self, trainer, batch):
+            seen["batches"].append(batch)
+
+        def on_iteration_end(self, trainer, metrics):
+            seen["metrics"].append((trainer.iteration, metrics))
+
+    cfg = _tiny("cartpole", "wail", demo_files["cartpole"], tmp_path, bc_init_epochs=0)
+    tr = train_mod.Trainer(cfg, None, callbacks=[Spy()])
+    for _ in range(2):
+        tr.step()
+    tr.sampler.close()
+    assert [it for it, _ in seen["metrics"]] == [1, 2] and seen["kl"] == [1e-4, 2e-4]
+    assert [b.n_steps for b in seen["batches"]] == [32, 32]
+    for (_, m), kl in zip(seen["metrics"], seen["kl"], strict=True):
+        assert m["trpo/kl"] <= kl * (1 + 1e-6)
+
+    def run(callbacks):
+        tr = train_mod.Trainer(cfg, None, callbacks=callbacks)
+        out = [tr.step() for _ in range(2)]
+        tr.sampler.close()
+        return out
+
+    assert run([TrainerCallback()]) == run([])
+
