@@ -25,15 +25,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from continuous._io import CLIParser, read_json, read_jsonl, read_torch
+from continuous._io import CLIParser, read_json, read_jsonl
 from continuous.config import TrainConfig
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import env_spec
-from continuous.networks import make_policy
 
 # the run's learned reward (one reader of final_model.pt), re-exported where the notebooks
 # import it from
 from continuous.rewards import LearnedReward, sa_features
+from continuous.runs import load_final_policy
 
 PANELS = (
     ("train/episode_return", "true episode return (monitoring)"),
@@ -335,9 +335,7 @@ def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes
     demos = load_demos(demo_file, spec, cfg.demos)
     rows = subsample_demos(demos, cfg.demo_subsample, cfg.seed).rows
     expert = sa_features(demos.observations[rows], demos.actions[rows], spec).numpy()
-    policy = make_policy(spec)
-    policy.load_state_dict(read_torch(run_dir / "final_model.pt", "RUN_DIR",
-                                      require=("policy",))["policy"])
+    policy = load_final_policy(run_dir, spec, "RUN_DIR")
     rollouts = Demonstrations.from_policy(policy, spec, policy_episodes, seed=seed,
                                           deterministic=False)
     pol = sa_features(rollouts.observations, rollouts.actions, spec).numpy()

@@ -1,6 +1,7 @@
 """The files of a run directory of ``python -m continuous.train``: where its demonstrations and
-its expert reference come from, reading and checking its checkpoint, and cutting its metrics
-back to the checkpoint on resume."""
+its expert reference come from, reading and checking its checkpoint, its final policy, and
+cutting its metrics back to the checkpoint on resume. (Its learned reward:
+:meth:`continuous.rewards.LearnedReward.from_run`.)"""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ from pathlib import Path
 from continuous._io import atomic_write_bytes, package_relative, read_json, read_torch
 from continuous.config import TrainConfig
 from continuous.demos import shipped_demos_path
-from continuous.envs import resolve_env_id, short_name
+from continuous.envs import EnvSpec, resolve_env_id, short_name
+from continuous.networks import make_policy
 
 
 def demo_path(cfg: TrainConfig) -> Path:
@@ -128,3 +130,14 @@ def load_checkpoint(run_dir: str | Path) -> dict:
     if not isinstance(st["config"], dict):
         raise ValueError(f"resume: {ck}: 'config' is a {type(st['config']).__name__}, not a dict")
     return st
+
+
+def load_final_policy(run_dir: str | Path, spec: EnvSpec, what: str = "RUN_DIR"):
+    """The final policy of a finished run (``run_dir/final_model.pt``'s ``policy``, the
+    observation statistics inside) as a :func:`continuous.networks.make_policy` network of
+    ``spec``. ``ValueError`` / ``FileNotFoundError`` name the file, prefixed with ``what``
+    (:func:`continuous._io.read_torch`)."""
+    policy = make_policy(spec)
+    policy.load_state_dict(read_torch(Path(run_dir) / "final_model.pt", what,
+                                      require=("policy",))["policy"])
+    return policy
