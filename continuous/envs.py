@@ -1,4 +1,4 @@
-"""Environments: short names, vector environments and running observation normalisation.
+"""Environments: short names, task defaults, vector environments, observation normalisation.
 
 Every task is a gymnasium environment batched with :class:`gymnasium.vector.SyncVectorEnv`
 (on a 2-core machine the synchronous vector env is faster than the asynchronous one, whose
