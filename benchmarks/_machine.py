@@ -1,4 +1,4 @@
-"""Machine and version information recorded in every benchmark JSON."""
+"""Machine and version information recorded in every benchmark and study JSON, and its atomic writer."""
 
 from __future__ import annotations
 
@@ -54,10 +54,11 @@ def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def write_result(name: str, payload: dict) -> Path:
-    """Write ``payload`` (plus machine info) to ``benchmarks/results/{name}.json`` atomically."""
-    RESULTS_DIR.mkdir(parents=True, exist_ok=True)
-    out = RESULTS_DIR / f"{name}.json"
+def write_result(name: str, payload: dict, out_dir: Path = RESULTS_DIR) -> Path:
+    """Write ``payload`` (plus machine info) to ``{out_dir}/{name}.json`` atomically (default
+    ``benchmarks/results/``; a study passes its own folder ``studies/{study}/``)."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    out = out_dir / f"{name}.json"
     tmp = out.with_suffix(".json.tmp")
     data = {"benchmark": name, "machine": machine_info(), **payload}
     tmp.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n")

@@ -249,7 +249,7 @@ def main(argv=None) -> None:
     }
     payload["random_stepping_us_per_step_median"] = 1e6 / payload[
         "random_stepping_steps_per_s_median"]
-    # Hopper's file is the one results.md has always read; other tasks get their own
+    # Hopper's file is the one the speed page (docs/results/speed.md) has always read; other tasks get their own
     name = "bench_continuous" if spec.env_id == "Hopper-v5" else (
         f"bench_continuous_{short_name(spec.env_id)}")
     out = write_result(name, payload)

@@ -1,4 +1,4 @@
-"""Issue 13: the neural code (``continuous``) on a finite MDP against the exact answers of ``wail_ref``.
+"""The neural code (``continuous``) on a finite MDP against the exact answers of ``wail_ref``.
 
 Run from the repository root (sections are saved as they finish into
 ``benchmarks/results/bench_finite_mdp.json``; ``--only`` reruns some and keeps the others)::

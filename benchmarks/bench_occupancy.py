@@ -7,7 +7,7 @@ Baselines run in the same process on the same MDP and policy:
 Run it on an otherwise idle machine: under CPU contention multi-threaded BLAS inside GMRES
 slows by 10x (measured here while a training job ran), and the JSON records the load average
 (after each row, and at the end) and the CPU time of ``occupancy_measure`` next to its wall time.
-Target (issue 2): S = 10^6 in under 3 s on the 2-core machine.
+Target: S = 10^6 in under 3 s on the 2-core machine.
 
 Run: ``python -m benchmarks.bench_occupancy`` -> ``benchmarks/results/occupancy.json``.
 """

@@ -22,7 +22,7 @@ RULES = {
                      "(Agarwal et al. 2021)",
     "mannwhitney": "Mann–Whitney U test, two-sided, 5 % (exact without ties)",
     "verdict": "both of the last two (`report.statistics.compare`): the rule of the pages made "
-               "from now on (policy_step.md); results.md still shows the screen",
+               "from now on (policy_step.md); the other pages of `python -m report` still show the screen",
 }
 
 

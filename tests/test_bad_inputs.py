@@ -3,8 +3,8 @@
 Every row of :data:`CASES` is ``(id, callable, kwargs, exception type, regex)``: the call must
 raise that type with a message that matches the regex, and the regex must start with the name
 of the argument at fault (``^name:`` or ``^name, other:``), which :func:`test_regex_names_an_argument`
-checks against the callable's signature. The table covers every case of issue 14's section
-"Library: silent garbage and obscure errors" (ids ``i14-...``) plus the neighbouring cases that
+checks against the callable's signature. The table covers every case of the list
+"Library: silent garbage and obscure errors" (ids ``lib-...``) plus the neighbouring cases that
 share their validation helper, and the sizes that used to end in numpy's or scipy's
 ``MemoryError`` (sampling trajectories and restart chains, the tabular learners' rollouts, KL
 schedules, the gridworld's cell arrays, a sparse P's conversion and row sums).
@@ -72,24 +72,24 @@ def _gail_fit(n_rollouts: int, horizon: int = 50):
 
 CASES = [
     # --- policy_from_occupancy(zero_tol)
-    ("i14-zero_tol-negative", w.policy_from_occupancy, {"rho": RHO, "zero_tol": -1.0},
+    ("lib-zero_tol-negative", w.policy_from_occupancy, {"rho": RHO, "zero_tol": -1.0},
      ValueError, r"^zero_tol: must be finite and >= 0, got -1\.0"),
-    ("i14-zero_tol-string", w.policy_from_occupancy, {"rho": RHO, "zero_tol": "x"},
+    ("lib-zero_tol-string", w.policy_from_occupancy, {"rho": RHO, "zero_tol": "x"},
      ValueError, r"^zero_tol: expected a number, got 'x' of type str"),
     # --- visit_frequencies(states, actions, n_states, n_actions)
-    ("i14-visit-action-out-of-range", w.visit_frequencies,
+    ("lib-visit-action-out-of-range", w.visit_frequencies,
      {"states": [0, 0], "actions": [5, 1], "n_states": 4, "n_actions": 2},
      ValueError, r"^actions: indices must be in \[0, 2\), found 5 at position \(0,\)"),
-    ("i14-visit-state-out-of-range", w.visit_frequencies,
+    ("lib-visit-state-out-of-range", w.visit_frequencies,
      {"states": [0, 4], "actions": [0, 1], "n_states": 4, "n_actions": 2},
      ValueError, r"^states: indices must be in \[0, 4\), found 4"),
-    ("i14-visit-negative", w.visit_frequencies,
+    ("lib-visit-negative", w.visit_frequencies,
      {"states": [-1, 0], "actions": [0, 1], "n_states": 4, "n_actions": 2},
      ValueError, r"^states: indices must be in \[0, 4\), found -1"),
-    ("i14-visit-float", w.visit_frequencies,
+    ("lib-visit-float", w.visit_frequencies,
      {"states": [0.0, 1.0], "actions": [0, 1], "n_states": 4, "n_actions": 2},
      ValueError, r"^states: expected integer indices, got dtype float64"),
-    ("i14-visit-n_states-string", w.visit_frequencies,
+    ("lib-visit-n_states-string", w.visit_frequencies,
      {"states": [0, 0], "actions": [0, 1], "n_states": "x", "n_actions": 2},
      ValueError, r"^n_states: expected an integer, got 'x'"),
     ("visit-shapes", w.visit_frequencies,
@@ -100,24 +100,24 @@ CASES = [
      {"states": np.zeros((2, 4)), "actions": np.zeros((2, 3), int)},
      ValueError, r"^states: expected integer indices, got dtype float64"),
     # --- lipschitz_violation(reward, cost)
-    ("i14-lipschitz-nan-cost", w.lipschitz_violation, {"reward": RHO, "cost": D_NAN},
+    ("lib-lipschitz-nan-cost", w.lipschitz_violation, {"reward": RHO, "cost": D_NAN},
      ValueError, r"^cost: contains NaN or inf \(first at index \(0, 0\)"),
-    ("i14-lipschitz-negative-cost", w.lipschitz_violation, {"reward": RHO, "cost": D_NEG},
+    ("lib-lipschitz-negative-cost", w.lipschitz_violation, {"reward": RHO, "cost": D_NEG},
      ValueError, r"^cost: entries must be non-negative, found -1 at index \(0, 1\)"),
     ("lipschitz-nan-reward", w.lipschitz_violation, {"reward": [np.nan] * 6, "cost": D},
      ValueError, r"^reward: contains NaN or inf"),
     # --- temperature_for(entropy_weight, gamma)
-    ("i14-temperature-gamma-2", w.temperature_for, {"entropy_weight": 0.1, "gamma": 2.0},
+    ("lib-temperature-gamma-2", w.temperature_for, {"entropy_weight": 0.1, "gamma": 2.0},
      ValueError, r"^gamma: must lie in the open interval \(0, 1\), got 2\.0"),
-    ("i14-temperature-gamma-1", w.temperature_for, {"entropy_weight": 0.1, "gamma": 1.0},
+    ("lib-temperature-gamma-1", w.temperature_for, {"entropy_weight": 0.1, "gamma": 1.0},
      ValueError, r"^gamma: must lie in the open interval \(0, 1\), got 1\.0"),
-    ("i14-temperature-gamma-string", w.temperature_for,
+    ("lib-temperature-gamma-string", w.temperature_for,
      {"entropy_weight": 0.1, "gamma": "abc"},
      ValueError, r"^gamma: expected a number in \(0, 1\), got 'abc' of type str"),
     ("temperature-lambda-string", w.temperature_for, {"entropy_weight": "0.1", "gamma": 0.9},
      ValueError, r"^entropy_weight: expected a number, got '0\.1' of type str"),
     # --- overflow: values leave float64
-    ("i14-value-iteration-overflow", w.value_iteration,
+    ("lib-value-iteration-overflow", w.value_iteration,
      {"mdp": MDP, "reward": np.full((3, 2), 1e308)},
      ValueError, r"^reward: the values after sweep \d+ are not finite in float64: max \|reward\| "
      r"= 1e\+308"),
@@ -137,22 +137,22 @@ CASES = [
     ("policy-evaluation-overflow", w.policy_evaluation,
      {"mdp": MDP, "policy": UNIFORM, "reward": np.full((3, 2), 1e308)},
      ValueError, r"^reward: the values of the policy are not finite"),
-    ("i14-ot-dual-epsilon-underflow", maximize_ot_dual,
+    ("lib-ot-dual-epsilon-underflow", maximize_ot_dual,
      {"source": RHO, "target": RHO_E, "cost": D, "epsilon": 1e-300,
       "regularization": "entropic"},
      ValueError, r"^epsilon: 1e-300 is below the float64 floor of the entropic penalty"),
     # --- seeds
-    ("i14-garnet-seed-string", w.garnet,
+    ("lib-garnet-seed-string", w.garnet,
      {"n_states": 3, "n_actions": 2, "branching": 2, "seed": "abc"},
      ValueError, r"^seed: expected a non-negative integer, None or a numpy\.random\.Generator "
      r"or SeedSequence, got 'abc' of type str"),
-    ("i14-garnet-seed-negative", w.garnet,
+    ("lib-garnet-seed-negative", w.garnet,
      {"n_states": 3, "n_actions": 2, "branching": 2, "seed": -1},
      ValueError, r"^seed: must be a non-negative integer, got -1"),
     ("garnet-seed-float", w.garnet,
      {"n_states": 3, "n_actions": 2, "branching": 2, "seed": 1.5},
      ValueError, r"^seed: expected a non-negative integer.*got 1\.5 of type float"),
-    ("i14-sample-trajectories-seed-string", w.sample_trajectories,
+    ("lib-sample-trajectories-seed-string", w.sample_trajectories,
      {"mdp": MDP, "policy": UNIFORM, "n_trajectories": 2, "horizon": 3, "seed": "abc"},
      ValueError, r"^seed: expected a non-negative integer, None or a numpy\.random\.Generator"),
     ("sample-restart-chain-seed-negative", w.sample_restart_chain,
@@ -164,19 +164,19 @@ CASES = [
      {"mdp": MDP, "demonstrations": DEMOS, "seed": np.random.default_rng(0)},
      ValueError, r"^seed: expected a non-negative integer, got Generator"),
     # --- cvxpy solver and entropy weight
-    ("i14-apprenticeship-unknown-solver", w.wasserstein_apprenticeship,
+    ("lib-apprenticeship-unknown-solver", w.wasserstein_apprenticeship,
      {"mdp": MDP, "rho_E": RHO_E, "cost": D, "entropy_weight": 0.1, "solver": "FOO"},
      ValueError, r"^solver: 'FOO' is not an installed cvxpy solver; installed: .*CLARABEL"),
     ("apprenticeship-solver-without-exp-cones", w.gail_apprenticeship,
      {"mdp": MDP, "rho_E": RHO_E, "entropy_weight": 0.1, "solver": "OSQP"},
      ValueError, r"^solver: cvxpy's 'OSQP' cannot solve gail_apprenticeship, an "
      r"exponential-cone program"),
-    ("i14-apprenticeship-huge-entropy-weight", w.wasserstein_apprenticeship,
+    ("lib-apprenticeship-huge-entropy-weight", w.wasserstein_apprenticeship,
      {"mdp": MDP, "rho_E": RHO_E, "cost": D, "entropy_weight": 1e12},
      ValueError, r"^entropy_weight: wasserstein_apprenticeship failed numerically.*"
      r"entropy_weight = 1e\+12 gives the entropy term the coefficient"),
     # --- real arrays and real numbers
-    ("i14-complex-P", w.FiniteMDP,
+    ("lib-complex-P", w.FiniteMDP,
      {"P": MDP.P.astype(complex), "mu0": MDP.mu0, "gamma": 0.9},
      ValueError, r"^P: complex values are not allowed"),
     ("complex-sparse-P", w.FiniteMDP,
@@ -186,7 +186,7 @@ CASES = [
      ValueError, r"^cost: complex values are not allowed"),
     ("string-array-reward", w.value_iteration, {"mdp": MDP, "reward": [["1", "2"]] * 3},
      ValueError, r"^reward: expected numbers, got an array of strings"),
-    ("i14-gamma-string", w.FiniteMDP, {"P": MDP.P, "mu0": MDP.mu0, "gamma": "0.9"},
+    ("lib-gamma-string", w.FiniteMDP, {"P": MDP.P, "mu0": MDP.mu0, "gamma": "0.9"},
      ValueError, r"^gamma: expected a number in \(0, 1\), got '0\.9' of type str"),
     ("gamma-bool", w.FiniteMDP, {"P": MDP.P, "mu0": MDP.mu0, "gamma": True},
      ValueError, r"^gamma: expected a number in \(0, 1\), got True of type bool"),
@@ -195,27 +195,27 @@ CASES = [
     ("chain-start-float", w.chain, {"n_states": 4, "start": 1.5},
      ValueError, r"^start: expected an integer, got 1\.5"),
     # --- memory guards (limit MEMORY_LIMIT; each states what it would need)
-    ("i14-memory-garnet", w.garnet, {"n_states": 10**6, "n_actions": 1000, "branching": 10},
+    ("lib-memory-garnet", w.garnet, {"n_states": 10**6, "n_actions": 1000, "branching": 10},
      ValueError, r"^n_states, n_actions, branching: garnet\(1000000, 1000, 10\) draws "
      r"10000000000 transitions, which would need about 596 GiB of memory, more than the limit "
      r"of 1 GiB"),
     ("memory-garnet-dense", w.garnet, {"n_states": 3000, "n_actions": 100, "branching": 10},
      ValueError, r"^n_states, n_actions, branching: .* dense P of 900000000 entries "
      r"\(sparse=True avoids it\), which would need about 13\.\d GiB"),
-    ("i14-memory-chain", w.chain, {"n_states": 10**6},
+    ("lib-memory-chain", w.chain, {"n_states": 10**6},
      ValueError, r"^n_states: chain\(1000000\) stores a dense \(S, 2, S\) P of 2000000000000 "
      r"entries, which would need about 29\.1 TiB"),
-    ("i14-memory-euclidean-cost", w.euclidean_cost, {"features": np.zeros((10**6, 2))},
+    ("lib-memory-euclidean-cost", w.euclidean_cost, {"features": np.zeros((10**6, 2))},
      ValueError, r"^features: the cost between its 1000000 rows is an \(n, n\) matrix, which "
      r"would need about 7\.28 TiB"),
-    ("i14-memory-gridworld", w.gridworld, {"height": 3000, "width": 3000},
+    ("lib-memory-gridworld", w.gridworld, {"height": 3000, "width": 3000},
      ValueError, r"^height, width: gridworld\(3000, 3000\) has 9000000 states and 144000000 "
      r"stored transitions, which would need about 7\.59 GiB"),
     # refused before the (H, W) cell arrays exist (they alone are 9.3 GiB here)
     ("memory-gridworld-cells", w.gridworld, {"height": 100_000, "width": 100_000},
      ValueError, r"^height, width: gridworld\(100000, 100000\) has 10000000000 states .*, which "
      r"would need about 8\.23 TiB of memory, more than the limit of 1 GiB"),
-    ("i14-memory-wasserstein", w.wasserstein,
+    ("lib-memory-wasserstein", w.wasserstein,
      {"source": P_BIG, "target": P_BIG, "cost": np.broadcast_to(0.0, (N_BIG, N_BIG))},
      ValueError, r"^source, target: wasserstein\(method='emd'\) transports between supports of "
      r"15000 and 15000 points \(n = 15000\), which would need about 6\.71 GiB"),
@@ -284,8 +284,9 @@ def test_regex_names_an_argument(func, pattern):
     assert set(names) <= params, f"{names} not all parameters of {func}: {sorted(params)}"
 
 
-def test_table_covers_issue_14():
-    """Every bullet case of issue 14's library section has a row (ids ``i14-...``)."""
+def test_table_covers_the_library_cases():
+    """Every case of the list "Library: silent garbage and obscure errors" has a row (ids
+    ``lib-...``)."""
     needed = {
         "zero_tol-negative", "zero_tol-string", "visit-action-out-of-range",
         "visit-state-out-of-range", "visit-negative",
@@ -297,7 +298,7 @@ def test_table_covers_issue_14():
         "gamma-string", "memory-garnet", "memory-chain", "memory-euclidean-cost",
         "memory-gridworld", "memory-wasserstein",
     }
-    have = {c[0].removeprefix("i14-") for c in CASES if c[0].startswith("i14-")}
+    have = {c[0].removeprefix("lib-") for c in CASES if c[0].startswith("lib-")}
     assert have == needed
     assert len({c[0] for c in CASES}) == len(CASES)
 

@@ -1,4 +1,4 @@
-"""benchmarks/bc_generalisation.py: the relative error against its formula, the nearest-neighbour
+"""studies/bc_generalisation.py: the relative error against its formula, the nearest-neighbour
 predictor against scipy's KD-tree, the pair sets of one run partition the shipped pairs, and a
 "BC policy" that is the expert itself has no error on any set."""
 
@@ -10,19 +10,19 @@ import pytest
 import torch
 from scipy.spatial import cKDTree
 
-from benchmarks.bc_generalisation import (
+from continuous.demos import load_demos, shipped_demos_path
+from continuous.envs import env_spec
+from continuous.networks import make_policy
+from continuous.rollout import env_action
+from continuous.train import TrainConfig
+from studies.bc_generalisation import (
     find_runs,
     mean_action,
     measure_run,
     nearest_neighbour_actions,
     relative_error,
 )
-from benchmarks.bc_protocol import shipped_expert
-from continuous.demos import load_demos, shipped_demos_path
-from continuous.envs import env_spec
-from continuous.networks import make_policy
-from continuous.rollout import env_action
-from continuous.train import TrainConfig
+from studies.bc_protocol import shipped_expert
 
 
 def test_relative_error_is_the_mean_squared_error_over_the_variance():
@@ -112,7 +112,7 @@ def test_find_runs_keeps_finished_bc_runs_on_the_shipped_demonstrations(tmp_path
     (["--episodes", "0"], "--episodes must be >= 1"),
 ])
 def test_cli_bad_arguments_end_in_one_error_line(argv, msg):
-    import benchmarks.bc_generalisation as bg
+    import studies.bc_generalisation as bg
 
     with pytest.raises(SystemExit, match=msg):
         bg.main(argv)

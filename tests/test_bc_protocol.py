@@ -1,12 +1,12 @@
-"""benchmarks/bc_protocol.py's data helpers: label noise keeps the states and has the stated
+"""studies/bc_protocol.py's data helpers: label noise keeps the states and has the stated
 standard deviation where no clipping happens; joined demonstrations keep every trajectory."""
 
 import numpy as np
 import pytest
 
-from benchmarks.bc_protocol import concatenate, noisy_labels
 from continuous.demos import Demonstrations
 from continuous.envs import env_spec
+from studies.bc_protocol import concatenate, noisy_labels
 
 
 def _demos(lengths, seed=0, env_id="Hopper-v5", obs_dim=11, act_dim=3, scale=0.1):
@@ -61,8 +61,8 @@ def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
     # shipped Hopper demonstrations
     import functools
 
-    import benchmarks.bc_protocol as bp
     import continuous.train as train_mod
+    import studies.bc_protocol as bp
     from continuous.bc import fit_bc_validated
     from continuous.demos import load_demos, shipped_demos_path
 
@@ -77,7 +77,7 @@ def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
 
 
 def test_cli_refuses_more_demonstrations_than_the_sampled_set():
-    import benchmarks.bc_protocol as bp
+    import studies.bc_protocol as bp
 
     with pytest.raises(SystemExit, match="--demos: at most 50"):
         bp.main(["--demos", "1,60"])
@@ -86,8 +86,8 @@ def test_cli_refuses_more_demonstrations_than_the_sampled_set():
 def test_written_noisy_demos_are_the_benchmarks_noisy_set_and_say_how(tmp_path):
     import json
 
-    from benchmarks.bc_protocol import expert_std, write_noisy_demos
     from continuous.demos import load_demos, shipped_demos_path
+    from studies.bc_protocol import expert_std, write_noisy_demos
 
     spec = env_spec("hopper")
     out = write_noisy_demos("hopper", tmp_path / "hopper_noisy_labels", seed=11)
@@ -108,7 +108,7 @@ def test_written_noisy_demos_are_the_benchmarks_noisy_set_and_say_how(tmp_path):
     (["--demos", "0"], "--demos be >= 1"),
 ])
 def test_cli_bad_arguments_end_in_one_error_line(argv, msg):
-    import benchmarks.bc_protocol as bp
+    import studies.bc_protocol as bp
 
     with pytest.raises(SystemExit, match=msg):
         bp.main(argv)

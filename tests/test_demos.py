@@ -184,7 +184,7 @@ def test_shipped_hopper_expert_is_strong():
     assert d.lengths[0] == 1000  # the single demonstration of --demos 1 is a full episode
 
 
-#: Issue 12's targets for the shipped experts: TD3's published 1M-step returns (Fujimoto et al.
+#: The targets for the shipped experts: TD3's published 1M-step returns (Fujimoto et al.
 #: 2018, 1000-step episodes), recorded in each stats.json as ``published.td3_1M``.
 TD3_TARGET_TASKS = ("halfcheetah",)
 
@@ -206,7 +206,7 @@ def test_shipped_expert_reaches_td3_1m_with_full_episodes(env):
 
 
 def test_shipped_humanoid_expert_reaches_5000_with_nearly_full_episodes():
-    """Issue 12's Humanoid target: at least 5000 over the 50 evaluation episodes, with full-length
+    """The Humanoid target: at least 5000 over the 50 evaluation episodes, with full-length
     (1000-step) episodes. What holds, and is checked: the mean episode length is at least 990
     (the shipped policy, best.pt of the SAC run at 720k steps, fell once in 50 episodes, at
     step 780: ``min_length``); its 25 demonstrations (other seeds; shipped as a replay file,
@@ -222,7 +222,7 @@ def test_shipped_humanoid_expert_reaches_5000_with_nearly_full_episodes():
 
 
 def test_shipped_ant_expert_and_its_gap_to_td3():
-    """Issue 12's Ant target, TD3's 1M-step 4372, is not reached at the 1M-step SAC budget
+    """The Ant target, TD3's 1M-step 4372, is not reached at the 1M-step SAC budget
     here (the shipped policy, best.pt at 730k steps, returns 2856 over 50 episodes; RL Zoo's
     SAC reports 4616 at 1M). What is checked: the 1M-step budget and the missed target are
     what stats.json records, the expert is far above random, and its 25 demonstrations (other

@@ -1,6 +1,6 @@
-"""The neural learners meet the exact answers on small finite MDPs (issue 13's three checks,
-fast versions; the measured tables are ``benchmarks/bench_finite_mdp.py``), and their interface
-mirrors ``wail_ref.algorithms``."""
+"""The neural learners meet the exact answers on small finite MDPs (the three checks of
+docs/results/halves_meet.md, fast versions; the measured tables are
+``benchmarks/bench_finite_mdp.py``), and their interface mirrors ``wail_ref.algorithms``."""
 
 import dataclasses
 import json

@@ -1,4 +1,4 @@
-"""``benchmarks.paper_values``: the transcribed tables are complete, and the normalisation is
+"""``report.paper_values``: the transcribed tables are complete, and the normalisation is
 the paper's (expert 1, random 0) on the paper's own expert and random returns."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import benchmarks.paper_values as pv
+import report.paper_values as pv
 
 CLASSIC = ("cartpole", "acrobot", "mountaincar")
 MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")

@@ -1,16 +1,16 @@
-"""benchmarks.replay_sensitivity: the unperturbed replay is exact, a perturbed one drifts, and the
-results.md section reads its rows."""
+"""studies.replay_sensitivity: the unperturbed replay is exact, a perturbed one drifts, and the
+experts-and-data page's section reads its rows."""
 
 import json
 
 import numpy as np
 import torch
 
-from benchmarks import replay_sensitivity as rs
-from benchmarks.results_experts import replay_section
 from continuous.demos import Demonstrations
 from continuous.envs import env_spec
 from continuous.networks import make_policy
+from report.results_experts import replay_section
+from studies import replay_sensitivity as rs
 
 
 def _f(x, nd=None):

@@ -1,13 +1,13 @@
-"""``benchmarks.results_bc``: the BC generalisation subsection of docs/results.md, built from a
+"""``report.results_bc``: the BC generalisation subsection of docs/results/experts.md, built from a
 synthetic ``bc_generalisation.json``."""
 
 from __future__ import annotations
 
 import statistics
 
-from benchmarks.bc_generalisation import cells
-from benchmarks.make_results_md import f
-from benchmarks.results_bc import bc_generalisation_section
+from report._format import f
+from report.results_bc import bc_generalisation_section
+from studies.bc_generalisation import cells
 
 
 def _run(task, n, k, seed, score, same, other, own):

@@ -1,4 +1,4 @@
-"""``benchmarks.results_budget``: the step-budget subsection (TRPO on the true reward beside the imitation cells), from synthetic cells."""
+"""``report.results_budget``: the step-budget subsection (TRPO on the true reward beside the imitation cells), from synthetic cells."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import statistics
 
 import pytest
 
-import benchmarks.paper_values as pv
-from benchmarks.make_results_md import f
-from benchmarks.results_budget import budget_section, rl_reference_cells
-from benchmarks.results_paper import OurCell
+import report.paper_values as pv
+from report._format import f
+from report.results_budget import budget_section, rl_reference_cells
+from report.results_paper import OurCell
 
 
 def _cell(method, demos, scores, steps=1_000_000, k=20, settings="", src="a.json", task="halfcheetah"):
@@ -47,7 +47,7 @@ def test_no_rl_reference_run_no_section():
 
 
 def test_late_gain_is_the_normalised_rise_over_the_last_quarter():
-    from benchmarks.results_budget import late_gain
+    from report.results_budget import late_gain
 
     # training return = steps / 10 at steps 10, 20, ..., 1000 (expert 100, random 0)
     rows = [{"steps": s, "train/episode_return": s / 10} for s in range(10, 1001, 10)]

@@ -1,4 +1,4 @@
-"""``benchmarks.results_paper``: the generic reader of our committed results and the
+"""``report.results_paper``: the generic reader of our committed results and the
 "Ours beside the paper" section built from it."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-import benchmarks.paper_values as pv
-import benchmarks.results_paper as rp
-from benchmarks.make_results_md import f
+import report.paper_values as pv
+import report.results_paper as rp
+from report._format import f
 
 ROOT = Path(__file__).resolve().parents[1]
 RES = ROOT / "benchmarks" / "results"
@@ -229,7 +229,7 @@ def test_figure_series_pools_default_cells_by_protocol_and_skips_ablations(tmp_p
 
 
 def test_pairs_label_uses_english_ordinals():
-    from benchmarks.results_paper import _pairs
+    from report.results_paper import _pairs
 
     assert _pairs(1) == "all pairs (k = 1)"
     assert [_pairs(k).split()[1] for k in (2, 3, 10, 11, 12, 20, 21, 22)] == [
@@ -237,7 +237,7 @@ def test_pairs_label_uses_english_ordinals():
 
 
 def test_sweep_progress_lists_only_tables_with_pending_rows(tmp_path):
-    from benchmarks.results_paper import sweep_progress
+    from report.results_paper import sweep_progress
 
     cols = ["task", "status"]
     (tmp_path / "half.json").write_text(json.dumps({"columns": cols, "rows": [
@@ -250,7 +250,7 @@ def test_sweep_progress_lists_only_tables_with_pending_rows(tmp_path):
 
 
 def test_agreement_compares_default_cells_with_the_paper_and_pairs_protocols():
-    from benchmarks.make_results_md import f
+    from report._format import f
 
     paper = pv.paper_normalized("hopper", "bc", 1).mean
     cells = [

@@ -1,8 +1,8 @@
-"""benchmarks.results_trap: the run summary is read off metrics.jsonl as documented."""
+"""report.results_trap: the run summary is read off metrics.jsonl as documented."""
 
 import json
 
-from benchmarks.results_trap import EARLY_STEPS, run_dirs, run_summary, section
+from report.results_trap import EARLY_STEPS, run_dirs, run_summary, section
 
 
 def _run(d, seed, gaps, lengths, absorbing_input=None, score=None):
@@ -42,7 +42,7 @@ def test_section_without_files_says_todo(tmp_path):
 
 
 def test_identical_quantities(tmp_path):
-    from benchmarks.results_trap import identical_quantities
+    from report.results_trap import identical_quantities
 
     for name, w1 in (("a", [1.0, 2.0, 3.0]), ("b", [1.0, 2.5])):
         d = tmp_path / name

@@ -1,4 +1,4 @@
-"""``benchmarks.sac_refill_probe`` on a tiny InvertedPendulum-v5 SAC run: each variant fills the
+"""``studies.sac_refill_probe`` on a tiny InvertedPendulum-v5 SAC run: each variant fills the
 buffer as stated (sizes, sources), its update schedule moves only the networks it says (a frozen
 critic stays bit-equal; a critic warm-up leaves the actor, hence its evaluation, unchanged), the
 first evaluation equals the checkpoint's actor evaluated on its own, results merge by variant, and
@@ -12,11 +12,11 @@ import torch
 
 pytest.importorskip("stable_baselines3")
 
-from benchmarks import sac_refill_probe
 from continuous.envs import env_spec
 from continuous.expert_sac import build_config, train_sac_expert
 from continuous.networks import SquashedGaussianPolicy
 from continuous.rollout import evaluate
+from studies import sac_refill_probe
 
 torch.set_num_threads(1)
 ENV = "InvertedPendulum-v5"
@@ -130,8 +130,8 @@ def test_errors(probed, tmp_path, capsys, argv, msg):
 
 
 def test_section_quotes_the_records(probed):
-    from benchmarks.make_results_md import f, todo
-    from benchmarks.results_experts import refill_probe_section
+    from report._format import f, todo
+    from report.results_experts import refill_probe_section
 
     _, _, out, recs = probed
     text = "\n".join(refill_probe_section(json.loads(out.read_text()), f, todo))

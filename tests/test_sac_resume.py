@@ -1,5 +1,5 @@
-"""``benchmarks.sac_resume`` (the windows around each resume of a SAC expert run) and
-``benchmarks.results_experts`` (its results.md subsection), on a synthetic log whose windows are
+"""``studies.sac_resume`` (the windows around each resume of a SAC expert run) and
+``report.results_experts`` (its subsection of docs/results/experts.md), on a synthetic log whose windows are
 counted by hand."""
 
 import json
@@ -7,9 +7,9 @@ import json
 import pytest
 import torch
 
-from benchmarks import sac_resume
-from benchmarks.make_results_md import f, todo
-from benchmarks.results_experts import sac_resume_section
+from report._format import f, todo
+from report.results_experts import sac_resume_section
+from studies import sac_resume
 
 
 def _row(steps, ev, tr, phase="train"):

@@ -399,7 +399,7 @@ def test_only_tasks_runs_part_of_the_grid_and_tabulates_all(local_ray, tmp_path,
 
 def test_the_table_names_a_runs_demonstrations_and_frozen_reward_axis_or_not(tmp_path):
     """A fixed demo_file / reward_from (not an axis) still gets its column, so a reader of the
-    table (benchmarks.results_paper) cannot take those runs for runs on the shipped demos."""
+    table (report.results_paper) cannot take those runs for runs on the shipped demos."""
     s = parse_sweep({"tasks": ["cartpole"], "algos": ["bc", "rl"], "demo_file": "x/demos.npz",
                      "per_task": {}})
     ok = {"status": "ok", "results": {"steps": 0, "normalized_score": 0.5}}

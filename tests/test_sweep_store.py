@@ -1,8 +1,8 @@
-"""benchmarks.sweep_store: finished runs are committed, interrupted ones carried and resumed."""
+"""studies.sweep_store: finished runs are committed, interrupted ones carried and resumed."""
 
 from pathlib import Path
 
-from benchmarks import sweep_store
+from studies import sweep_store
 
 
 def _run(d: Path, finished: bool) -> Path:
@@ -59,7 +59,7 @@ def test_a_run_re_made_since_it_was_committed_is_copied_again(tmp_path):
 def test_cli_refuses_names_that_would_overwrite_other_results(capsys):
     import pytest
 
-    for name in ("bench_continuous", "issue11_reward_lr", "../x"):
+    for name in ("bench_continuous", "reward_lr", "../x"):
         with pytest.raises(SystemExit) as e:
             sweep_store.main(["collect", name, "--sweeps-dir", "/nonexistent"])
         assert e.value.code == 2

@@ -1,0 +1,152 @@
+"""Carry a long sweep across sessions: commit its finished runs, resume its interrupted ones.
+
+A sweep of :mod:`continuous.sweep` writes its run directories under ``runs/sweeps/{name}/``,
+which git ignores (checkpoints are large and scratch). A grid that takes longer than one session
+is kept in the repository in two parts::
+
+    python -m studies.sweep_store collect reduced   # after (or during) a session's sweep
+    python -m studies.sweep_store restore reduced   # at the start of the next session
+    python -m continuous.sweep continuous/sweeps/reduced.toml   # skips / resumes the rest
+
+``collect NAME`` copies the small files of every *finished* run of ``runs/sweeps/NAME/runs/``
+(``config.json``, ``results.json``, ``metrics.jsonl``, ``final_model.pt``: about 0.2 MB) into
+``benchmarks/results/NAME_runs/``, and of every *interrupted* one (a ``checkpoint.pt`` and no
+``results.json``) its checkpoint, config and metrics into
+``benchmarks/results/in_progress/NAME/`` (removed there once the run has finished), and copies
+the sweep's table and figure (``sweep_results.json`` / ``.csv``, ``sweep_normalized_score.png``)
+to ``benchmarks/results/NAME.json`` / ``.csv`` / ``.png`` (the sweep rewrites them after every
+finished run; ``python -m continuous.sweep CONFIG --table-only`` rewrites them from the finished
+runs without running any). ``restore NAME`` puts both back where the sweep finds them (an
+existing run directory is left alone): the finished runs are then skipped (their config matches
+the grid point) and the interrupted ones resume from their checkpoint. A finished run that was
+re-made since it was committed (moved aside as stale and run again) is copied again. The table's
+``run_dir`` column is relative to the sweep's output directory (``runs/NAME/...``); the
+committed copy of run ``runs/X`` is ``benchmarks/results/NAME_runs/X``.
+
+The committed files go beside the grid: a study's grid ``studies/{study}/NAME.toml`` keeps its
+table and run folder in ``studies/{study}/`` (``NAME.json``, ``NAME_runs/``), a shipped grid of
+``continuous/sweeps/`` in ``benchmarks/results/``. Interrupted runs are carried in
+``benchmarks/results/in_progress/NAME/`` either way.
+
+Names that would overwrite another result file (``NAME.json`` exists and is not a sweep table)
+or whose grid lies in ``studies/ablation/`` (that study collects its sweeps itself, ``python -m
+studies.ablation --collect``) are refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+
+from benchmarks._machine import RESULTS_DIR
+
+STUDIES_DIR = Path(__file__).resolve().parent
+SELF_COLLECTING = STUDIES_DIR / "ablation"  # its grids' runs are collected by studies.ablation
+SWEEPS_DIR = Path("runs/sweeps")
+IN_PROGRESS = RESULTS_DIR / "in_progress"  # interrupted sweep runs carried to the next session
+KEEP = ("config.json", "results.json", "metrics.jsonl", "final_model.pt")
+CARRY = ("config.json", "checkpoint.pt", "metrics.jsonl")
+TABLE = {"sweep_results.json": ".json", "sweep_results.csv": ".csv",
+         "sweep_normalized_score.png": ".png"}
+
+
+def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]:
+    """Copy the small files of the finished runs of ``sweep_runs`` to ``finished_dst/{run}``
+    and the resumable state of the interrupted ones to ``carry_dst/{run}``; returns the newly
+    copied finished runs. A run carried before and finished since is removed from
+    ``carry_dst``."""
+    new = []
+    for rd in sorted(p for p in sweep_runs.glob("*") if p.is_dir() and ".stale" not in p.name):
+        carry = carry_dst / rd.name
+        if not (rd / "results.json").exists():
+            if (finished_dst / rd.name / "results.json").exists():
+                # an old interrupted copy of a run committed as finished (e.g. restored before
+                # it finished elsewhere): nothing to carry
+                if carry.exists():
+                    shutil.rmtree(carry)
+                continue
+            if (rd / "checkpoint.pt").exists():
+                carry.mkdir(parents=True, exist_ok=True)
+                for fn in CARRY:
+                    if (rd / fn).exists():
+                        shutil.copy2(rd / fn, carry / fn)
+            continue
+        if carry.exists():
+            shutil.rmtree(carry)
+        dst = finished_dst / rd.name
+        if all((dst / fn).exists() and (dst / fn).read_bytes() == (rd / fn).read_bytes()
+               for fn in ("config.json", "results.json")):
+            continue  # already committed (a run re-made since, e.g. stale, is copied again)
+        dst.mkdir(parents=True, exist_ok=True)
+        for fn in KEEP:
+            if (rd / fn).exists():
+                shutil.copy2(rd / fn, dst / fn)
+        new.append(dst)
+    if carry_dst.exists() and not any(carry_dst.iterdir()):
+        carry_dst.rmdir()
+    return new
+
+
+def restore(sweep_runs: Path, *sources: Path) -> list[Path]:
+    """Copy every run directory under ``sources`` (carried interrupted runs first, then the
+    committed finished ones) to ``sweep_runs/{run}`` where none exists; returns those
+    copied."""
+    out = []
+    for src in sources:
+        for rd in sorted(p for p in src.glob("*") if p.is_dir()):
+            dst = sweep_runs / rd.name
+            if not dst.exists():
+                shutil.copytree(rd, dst)
+                out.append(dst)
+    return out
+
+
+def home(name: str) -> Path:
+    """Where the committed files of grid ``name`` go: the folder of its TOML if a study holds
+    it (``studies/{study}/{name}.toml``), else ``benchmarks/results/``."""
+    grids = sorted(STUDIES_DIR.glob(f"*/{name}.toml"))
+    return grids[0].parent if grids else RESULTS_DIR
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m studies.sweep_store", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("action", choices=("collect", "restore"))
+    p.add_argument("name", help="the sweep's name (its TOML stem, e.g. reduced)")
+    p.add_argument("--sweeps-dir", type=Path, default=SWEEPS_DIR,
+                   help="where the sweeps write (default: runs/sweeps)")
+    a = p.parse_args(argv)
+    if not a.name or "/" in a.name or a.name.startswith("."):
+        p.error(f"name: {a.name!r} is not a sweep name (a TOML stem such as 'reduced')")
+    dst = home(a.name)
+    if dst == SELF_COLLECTING:
+        p.error(f"name: {a.name!r} is an ablation sweep: use python -m studies.ablation "
+                "--collect / --restore")
+    table = dst / f"{a.name}.json"
+    if table.exists():
+        try:
+            doc = json.loads(table.read_text())
+        except ValueError:
+            doc = None
+        if not (isinstance(doc, dict) and "columns" in doc and "rows" in doc):
+            p.error(f"name: {table} exists and is not a sweep table; choose another name")
+    sweep_out = a.sweeps_dir / a.name
+    finished, carry = dst / f"{a.name}_runs", IN_PROGRESS / a.name
+    if a.action == "collect":
+        if not (sweep_out / "runs").is_dir():
+            p.error(f"name: {sweep_out / 'runs'} does not exist (nothing to collect)")
+        new = collect(sweep_out / "runs", finished, carry)
+        for fn, ext in TABLE.items():
+            if (sweep_out / fn).exists():
+                shutil.copy2(sweep_out / fn, dst / f"{a.name}{ext}")
+        n_carry = len(list(carry.glob("*"))) if carry.exists() else 0
+        print(f"{len(new)} finished runs copied to {finished}; {n_carry} interrupted in {carry}")
+    else:
+        out = restore(sweep_out / "runs", carry, finished)
+        print(f"{len(out)} run directories restored under {sweep_out / 'runs'}")
+
+
+if __name__ == "__main__":
+    main()
