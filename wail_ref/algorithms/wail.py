@@ -173,7 +173,7 @@ class WAIL:
         ``reward_average`` (= ``reward``; the ergodic average converges for convex-concave
         games where the last iterate of gradient descent-ascent may cycle) and ``reward_last``
         (the reward of the last policy step; re-optimising it transfers much worse, see
-        ``benchmarks/results/tabular_scores.json``).
+        ``studies/tabular_experiments/tabular_scores.json``).
         """
         import torch  # lazily, so that ``import wail_ref`` needs no torch
 
