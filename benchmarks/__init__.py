@@ -1,1 +1,1 @@
-"""Benchmarks: slow measurements that write JSON into ``benchmarks/results/`` (never run in tests)."""
+"""Timed benchmarks, each writing its JSON into ``benchmarks/results/`` (never run in tests)."""

@@ -24,6 +24,8 @@ task's ``TrainConfig`` (``--n-envs``, ``--steps-per-env`` override it).
 from __future__ import annotations
 
 import argparse
+import ast
+import dataclasses
 import os
 import tempfile
 import time
@@ -135,9 +137,6 @@ def parse_train_overrides(items: list[str], option: str) -> dict:
     """``["vf_minibatch=1280", "lam=0.95"]`` -> TrainConfig overrides (values as Python
     literals, else strings); a malformed item or an unknown key is refused naming ``option``
     (also :mod:`benchmarks.bench_trpo_vs_sb3`'s ``--set``)."""
-    import ast
-    import dataclasses
-
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     over = {}
     for item in items:

@@ -207,7 +207,7 @@ def _run_case(spec: dict, timeout_s: float) -> dict:
 
 
 def graph(sides, budget_s, ipm_max_n, pivot_baseline_n, out, save):
-    import ot as pot
+    import ot as pot  # imported here, as in dense(): the graph subprocesses never load POT
 
     rng = np.random.default_rng(1)
     # correctness anchor: a small gridworld with walls against ot.emd on the all-pairs metric

@@ -15,7 +15,12 @@ from report._paths import RESULTS as RES
 from report._paths import ROOT, find_result
 from report.results_bc import bc_generalisation_section
 from report.results_budget import budget_section
-from report.results_drivers import ablation_section, conclusion_section, transfer_section
+from report.results_drivers import (
+    ablation_section,
+    conclusion_section,
+    reacher_section,
+    transfer_section,
+)
 from report.results_experts import (
     refill_probe_section,
     replay_section,
@@ -240,8 +245,6 @@ def build() -> dict[str, str]:
                            f"{f(r.get('return_mean'), 1)} | {f(r.get('normalized_score'))} | {r.get('status')} |")
             if find_result("reacher_mountaincar.png").exists():
                 out.append("\n![Reacher and MountainCar, normalised score](../studies/reacher_one_demo/reacher_mountaincar.png)\n")
-            from report.results_drivers import reacher_section
-
             out.extend(reacher_section(load("reacher_one_demo.json"), f))
 
 

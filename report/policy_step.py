@@ -187,7 +187,7 @@ def _reading(tasks: dict) -> list[str]:
 
 def draw_figure(summary: dict, path: Path) -> None:
     """Learning curves per task, one colour per implementation / label, one line per seed."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -15,6 +15,7 @@ The paper's side is :mod:`report.paper_values`. Each side is on its own normalis
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import statistics
@@ -635,7 +636,7 @@ def plot_figure(cells: list[OurCell], out: str | Path) -> Path:
     demonstrations, one panel per task, the three methods in colour; the paper dashed (its own
     expert/random scale), ours solid (filled markers: the paper's ~50 pairs per trajectory,
     hollow: all pairs, k = 1), error bars ± std over seeds. Each side is on its own scale."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -687,8 +688,6 @@ def plot_figure(cells: list[OurCell], out: str | Path) -> Path:
 def main(argv=None) -> None:
     """``python -m report.results_paper [--out PNG]``: draw the Fig.-2-style figure from
     the committed result files (``benchmarks/results/``) and the transcribed paper tables."""
-    import argparse
-
     root = Path(__file__).resolve().parents[1]
     ap = argparse.ArgumentParser(prog="python -m report.results_paper", description=main.__doc__)
     ap.add_argument("--results", type=Path, default=root / "benchmarks" / "results")

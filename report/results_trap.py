@@ -17,7 +17,6 @@ import numpy as np
 from continuous.plot import read_metrics
 from report._paths import locate
 from report.results_drivers import _verdict
-from studies.survival_trap import summary as probe_summary
 
 #: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
 #: default arm is reduced.toml's 1-demo WAIL cell of the task
@@ -29,6 +28,26 @@ ARMS = {"humanoid": (("indicator 1 (default)", "reduced", "flag"),
                    ("at cost c", "absorbing_input_mujoco", "cost"))}
 #: the early phase of a 2M-step Humanoid run (40 iterations of 5,120 steps)
 EARLY_STEPS = 204_800
+
+
+def probe_summary(doc: dict, first: int = 25) -> list[dict]:
+    """Of the probe file (:mod:`studies.survival_trap`), per (env, seed, input): the first ``first`` iterations' minimum gap, episode length
+    at the first and last of them, and the cosines at iteration 1 and ``first``."""
+    rows = []
+    for r in doc["records"]:
+        it = r["iterations"][:first]
+        rows.append({"env": r["env"], "seed": r["seed"], "absorbing_input": r["absorbing_input"],
+                     "iterations": len(it),
+                     "min_gap": min(x["gap_real_minus_abs"] for x in it),
+                     "final_gap": it[-1]["gap_real_minus_abs"],
+                     "length_first": it[0]["episode_length"],
+                     "length_last": it[-1]["episode_length"],
+                     "cos_abs_expert": (it[0]["cos_abs_expert"], it[-1]["cos_abs_expert"]),
+                     "cos_abs_policy": (it[0]["cos_abs_policy_real"],
+                                        it[-1]["cos_abs_policy_real"]),
+                     "abs_mass_policy": float(np.mean([x["abs_mass_policy"] for x in it])),
+                     "norm_z": (it[0]["norm_z_expert"], it[0]["norm_z_policy"])})
+    return rows
 
 
 def run_dirs(res_dir: Path, sweep: str, task: str = "humanoid", algo: str = "wail",

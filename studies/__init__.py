@@ -1,1 +1,1 @@
-"""One module per question; each writes its results into the folder of its own name beside it."""
+"""One module per question (``python -m studies.NAME``); each keeps its grids and results in the folder of its own name beside it."""

@@ -201,7 +201,7 @@ def main(argv=None) -> None:
 
 def plot(cells: list[dict], out: Path) -> Path:
     """Final normalised score per cell (bar: mean, dots: seeds), one panel per task."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from scipy.stats import spearmanr
 
 from benchmarks._machine import RESULTS_DIR, write_result
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
@@ -213,8 +214,6 @@ def cells(runs: list[dict]) -> list[dict]:
 
 def spearman(x: list[float], y: list[float]) -> float:
     """Spearman's rank correlation (scipy.stats.spearmanr)."""
-    from scipy.stats import spearmanr
-
     return float(spearmanr(x, y).statistic)
 
 

@@ -57,8 +57,9 @@ import numpy as np
 import torch
 
 from benchmarks._machine import write_result
+from continuous._io import atomic_write_json
 from continuous.bc import fit_bc_validated
-from continuous.demos import Demonstrations, load_demos, shipped_demos_path
+from continuous.demos import Demonstrations, load_demos, save_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import load_expert_policy
 from continuous.train import TrainConfig, Trainer, expert_reference, normalized_score
@@ -128,9 +129,6 @@ def write_noisy_demos(task: str, out_dir: Path, seed: int) -> Path:
     """Write :func:`noisy_labels` of ``task``'s shipped demonstrations (the expert's standard
     deviation, noise from ``seed``: the benchmark's ``noisy`` set for N <= 25) to
     ``out_dir/demos.npz`` with a ``stats.json`` that says how it was made."""
-    from continuous._io import atomic_write_json
-    from continuous.demos import save_demos
-
     spec = env_spec(task)
     shipped = load_demos(shipped_demos_path(task), spec)
     std = expert_std(task)

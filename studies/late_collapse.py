@@ -1,4 +1,4 @@
-"""Benchmark: does a converged WAIL policy get lost late in training? CartPole, 1 demo.
+"""Study: does a converged WAIL policy get lost late in training? CartPole, 1 demo.
 
 Run from the repository root (about 1.5 CPU-minutes per run; resumable: finished runs are
 read back, not re-run)::
@@ -100,7 +100,7 @@ def main(argv=None) -> None:
 
 
 def _plot(summary: dict, out: Path) -> None:
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -34,10 +34,14 @@ import json
 import time
 from pathlib import Path
 
+import gymnasium as gym
+import mujoco
 import numpy as np
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
+from continuous.demo_replay import is_replay_file, read_replay_header
+from continuous.demos import DEMO_SEED, load_demos, shipped_demos_path
 
 HERE = Path(__file__).resolve().parent / "replay_sensitivity"  # this study's grids and results
 
@@ -48,8 +52,6 @@ REPORT_STEPS = (10, 50, 100, 200, 300, 500, 999)
 def replay_perturbed(demos, seeds, k: int, eps: float) -> dict:
     """Replay trajectory ``k`` of ``demos`` (reset seed ``seeds[k]``) open loop with ``eps``
     added to the initial joint velocities; the record described in the module docstring."""
-    import gymnasium as gym
-
     env = gym.make(demos.env_id)
     b0, b1 = int(demos.episode_boundaries[k]), int(demos.episode_boundaries[k + 1])
     rec = demos.observations[b0:b1]
@@ -70,8 +72,6 @@ def replay_perturbed(demos, seeds, k: int, eps: float) -> dict:
             break
     wall = time.perf_counter() - t0
     env.close()
-    import mujoco
-
     return {"env_id": demos.env_id, "mujoco": mujoco.__version__, "trajectory": k, "eps": eps,
             "recorded_length": b1 - b0, "replay_length": ended or b1 - b0,
             "recorded_return": float(demos.rewards[b0:b1].sum()), "replay_return": ret,
@@ -82,9 +82,6 @@ def replay_perturbed(demos, seeds, k: int, eps: float) -> dict:
 
 
 def main(argv=None) -> None:
-    from continuous.demo_replay import is_replay_file, read_replay_header
-    from continuous.demos import DEMO_SEED, load_demos, shipped_demos_path
-
     p = argparse.ArgumentParser(prog="python -m studies.replay_sensitivity",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="humanoid")

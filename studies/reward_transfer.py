@@ -116,7 +116,7 @@ def main(argv=None) -> None:
 
 
 def _plot(cells: list[dict], out: Path) -> None:
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

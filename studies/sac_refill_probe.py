@@ -59,6 +59,16 @@ import torch
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
+from continuous.expert_sac import (
+    SACConfig,
+    SACRun,
+    actor_policy,
+    buffer_mismatch,
+    load_model_state,
+    model_state,
+    read_log,
+)
+from continuous.rollout import evaluate
 
 HERE = Path(__file__).resolve().parent / "sac_refill_probe"  # this study's grids and results
 
@@ -118,8 +128,6 @@ class Probe:
     """A checkpoint loaded into a stable-baselines3 SAC (no refill), and what the variants need."""
 
     def __init__(self, run_dir: Path, older: list[Path], saved_buffer: Path | None = None):
-        from continuous.expert_sac import SACConfig, SACRun, buffer_mismatch, model_state, read_log
-
         ck = torch.load(run_dir / "checkpoint.pt", map_location="cpu", weights_only=False)
         if ck.get("learner") != "sac":
             raise ValueError(f"run_dir: {run_dir} holds no SAC checkpoint (learner {ck.get('learner')!r})")
@@ -150,6 +158,7 @@ class Probe:
                        if before else None)
         self.own, self.saved = self.model.replay_buffer, None
         if saved_buffer is not None:
+            # stable-baselines3 is the optional extra expert-sac: imported where it is used
             from stable_baselines3.common.save_util import load_from_pkl
 
             rb = load_from_pkl(saved_buffer)
@@ -176,8 +185,6 @@ class Probe:
 
     def fill(self, plan: list, refill: int) -> dict:
         """Restore the checkpoint, empty the buffer, fill it by ``plan``; what went in."""
-        from continuous.expert_sac import load_model_state
-
         m = self.model
         load_model_state(m, copy.deepcopy(self.state))
         m.replay_buffer = self.own
@@ -215,9 +222,6 @@ class Probe:
         dst.pos = len(idx)
 
     def evaluate(self, episodes: int) -> tuple[float, float]:
-        from continuous.expert_sac import actor_policy
-        from continuous.rollout import evaluate
-
         ev = evaluate(actor_policy(self.model, self.spec), self.spec, episodes, seed=EVAL_SEED)
         return float(ev.mean), float(np.mean(ev.lengths))
 

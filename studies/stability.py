@@ -59,7 +59,7 @@ def run_stability(run_dir: Path) -> dict | None:
 
 def plot(records: list[dict], out: Path) -> Path:
     """Horizontal bars of final − best per run, grouped by task and algorithm."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

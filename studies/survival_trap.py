@@ -37,10 +37,12 @@ import argparse
 import json
 from pathlib import Path
 
-import numpy as np
+import torch
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
+from continuous.rewards import reward_inputs, rollout_samples
+from continuous.train import TrainConfig, Trainer
 
 HERE = Path(__file__).resolve().parent / "survival_trap"  # this study's grids and results
 
@@ -54,11 +56,6 @@ def _cos(a, b) -> float:
 def probe(cfg, iterations: int, log=print) -> list[dict]:
     """Run ``iterations`` adversarial iterations of a WAIL :class:`~continuous.train.TrainConfig`
     (after its BC initialisation) and return one record per iteration (module docstring)."""
-    import torch
-
-    from continuous.rewards import reward_inputs, rollout_samples
-    from continuous.train import Trainer
-
     if cfg.algo != "wail" or not cfg.absorbing:
         raise ValueError("probe: needs a WAIL config with absorbing states")
     tr = Trainer(cfg, None)
@@ -120,8 +117,6 @@ def probe(cfg, iterations: int, log=print) -> list[dict]:
 
 
 def main(argv=None) -> None:
-    from continuous.train import TrainConfig
-
     p = argparse.ArgumentParser(prog="python -m studies.survival_trap",
                                 description=__doc__.split("\n\n")[0])
     p.add_argument("--env", default="humanoid")
@@ -149,26 +144,6 @@ def main(argv=None) -> None:
             doc.update(benchmark=NAME, machine=machine_info())
             atomic_write_json(doc, out)  # after every run: nothing measured is lost
     print(f"wrote {out}")
-
-
-def summary(doc: dict, first: int = 25) -> list[dict]:
-    """Per (env, seed, input): the first ``first`` iterations' minimum gap, episode length
-    at the first and last of them, and the cosines at iteration 1 and ``first``."""
-    rows = []
-    for r in doc["records"]:
-        it = r["iterations"][:first]
-        rows.append({"env": r["env"], "seed": r["seed"], "absorbing_input": r["absorbing_input"],
-                     "iterations": len(it),
-                     "min_gap": min(x["gap_real_minus_abs"] for x in it),
-                     "final_gap": it[-1]["gap_real_minus_abs"],
-                     "length_first": it[0]["episode_length"],
-                     "length_last": it[-1]["episode_length"],
-                     "cos_abs_expert": (it[0]["cos_abs_expert"], it[-1]["cos_abs_expert"]),
-                     "cos_abs_policy": (it[0]["cos_abs_policy_real"],
-                                        it[-1]["cos_abs_policy_real"]),
-                     "abs_mass_policy": float(np.mean([x["abs_mass_policy"] for x in it])),
-                     "norm_z": (it[0]["norm_z_expert"], it[0]["norm_z_policy"])})
-    return rows
 
 
 if __name__ == "__main__":

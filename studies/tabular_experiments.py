@@ -47,7 +47,16 @@ from wail_ref import (
     temperature_for,
     value_iteration,
 )
-from wail_ref.algorithms import BC, GAIL, MCEIRL, WAIL, expert_occupancy, normalized_score
+from wail_ref.algorithms import (
+    BC,
+    GAIL,
+    MCEIRL,
+    WAIL,
+    LearnerResult,
+    expert_occupancy,
+    normalized_score,
+)
+from wail_ref.apprenticeship import wasserstein_apprenticeship
 from wail_ref.costs import euclidean_cost
 from wail_ref.occupancy import causal_entropy, occupancy_measure
 from wail_ref.ot import wasserstein
@@ -170,9 +179,6 @@ class _W1Optimum:
     entropy_weight = 0.01
 
     def fit(self, mdp, demonstrations, seed=0):
-        from wail_ref.algorithms import LearnerResult
-        from wail_ref.apprenticeship import wasserstein_apprenticeship
-
         t0 = time.perf_counter()
         res = wasserstein_apprenticeship(
             mdp,
@@ -252,7 +258,7 @@ def run_transfer(seeds) -> dict:
 
 def reward_heatmaps(path: Path) -> dict:
     """WAIL potential vs GAIL -log D on the gridworld (max over actions, scaled to [0, 1])."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -304,8 +310,6 @@ def _apprenticeship_objective(mdp, rho_e, cost, lam, pi, rho_pi) -> float:
 def exact_limit() -> dict:
     r"""Exact-mode WAIL at small :math:`\varepsilon` vs the exact optimum of
     :math:`\min_\pi -\lambda H(\pi) + W_d(\rho_\pi,\rho_E)` (wasserstein_apprenticeship)."""
-    from wail_ref.apprenticeship import wasserstein_apprenticeship
-
     out = {}
     mdp = make_tasks()["gridworld"]
     expert = value_iteration(mdp).policy
@@ -389,7 +393,7 @@ def run_sensitivity(n_seeds: int = 6) -> dict:
 
 def plot_scores(table: dict, path: Path) -> None:
     """Fig. 2 analogue: score vs N, mean ± std, one panel per task."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

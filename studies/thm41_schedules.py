@@ -1,4 +1,4 @@
-"""Experiment: Theorem 4.1 schedules, the exact apprenticeship routes, and GAIL vs WAIL rewards.
+"""Study: Theorem 4.1 schedules, the exact apprenticeship routes, and GAIL vs WAIL rewards.
 
 Run from the repository root (about 2-4 minutes on one core; checkpointed after each part into
 ``studies/thm41_schedules/thm41_schedules.json``)::

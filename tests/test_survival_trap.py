@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from continuous.train import TrainConfig, train
-from studies.survival_trap import probe, summary
+from report.results_trap import probe_summary
+from studies.survival_trap import probe
 
 torch.set_num_threads(1)
 pytestmark = pytest.mark.filterwarnings("ignore:Converting a tensor with requires_grad")
@@ -38,7 +39,7 @@ def test_probe_iterations_are_the_training_runs(tmp_path, absorbing_input):
         assert -1 - 1e-9 <= r["cos_abs_policy_real"] <= 1 + 1e-9
         assert 0 <= r["abs_mass_policy"] <= 1
         assert np.isclose(r["gap_real_minus_abs"], r["r_policy_real"] - r["r_abs"])
-    (s,) = summary({"records": [{"env": "hopper", "seed": 0, "absorbing_input": absorbing_input,
+    (s,) = probe_summary({"records": [{"env": "hopper", "seed": 0, "absorbing_input": absorbing_input,
                                  "iterations": rows}]})
     assert s["min_gap"] == min(r["gap_real_minus_abs"] for r in rows)
 

@@ -431,7 +431,11 @@ def test_grid_point_cli_args_reproduce_the_config():
     assert dataclass_from_args(train_mod.TrainConfig, args, **over) == p.config("runs")
 
 
-@pytest.mark.parametrize("toml", sorted(SWEEPS.glob("*.toml")), ids=lambda p: p.name)
+STUDY_GRIDS = sorted((SWEEPS.parents[1] / "studies").glob("*/*.toml"))
+
+
+@pytest.mark.parametrize("toml", [*sorted(SWEEPS.glob("*.toml")), *STUDY_GRIDS],
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_shipped_sweep_expands_to_valid_configs(toml):
     # a typo in a shipped grid (or a demo file that is not there) fails here, not hours into a
     # sweep; check_config is what train() runs before it writes anything
