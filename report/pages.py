@@ -39,7 +39,9 @@ PAGES = {
     "reward_surfaces": ("Reward surfaces", "the paper's Fig. 3 method on our runs"),
     "drivers": ("What drives the result",
                 "the one-demonstration benchmarks, stability and late collapse, the ablation grid and its "
-                "computed reading, Humanoid's survival trap"),
+                "computed reading"),
+    "survival_trap": ("Humanoid's survival trap",
+                      "why Humanoid WAIL falls to 15-step episodes: the absorbing state's input, not its cost"),
     "reward_transfer": ("Reward transfer",
                         "does a learned reward train a fresh policy (the paper's \"proper reward\" claim)"),
     "experts": ("Experts and data",
@@ -51,13 +53,14 @@ PAGES = {
     "speed": ("Speed", "training throughput, exact W1 against POT / HiGHS / cvxpy, occupancy measures at scale"),
     "notebook_figures": ("Figures from the notebooks", "the figures the tutorials export"),
 }
-#: The pages of docs/results/ that other writers make: file stem -> (title, answers, command).
+#: The pages of docs/results/ that other writers make: file stem -> (title, answers, commands).
 OTHER_PAGES = {
     "policy_step": ("The policy step", "does our TRPO learn as much per sample as sb3-contrib's, and how fast is it",
-                    "python -m report.policy_step"),
+                    "`python -m report`, or alone `python -m report.policy_step`"),
     "statistics": ("Statistics", "how the pages decide \"separated\" or \"undecided\" over a few seeds, "
                    "and how often each rule is wrong",
-                   "python -m report.decision_rules (from python -m studies.decision_rules)"),
+                   "`python -m report`, or alone `python -m report.decision_rules` (its JSON: "
+                   "`python -m studies.decision_rules`)"),
 }
 
 SOURCES = ("Every number on this page is read from committed JSON by `python -m report` (`benchmarks/results/` "
@@ -79,6 +82,14 @@ def relink(text: str) -> str:
             .replace("](propositions.md", "](../propositions.md").replace("](api_map.md", "](../api_map.md"))
 
 
+def top_level(text: str) -> str:
+    """A page whose sections are all subsections (``###``) gets them one level up (``##``)."""
+    lines = text.split("\n")
+    if any(ln.startswith("## ") for ln in lines):
+        return text
+    return "\n".join(ln[1:] if ln.startswith("### ") else ln for ln in lines)
+
+
 def header(name: str) -> str:
     title, _ = PAGES[name]
     note = f"\n\n{NOTES[name]}" if name in NOTES else ""
@@ -88,7 +99,7 @@ def header(name: str) -> str:
 def index() -> str:
     """docs/results/index.md: one line per page."""
     rows = [f"| [{t}]({n}.md) | {a} | `python -m report` |" for n, (t, a) in PAGES.items()]
-    rows += [f"| [{t}]({n}.md) | {a} | `{c}` |" for n, (t, a, c) in OTHER_PAGES.items()]
+    rows += [f"| [{t}]({n}.md) | {a} | {c} |" for n, (t, a, c) in OTHER_PAGES.items()]
     return ("# Results\n\n[← documentation](../index.md)\n\n"
             "Every number on these pages is read from committed JSON by a generator; each page says which. "
             "`python -m report` writes them all (`--check`: exit 1 if one is out of date).\n\n"
@@ -276,7 +287,7 @@ def build() -> dict[str, str]:
 
     out.extend(budget_section(CELLS, f, RES))
 
-    out = pages["drivers"]
+    out = pages["survival_trap"]
     out.extend(trap_section(RES, f))
     out = pages["reward_surfaces"]
     out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
@@ -594,5 +605,6 @@ def build() -> dict[str, str]:
         if (FIG / name).exists():
             out.append(f"**{cap}**\n\n![{cap}](figures/{name})\n")
 
-    texts = {f"{n}.md": relink(header(n) + "\n" + "\n".join(lines).rstrip() + "\n") for n, lines in pages.items()}
+    texts = {f"{n}.md": relink(header(n) + "\n" + top_level("\n".join(lines).rstrip()) + "\n")
+             for n, lines in pages.items()}
     return {"index.md": index(), **texts}

@@ -1,4 +1,4 @@
-"""The drivers page's section: Humanoid WAIL's early survival trap and the absorbing input.
+"""The survival-trap page: Humanoid WAIL's early survival trap and the absorbing input.
 
 Called by :mod:`report.pages`. Every number comes from committed files: the
 probe ``studies/survival_trap/absorbing_input_probe.json`` (:mod:`studies.survival_trap`)
