@@ -605,6 +605,6 @@ def build() -> dict[str, str]:
         if (FIG / name).exists():
             out.append(f"**{cap}**\n\n![{cap}](figures/{name})\n")
 
-    texts = {f"{n}.md": relink(header(n) + "\n" + top_level("\n".join(lines).rstrip()) + "\n")
+    texts = {f"{n}.md": relink(header(n) + "\n" + top_level("\n".join(lines).strip("\n").rstrip()) + "\n")
              for n, lines in pages.items()}
     return {"index.md": index(), **texts}
