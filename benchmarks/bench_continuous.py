@@ -24,6 +24,8 @@ task's ``TrainConfig`` (``--n-envs``, ``--steps-per-env`` override it).
 from __future__ import annotations
 
 import argparse
+import ast
+import dataclasses
 import os
 import tempfile
 import time
@@ -135,9 +137,6 @@ def parse_train_overrides(items: list[str], option: str) -> dict:
     """``["vf_minibatch=1280", "lam=0.95"]`` -> TrainConfig overrides (values as Python
     literals, else strings); a malformed item or an unknown key is refused naming ``option``
     (also :mod:`benchmarks.bench_trpo_vs_sb3`'s ``--set``)."""
-    import ast
-    import dataclasses
-
     fields = {f.name for f in dataclasses.fields(TrainConfig)}
     over = {}
     for item in items:
@@ -249,7 +248,7 @@ def main(argv=None) -> None:
     }
     payload["random_stepping_us_per_step_median"] = 1e6 / payload[
         "random_stepping_steps_per_s_median"]
-    # Hopper's file is the one results.md has always read; other tasks get their own
+    # Hopper's file is the one the speed page (docs/results/speed.md) has always read; other tasks get their own
     name = "bench_continuous" if spec.env_id == "Hopper-v5" else (
         f"bench_continuous_{short_name(spec.env_id)}")
     out = write_result(name, payload)

@@ -388,3 +388,13 @@ def package_relative(p: str | os.PathLike) -> str:
         return Path(p).resolve().relative_to(root).as_posix()
     except ValueError:  # outside the package tree (a user's file): keep it as given
         return str(p)
+
+
+def read_metrics(run_dir: str | Path) -> list[dict]:
+    """The records of ``RUN_DIR/metrics.jsonl`` (:func:`continuous._io.read_jsonl`: a torn last
+    line, left by a kill, is skipped with a note; another malformed line raises ``ValueError``
+    naming the file and line)."""
+    p = Path(run_dir) / "metrics.jsonl"
+    if not p.exists():
+        raise FileNotFoundError(f"no metrics.jsonl in {run_dir}")
+    return read_jsonl(p, "RUN_DIR")

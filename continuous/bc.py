@@ -7,7 +7,7 @@ Two protocols: :func:`fit_bc` (this package's BC, ``continuous.train --algo bc``
 ``bc_epochs`` shuffled passes, the last parameters) and :func:`fit_bc_validated` (GAIL's
 experiments: a 70/30 train / held-out split, a fixed number of Adam steps on minibatches drawn
 with replacement, the snapshot with the smallest held-out error), which
-``benchmarks/bc_protocol.py`` compares.
+``studies/bc_protocol.py`` compares.
 """
 
 from __future__ import annotations

@@ -101,7 +101,7 @@ class TrainConfig:
     reward_lr: float | None = None
     """Adam learning rate of the reward / discriminator (paper: 0.01, too large for Adam on
     our batch sizes; CartPole 1e-4: at 3e-4 the potential re-fits minibatch noise once the
-    measures match and 2 of 5 seeds lost a converged policy, benchmarks.late_collapse)."""
+    measures match and 2 of 5 seeds lost a converged policy, studies.late_collapse)."""
     reward_steps: int | None = None
     """Reward (or discriminator) Adam steps per iteration (K; 5, finite-garnet 50: with 5 the
     potential lags the policy and the finite-MDP loop oscillates 0.2-0.65 away from the exact
@@ -127,7 +127,7 @@ class TrainConfig:
     """The absorbing state's input to the reward net: 'flag' (the indicator 1, DAC's; the
     absorbing input is then at distance 1 from the expert's centroid) or 'cost' (the indicator
     times the absorbing cost c, the ground cost's distance); see continuous.rewards.
-    reward_inputs and docs/results.md (the Humanoid survival trap)."""
+    reward_inputs and docs/results/survival_trap.md."""
     cost_obs_groups: str = ""
     """Observation coordinates the WAIL ground cost and the reward net / GAIL discriminator
     see: "" = the whole observation; otherwise a comma-separated list of group names to keep
@@ -212,7 +212,7 @@ EARLIER_POLICY_STEPS: dict[str, dict[str, Any]] = {
 TASK_DEFAULTS: dict[str, dict] = {
     # classic control: the paper's max KL 0.01 and random initial policy (measured: CartPole
     # WAIL reaches 500 in ~100k steps this way; with BC init + max KL 0.02 it was slower)
-    # reward lr 1e-4: benchmarks/results/late_collapse.json (5/5 seeds keep the converged
+    # reward lr 1e-4: studies/late_collapse/late_collapse.json (5/5 seeds keep the converged
     # policy against 3/5 at 3e-4)
     # lambda 0.97 and log-std -0.5 as before the MuJoCo policy step changed (not re-measured)
     "CartPole-v1": dict(n_envs=8, steps_per_env=128, steps=200_000, bc_epochs=200, max_kl=0.01,

@@ -52,7 +52,7 @@ taken before the first update, as in the original warm-up), then continues the u
 refill is measured to cost the run its progress for a while: on Humanoid every refill tried
 (10k to 400k steps, filled by the policy, the policy with noise, older actors or random actions)
 was followed by a fall of the evaluation within 1,000 updates, later made up; a resume that
-loaded the buffer did not fall (``benchmarks.sac_refill_probe``; ``docs/results.md``, "Why a
+loaded the buffer did not fall (``studies.sac_refill_probe``; ``docs/results/experts.md``, "Why a
 refilled resume collapses"). The refill steps are environment steps and count toward ``--steps``, and
 ``stats.json`` lists every resume (``resumes``: step, updates, how the buffer came back,
 refill steps; ``refill_steps_total``). A resume refuses hyper-parameters that differ from the

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from continuous._io import CLIParser, read_json, read_jsonl
+from continuous._io import CLIParser, read_json, read_metrics
 from continuous.config import TrainConfig
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import env_spec
@@ -58,16 +58,6 @@ def save_figure(fig, out: str | Path) -> Path:
 
 
 _save = save_figure  # the earlier, private name
-
-
-def read_metrics(run_dir: str | Path) -> list[dict]:
-    """The records of ``RUN_DIR/metrics.jsonl`` (:func:`continuous._io.read_jsonl`: a torn last
-    line, left by a kill, is skipped with a note; another malformed line raises ``ValueError``
-    naming the file and line)."""
-    p = Path(run_dir) / "metrics.jsonl"
-    if not p.exists():
-        raise FileNotFoundError(f"no metrics.jsonl in {run_dir}")
-    return read_jsonl(p, "RUN_DIR")
 
 
 def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:

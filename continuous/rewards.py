@@ -371,7 +371,7 @@ def reward_inputs(features: torch.Tensor, absorbing: torch.Tensor, scaler: Featu
     With :math:`\phi = 1` the absorbing input :math:`[0, 1]` sits next to the expert's
     centroid :math:`\tilde x = 0` (distance 1, against the ground cost's :math:`c`), so a
     smooth network starts out ranking it with the expert; :math:`\phi = c` puts it at the
-    ground cost's distance (docs/results.md, the Humanoid survival trap)."""
+    ground cost's distance (docs/results/survival_trap.md)."""
     z = scaler(features) * (~absorbing)[:, None].float()
     return torch.cat([z, absorbing[:, None].float() * float(scaler.absorbing_flag)], 1)
 

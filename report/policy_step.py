@@ -33,7 +33,12 @@ LABELS = {
     "fast_batch5120": "'fast' with 16 x 320 steps per update (the old batch)",
     "fast_logstd-0.5": "'fast' with the old initial log-std -0.5",
     "fast_kl0.04": "'fast' with max KL 0.04 (the RL Zoo's HalfCheetah target KL)",
+    "zoo_kl0.04": "'zoo' with max KL 0.04: sb3-contrib's HalfCheetah settings in our code",
 }
+
+#: Labels that run sb3-contrib's own settings in our code: against sb3-contrib on the same
+#: seeds they separate the settings from the implementation.
+SB3_SETTINGS_LABELS = ("zoo", "zoo_kl0.04")
 
 #: Settings whose values differ between the labels, in the order the table shows them.
 SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
@@ -180,6 +185,15 @@ def _reading(tasks: dict) -> list[str]:
                         for sd in c["seeds"] if sd in fast["seeds"]]
                 parts.append(f"changing only {what} gives {_mean_text(c)} against "
                              f"{np.mean(same):.3f} for 'fast' on the same seed(s)")
+        for label in SB3_SETTINGS_LABELS:
+            c = cells.get(label)
+            if c and sb3:
+                same = [sb3["normalized_score"][sb3["seeds"].index(sd)]
+                        for sd in c["seeds"] if sd in sb3["seeds"]]
+                if same:
+                    parts.append(f"sb3-contrib's settings in our code ('{label}') give "
+                                 f"{_mean_text(c)} against sb3-contrib's {np.mean(same):.3f} "
+                                 "on the same seed(s)")
         if parts:
             out.append(f"* **{_short(env_id)}**: " + "; ".join(parts) + ".")
     return out if len(out) > 3 else []
@@ -187,7 +201,7 @@ def _reading(tasks: dict) -> list[str]:
 
 def draw_figure(summary: dict, path: Path) -> None:
     """Learning curves per task, one colour per implementation / label, one line per seed."""
-    import matplotlib
+    import matplotlib  # imported here: only the figure needs it, with the Agg backend set first
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

@@ -19,7 +19,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 #: Packages whose modules form the checked graph.
-PACKAGES = ("wail_ref", "continuous")
+PACKAGES = ("wail_ref", "continuous", "benchmarks", "studies", "report")
 
 #: (importing module, imported module, reason): the only function-level imports of project
 #: modules. None of them breaks a cycle: the graph has no cycle with them counted.
@@ -144,19 +144,25 @@ def test_no_function_level_import_of_a_project_module_unless_listed():
 
 
 def test_lazy_third_party_imports_say_why():
-    """A function-level import of a third-party module has a comment (on its line, or above it
-    or its group of imports) saying why it is not at the top."""
+    """A function-level import of a third-party module has a comment saying why it is not at
+    the top: on its line, or on a line of its group of imports (the import lines above it,
+    with blank lines and a ``matplotlib.use(...)`` backend choice between them), or on the line
+    just above the group."""
     _, _, lazy = _graph()
     bad = []
     for m, t, line, node, p in lazy:
         if t is not None:
             continue
         lines = p.read_text().splitlines()
-        here, k = lines[line - 1], line - 2
-        while k >= 0 and lines[k].strip().startswith(("import ", "from ")):
-            k -= 1  # a comment above a group of lazy imports covers the group
-        if "#" not in here and not (k >= 0 and lines[k].strip().startswith("#")):
-            bad.append(f"{p.relative_to(ROOT)}:{line}: {here.strip()}")
+        group, k = [lines[line - 1]], line - 2
+        while k >= 0 and (not lines[k].strip()
+                          or lines[k].strip().startswith(("import ", "from ", "matplotlib.use("))):
+            group.append(lines[k])
+            k -= 1
+        if k >= 0 and lines[k].strip().startswith("#"):
+            group.append(lines[k])
+        if not any("#" in g for g in group):
+            bad.append(f"{p.relative_to(ROOT)}:{line}: {lines[line - 1].strip()}")
     assert not bad, "lazy imports without a comment saying why:\n" + "\n".join(bad)
 
 

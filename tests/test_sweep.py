@@ -399,7 +399,7 @@ def test_only_tasks_runs_part_of_the_grid_and_tabulates_all(local_ray, tmp_path,
 
 def test_the_table_names_a_runs_demonstrations_and_frozen_reward_axis_or_not(tmp_path):
     """A fixed demo_file / reward_from (not an axis) still gets its column, so a reader of the
-    table (benchmarks.results_paper) cannot take those runs for runs on the shipped demos."""
+    table (report.results_paper) cannot take those runs for runs on the shipped demos."""
     s = parse_sweep({"tasks": ["cartpole"], "algos": ["bc", "rl"], "demo_file": "x/demos.npz",
                      "per_task": {}})
     ok = {"status": "ok", "results": {"steps": 0, "normalized_score": 0.5}}
@@ -431,7 +431,11 @@ def test_grid_point_cli_args_reproduce_the_config():
     assert dataclass_from_args(train_mod.TrainConfig, args, **over) == p.config("runs")
 
 
-@pytest.mark.parametrize("toml", sorted(SWEEPS.glob("*.toml")), ids=lambda p: p.name)
+STUDY_GRIDS = sorted((SWEEPS.parents[1] / "studies").glob("*/*.toml"))
+
+
+@pytest.mark.parametrize("toml", [*sorted(SWEEPS.glob("*.toml")), *STUDY_GRIDS],
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_shipped_sweep_expands_to_valid_configs(toml):
     # a typo in a shipped grid (or a demo file that is not there) fails here, not hours into a
     # sweep; check_config is what train() runs before it writes anything
