@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from continuous.config import TrainConfig
 from report import statistics as S
 from report._page import page_main
 
@@ -43,6 +44,18 @@ SB3_SETTINGS_LABELS = ("zoo", "zoo_kl0.04")
 #: Settings whose values differ between the labels, in the order the table shows them.
 SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
                 "fvp_stride", "vf_epochs", "vf_minibatch")
+
+
+def default_label(env_id: str, cells: dict) -> str | None:
+    """The label of ours whose settings are today's defaults for ``env_id`` (the
+    :data:`SETTING_KEYS` of ``TrainConfig`` for TRPO on the true reward), else ``None``:
+    the row that says where the shipped policy step stands against sb3-contrib."""
+    cfg = TrainConfig(env=env_id, algo="rl", reward_from="env")
+    want = {k: getattr(cfg, k) for k in SETTING_KEYS}
+    for label, c in sorted(cells.items()):
+        if label != "sb3" and all(c["settings"].get(k) == v for k, v in want.items()):
+            return label
+    return None
 
 
 def _fmt(x: float, nd: int = 3) -> str:
@@ -100,7 +113,9 @@ def build_page(summary: dict) -> str:
             runs = ", ".join(_fmt(x) for x in c["normalized_score"])
             mean_ci = S.interval_estimate("mean", np.asarray(c["normalized_score"])).as_dict()
             one = len(c["seeds"]) < 2  # no interval from one seed
-            row = [_short(env_id), "sb3-contrib" if label == "sb3" else f"ours: {label}",
+            name = ("sb3-contrib" if label == "sb3" else f"ours: {label}"
+                    + (" (today's defaults)" if label == default_label(env_id, cells) else ""))
+            row = [_short(env_id), name,
                    str(len(c["seeds"])), runs,
                    f"{_fmt(mean_ci['estimate'])} [—]" if one else _interval(mean_ci),
                    f"{c['steps_per_s_mean']:.0f}"]
@@ -160,21 +175,23 @@ def _reading(tasks: dict) -> list[str]:
     out = ["", "## Reading", ""]
     for env_id, cells in tasks.items():
         fast, sb3, before = cells.get("fast"), cells.get("sb3"), cells.get("before")
+        ours = cells.get(default_label(env_id, cells) or "")
         parts = []
-        if fast and sb3:
-            diff = S.interval_estimate("mean_difference", fast["normalized_score"],
+        if ours and sb3:
+            diff = S.interval_estimate("mean_difference", ours["normalized_score"],
                                        sb3["normalized_score"]).as_dict()
             level = ("too few seeds for an interval (2 or more on each side)"
-                     if min(len(fast["seeds"]), len(sb3["seeds"])) < 2 else
+                     if min(len(ours["seeds"]), len(sb3["seeds"])) < 2 else
                      "at least level with sb3-contrib (the interval of the difference lies "
                      "above 0)" if diff["low"] >= 0 else
                      "below sb3-contrib (the interval lies below 0)" if diff["high"] < 0 else
                      "the interval contains 0: neither ahead at these seeds")
-            few = min(len(fast["seeds"]), len(sb3["seeds"])) < 2
-            parts.append(f"ours {_mean_text(fast)} against sb3-contrib's {_mean_text(sb3)}: "
+            few = min(len(ours["seeds"]), len(sb3["seeds"])) < 2
+            parts.append(f"ours at today's defaults {_mean_text(ours)} against sb3-contrib's "
+                         f"{_mean_text(sb3)}: "
                          f"difference {_fmt(diff['estimate']) if few else _interval(diff)}, "
                          f"{level}; "
-                         f"{fast['steps_per_s_mean'] / sb3['steps_per_s_mean']:.1f} times "
+                         f"{ours['steps_per_s_mean'] / sb3['steps_per_s_mean']:.1f} times "
                          "its steps per second")
         if fast and before:
             parts.append(f"the earlier defaults reach {_mean_text(before)}")
