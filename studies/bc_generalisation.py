@@ -56,8 +56,8 @@ from scipy.stats import spearmanr
 from benchmarks._machine import RESULTS_DIR, write_result
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
 from continuous.envs import EnvSpec, env_spec
-from continuous.networks import make_policy
 from continuous.rollout import env_action
+from continuous.runs import load_final_policy
 from continuous.train import TrainConfig
 from report._paths import result_dirs
 from studies.bc_protocol import shipped_expert
@@ -147,8 +147,7 @@ def measure_run(run_dir: Path, shipped: Demonstrations, expert: torch.nn.Module,
     cfg = TrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
     res = json.loads((run_dir / "results.json").read_text())
     spec = env_spec(cfg.env)
-    policy = make_policy(spec)
-    policy.load_state_dict(torch.load(run_dir / "final_model.pt", weights_only=False)["policy"])
+    policy = load_final_policy(run_dir, spec)
     policy.eval()
     used = load_demos(shipped_demos_path(cfg.env), spec, cfg.demos)
     rows = subsample_demos(used, cfg.demo_subsample, cfg.seed).rows

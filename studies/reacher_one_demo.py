@@ -36,7 +36,8 @@ import torch
 from benchmarks._machine import write_result
 from continuous.demos import Demonstrations, load_demos, shipped_demos_path
 from continuous.envs import env_spec
-from continuous.networks import load_expert_policy, make_policy
+from continuous.networks import load_expert_policy
+from continuous.runs import load_final_policy
 
 HERE = Path(__file__).resolve().parent / "reacher_one_demo"  # this study's grids and results
 RUNS = HERE / "reacher_mountaincar_runs"
@@ -80,8 +81,7 @@ def main(argv=None) -> None:
     runs = []
     for rd in sorted(RUNS.glob("reacher__*")):
         cfg = json.loads((rd / "config.json").read_text())["config"]
-        pol = make_policy(spec)
-        pol.load_state_dict(torch.load(rd / "final_model.pt", weights_only=False)["policy"])
+        pol = load_final_policy(rd, spec)
         res = json.loads((rd / "results.json").read_text())
         runs.append({"run": rd.name, "algo": cfg["algo"], "seed": cfg["seed"],
                      "normalized_score": res["normalized_score"],
