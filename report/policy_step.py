@@ -187,6 +187,13 @@ def _reading(tasks: dict) -> list[str]:
                      "below sb3-contrib (the interval lies below 0)" if diff["high"] < 0 else
                      "the interval contains 0: neither ahead at these seeds")
             few = min(len(ours["seeds"]), len(sb3["seeds"])) < 2
+            if not few and (diff["low"] >= 0 or diff["high"] < 0):
+                cmp = S.compare(ours["normalized_score"], sb3["normalized_score"])
+                if cmp["verdict"] == "undecided":
+                    p = cmp["mannwhitney_p"][0]
+                    level += (f", but the exact rank test gives p = {p:.2f} at "
+                              f"{len(ours['seeds'])} against {len(sb3['seeds'])} seeds, so the "
+                              "verdict is undecided")
             parts.append(f"ours at today's defaults {_mean_text(ours)} against sb3-contrib's "
                          f"{_mean_text(sb3)}: "
                          f"difference {_fmt(diff['estimate']) if few else _interval(diff)}, "
