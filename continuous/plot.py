@@ -57,9 +57,6 @@ def save_figure(fig, out: str | Path) -> Path:
     return out
 
 
-_save = save_figure  # the earlier, private name
-
-
 def plot_runs(run_dirs: list[str | Path], out: str | Path) -> Path:
     """Draw the panels that at least one run has, save a PNG to ``out``, return its path."""
     import matplotlib  # lazy: matplotlib loads only when a figure is drawn

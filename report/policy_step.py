@@ -58,6 +58,12 @@ def default_label(env_id: str, cells: dict) -> str | None:
     return None
 
 
+def _scores_on(cell: dict, seeds: list[int]) -> list[float]:
+    """``cell``'s normalised scores on those of ``seeds`` that it ran (paired comparisons)."""
+    return [cell["normalized_score"][cell["seeds"].index(sd)] for sd in seeds
+            if sd in cell["seeds"]]
+
+
 def _fmt(x: float, nd: int = 3) -> str:
     return f"{x:.{nd}f}"
 
@@ -104,7 +110,7 @@ def build_page(summary: dict) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env_id, cells in tasks.items():
-        base = cells.get("sb3")
+        base, default = cells.get("sb3"), default_label(env_id, cells)
         order = ["sb3", *sorted(k for k in cells if k != "sb3")]
         for label in order:
             c = cells.get(label)
@@ -114,7 +120,7 @@ def build_page(summary: dict) -> str:
             mean_ci = S.interval_estimate("mean", np.asarray(c["normalized_score"])).as_dict()
             one = len(c["seeds"]) < 2  # no interval from one seed
             name = ("sb3-contrib" if label == "sb3" else f"ours: {label}"
-                    + (" (today's defaults)" if label == default_label(env_id, cells) else ""))
+                    + (" (today's defaults)" if label == default else ""))
             row = [_short(env_id), name,
                    str(len(c["seeds"])), runs,
                    f"{_fmt(mean_ci['estimate'])} [—]" if one else _interval(mean_ci),
@@ -205,15 +211,13 @@ def _reading(tasks: dict) -> list[str]:
         for label, what in ABLATIONS.items():
             c = cells.get(label)
             if c and fast:
-                same = [fast["normalized_score"][fast["seeds"].index(sd)]
-                        for sd in c["seeds"] if sd in fast["seeds"]]
+                same = _scores_on(fast, c["seeds"])
                 parts.append(f"changing only {what} gives {_mean_text(c)} against "
                              f"{np.mean(same):.3f} for 'fast' on the same seed(s)")
         for label in SB3_SETTINGS_LABELS:
             c = cells.get(label)
             if c and sb3:
-                same = [sb3["normalized_score"][sb3["seeds"].index(sd)]
-                        for sd in c["seeds"] if sd in sb3["seeds"]]
+                same = _scores_on(sb3, c["seeds"])
                 if same:
                     parts.append(f"sb3-contrib's settings in our code ('{label}') give "
                                  f"{_mean_text(c)} against sb3-contrib's {np.mean(same):.3f} "
