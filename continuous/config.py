@@ -86,6 +86,13 @@ class TrainConfig:
     log_std_init: float | None = None
     """Initial log std of the Gaussian policy (MuJoCo 0, as sb3's; classic control -0.5).
     Task-dependent."""
+    policy_hidden: str = "100,100"
+    """Hidden widths of the policy and value nets, comma-separated (paper Sec. 5: two tanh
+    layers of 100; stable-baselines3's MlpPolicy: 64,64)."""
+    policy_init: str = "torch"
+    """Initialisation of the policy and value nets: 'torch' (PyTorch's default, the policy's
+    last layer scaled by 0.01) or 'orthogonal' (stable-baselines3's: orthogonal weights of gain
+    sqrt 2 on hidden layers, 0.01 on the policy's output, 1 on the value's; zero biases)."""
     entropy_weight: float | None = None
     """lambda of Eq. (policy_gradient): the reward is r - lambda log pi_old(a|s). Per step, so it
     is the MaxEnt temperature; wail_ref's entropy_weight lambda corresponds to
@@ -254,6 +261,24 @@ REWARD_STEP_BYTES_PER_PAIR = 48
 MAX_STEPS = 10**10
 
 
+#: Values of ``TrainConfig.policy_init`` (continuous.networks.INITS; repeated here so that
+#: this module needs no torch).
+POLICY_INITS = ("torch", "orthogonal")
+
+
+def parse_hidden(text: str, name: str = "policy_hidden") -> tuple[int, ...]:
+    """``"64,64"`` -> ``(64, 64)``; ``ValueError`` naming ``name`` unless every entry is a
+    positive integer (at least one)."""
+    try:
+        sizes = tuple(int(x) for x in str(text).split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 1:
+        raise ValueError(f"{name} must be comma-separated positive layer widths such as "
+                         f"'100,100', got {text!r}")
+    return sizes
+
+
 def check_config(cfg: TrainConfig) -> TrainConfig:
     """Validate ``cfg`` and return it.
 
@@ -276,6 +301,10 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
     if cfg.absorbing_input not in ABSORBING_INPUTS:
         raise ValueError(f"absorbing_input must be one of {', '.join(ABSORBING_INPUTS)}; got "
                          f"{cfg.absorbing_input!r}")
+    if cfg.policy_init not in POLICY_INITS:
+        raise ValueError(f"policy_init must be one of {', '.join(POLICY_INITS)}; got "
+                         f"{cfg.policy_init!r}")
+    parse_hidden(cfg.policy_hidden)
     if cfg.bc_protocol not in BC_PROTOCOLS:
         raise ValueError(f"bc_protocol must be one of {', '.join(BC_PROTOCOLS)}; got "
                          f"{cfg.bc_protocol!r}")

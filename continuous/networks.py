@@ -47,6 +47,31 @@ def mlp(in_dim: int, out_dim: int, hidden: tuple[int, ...] = (100, 100),
     return nn.Sequential(*layers)
 
 
+#: Initialisations of the policy and value nets (``TrainConfig.policy_init``).
+INITS = ("torch", "orthogonal")
+
+
+def orthogonal_init_(net: nn.Sequential, output_gain: float) -> nn.Sequential:
+    r"""stable-baselines3's initialisation of an :func:`mlp`, in place: orthogonal weights
+    (Saxe et al. 2014) of gain :math:`\sqrt 2` on the hidden layers and ``output_gain`` on the
+    last (sb3: 0.01 for a policy's action mean, 1 for a value), biases 0. Returns ``net``."""
+    linears = [m for m in net if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        for i, layer in enumerate(linears):
+            nn.init.orthogonal_(layer.weight, gain=output_gain if i == len(linears) - 1
+                                else float(np.sqrt(2.0)))
+            layer.bias.zero_()
+    return net
+
+
+def hidden_of(state: dict, prefix: str) -> tuple[int, ...]:
+    """The hidden widths of an :func:`mlp` saved in a state dict under ``prefix`` (e.g.
+    ``"mean_net."``): the output sizes of its linear layers but the last."""
+    sizes = [(int(k[len(prefix):].split(".")[0]), v.shape[0]) for k, v in state.items()
+             if k.startswith(prefix) and k.endswith(".weight")]
+    return tuple(n for _, n in sorted(sizes)[:-1])
+
+
 class ObsNormalizer(nn.Module):
     r"""Fixed affine normalisation :math:`\bar s = (s-\mu)/\sigma`, :math:`\sigma =
     \sqrt{\sigma^2_\text{run}+10^{-8}}`, optionally clipped to :math:`\pm` ``clip``.
@@ -126,15 +151,18 @@ class GaussianPolicy(nn.Module):
     discrete = False
 
     def __init__(self, obs_dim: int, act_dim: int, hidden=(100, 100), log_std_init: float = 0.0,
-                 obs_clip: float | None = 10.0):
+                 obs_clip: float | None = 10.0, init: str = "torch"):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.normalizer = ObsNormalizer(obs_dim, obs_clip)
         self.mean_net = mlp(obs_dim, act_dim, hidden)
-        # small last layer: initial actions near 0 (Andrychowicz et al. 2021, "What matters")
-        with torch.no_grad():
-            self.mean_net[-1].weight.mul_(0.01)
-            self.mean_net[-1].bias.zero_()
+        if init == "orthogonal":
+            orthogonal_init_(self.mean_net, output_gain=0.01)
+        else:
+            # small last layer: initial actions near 0 (Andrychowicz et al. 2021, "What matters")
+            with torch.no_grad():
+                self.mean_net[-1].weight.mul_(0.01)
+                self.mean_net[-1].bias.zero_()
         self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
 
     def dist(self, obs: torch.Tensor) -> Independent:
@@ -193,12 +221,16 @@ class CategoricalPolicy(nn.Module):
 
 
 def make_policy(spec, hidden=(100, 100), log_std_init: float = 0.0,
-                obs_clip: float | None = 10.0) -> nn.Module:
+                obs_clip: float | None = 10.0, init: str = "torch") -> nn.Module:
     """Gaussian policy for Box actions, categorical for Discrete (``spec``: ``EnvSpec``);
-    ``obs_clip``: see :class:`ObsNormalizer`."""
+    ``obs_clip``: see :class:`ObsNormalizer`; ``init``: one of :data:`INITS` ("torch":
+    PyTorch's default with the last layer scaled by 0.01; "orthogonal": :func:`orthogonal_init_`,
+    Gaussian policies only)."""
+    if init not in INITS:
+        raise ValueError(f"init must be one of {', '.join(INITS)}; got {init!r}")
     if spec.discrete:
         return CategoricalPolicy(spec.obs_dim, spec.act_dim, hidden, obs_clip)
-    return GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, log_std_init, obs_clip)
+    return GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, log_std_init, obs_clip, init)
 
 
 #: Clamp of the squashed Gaussian's log standard deviation (stable-baselines3's
@@ -349,9 +381,11 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
 class ValueNet(nn.Module):
     """State value :math:`V_\\phi(\\bar s)` of *normalised* observations, shape (B,)."""
 
-    def __init__(self, obs_dim: int, hidden=(100, 100)):
+    def __init__(self, obs_dim: int, hidden=(100, 100), init: str = "torch"):
         super().__init__()
         self.net = mlp(obs_dim, 1, hidden)
+        if init == "orthogonal":
+            orthogonal_init_(self.net, output_gain=1.0)
 
     def forward(self, obs_normalized: torch.Tensor) -> torch.Tensor:
         return self.net(obs_normalized).squeeze(-1)

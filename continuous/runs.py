@@ -13,7 +13,7 @@ from continuous._io import atomic_write_bytes, package_relative, read_json, read
 from continuous.config import TrainConfig
 from continuous.demos import shipped_demos_path
 from continuous.envs import EnvSpec, resolve_env_id, short_name
-from continuous.networks import make_policy
+from continuous.networks import hidden_of, make_policy
 
 
 def demo_path(cfg: TrainConfig) -> Path:
@@ -137,7 +137,8 @@ def load_final_policy(run_dir: str | Path, spec: EnvSpec, what: str = "RUN_DIR")
     observation statistics inside) as a :func:`continuous.networks.make_policy` network of
     ``spec``. ``ValueError`` / ``FileNotFoundError`` name the file, prefixed with ``what``
     (:func:`continuous._io.read_torch`)."""
-    policy = make_policy(spec)
-    policy.load_state_dict(read_torch(Path(run_dir) / "final_model.pt", what,
-                                      require=("policy",))["policy"])
+    state = read_torch(Path(run_dir) / "final_model.pt", what, require=("policy",))["policy"]
+    net = "logits_net." if spec.discrete else "mean_net."
+    policy = make_policy(spec, hidden_of(state, net))
+    policy.load_state_dict(state)
     return policy

@@ -40,7 +40,7 @@ from continuous._io import (
     set_rng_state,
 )
 from continuous.bc import fit_bc, fit_bc_validated
-from continuous.config import TrainConfig, check_config
+from continuous.config import TrainConfig, check_config, parse_hidden
 from continuous.demos import load_demos, subsample_demos
 from continuous.envs import (
     RunningMeanStd,
@@ -173,8 +173,10 @@ class Trainer:
         seed_everything(cfg.seed)
         # no observation clipping: statistics updates are then exactly function-preserving
         # (ObsNormalizer.set_stats with preserve; docs/algorithms/trpo.md)
-        self.policy = make_policy(self.spec, log_std_init=cfg.log_std_init, obs_clip=None)
-        self.value = ValueNet(self.spec.obs_dim)
+        hidden = parse_hidden(cfg.policy_hidden)
+        self.policy = make_policy(self.spec, hidden, log_std_init=cfg.log_std_init,
+                                  obs_clip=None, init=cfg.policy_init)
+        self.value = ValueNet(self.spec.obs_dim, hidden, init=cfg.policy_init)
         # foreach: the same numbers as the default loop, fewer kernel launches
         self.vopt = torch.optim.Adam(self.value.parameters(), lr=cfg.vf_lr, foreach=True)
         d_feat = self.spec.obs_dim + self.spec.act_dim

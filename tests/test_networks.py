@@ -13,8 +13,10 @@ from continuous.networks import (
     ObsNormalizer,
     ScalarNet,
     ValueNet,
+    hidden_of,
     make_policy,
     mlp,
+    orthogonal_init_,
 )
 
 torch.set_num_threads(1)
@@ -123,3 +125,31 @@ def test_set_stats_preserve_refuses_clipping():
     pi = GaussianPolicy(2, 1)  # clip 10 (experts)
     with pytest.raises(ValueError, match="clip=None"):
         pi.normalizer.set_stats(np.zeros(2), np.ones(2), 1, preserve=(input_layer(pi),))
+
+
+def test_orthogonal_init_gives_orthogonal_weights_of_the_stated_gains():
+    """sb3's initialisation: W W^T = g^2 I (rows orthonormal up to the gain; the fat layers'
+    columns) for g = sqrt 2 on hidden layers, 0.01 on the policy output, 1 on the value output,
+    zero biases; checked against the defining property, not against torch's routine."""
+    torch.manual_seed(0)
+    spec = env_spec("hopper")
+    pol = make_policy(spec, (64, 64), init="orthogonal")
+    val = ValueNet(spec.obs_dim, (64, 64), init="orthogonal")
+    for net, out_gain in ((pol.mean_net, 0.01), (val.net, 1.0)):
+        linears = [m for m in net if isinstance(m, torch.nn.Linear)]
+        for i, m in enumerate(linears):
+            g = out_gain if i == len(linears) - 1 else math.sqrt(2)
+            w = m.weight.detach().double()
+            gram = w @ w.T if w.shape[0] <= w.shape[1] else w.T @ w
+            assert torch.allclose(gram, g * g * torch.eye(gram.shape[0], dtype=torch.float64),
+                                  atol=1e-5 * g * g)
+            assert torch.count_nonzero(m.bias) == 0
+
+
+def test_orthogonal_init_returns_the_net_and_hidden_of_reads_widths():
+    net = mlp(5, 2, (7, 3))
+    assert orthogonal_init_(net, 1.0) is net
+    pol = make_policy(env_spec("hopper"), (64, 32))
+    assert hidden_of(pol.state_dict(), "mean_net.") == (64, 32)
+    with pytest.raises(ValueError, match="init must be one of torch, orthogonal; got 'xavier'"):
+        make_policy(env_spec("hopper"), init="xavier")

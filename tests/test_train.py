@@ -116,6 +116,34 @@ def test_absorbing_input_cost_is_saved_and_reloaded(tmp_path, demo_files):
                       weights_only=False)["scaler"]["absorbing_flag"] == 1.0
 
 
+@pytest.mark.parametrize("kw,msg", [
+    (dict(policy_init="xavier"), "policy_init must be one of torch, orthogonal; got 'xavier'"),
+    (dict(policy_hidden="64,x"), "policy_hidden must be comma-separated positive layer widths"),
+    (dict(policy_hidden="64,0"), "policy_hidden must be comma-separated positive layer widths"),
+])
+def test_policy_network_validation(kw, msg):
+    with pytest.raises(ValueError, match=msg):
+        check_config(TrainConfig(env="hopper", **kw))
+
+
+def test_policy_width_and_init_are_trained_saved_and_reloaded(tmp_path, demo_files):
+    """A 64 x 64 orthogonally initialised policy trains, and its final policy reloads (the
+    widths read from the saved weights) to the same actions as the trainer's."""
+    from continuous.runs import load_final_policy
+
+    res = train(_tiny("hopper", "gail", demo_files["hopper"], tmp_path, policy_hidden="64,64",
+                      policy_init="orthogonal", bc_init_epochs=0))
+    run_dir = Path(res["run_dir"])
+    final = torch.load(run_dir / "final_model.pt", weights_only=False)
+    assert final["policy"]["mean_net.0.weight"].shape[0] == 64
+    pol = load_final_policy(run_dir, env_spec("hopper"))
+    obs = torch.randn(4, env_spec("hopper").obs_dim)
+    ref = make_policy(env_spec("hopper"), (64, 64))
+    ref.load_state_dict(final["policy"])
+    with torch.no_grad():
+        assert torch.equal(pol.mode(obs), ref.mode(obs))
+
+
 def test_absorbing_input_validation():
     with pytest.raises(ValueError, match="absorbing_input must be one of flag, cost; got 'big'"):
         check_config(TrainConfig(env="hopper", absorbing_input="big"))
