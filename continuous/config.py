@@ -197,6 +197,8 @@ class TrainConfig:
         if self.algo == "rl" and self.bc_init_epochs is None:
             self.bc_init_epochs = 0  # algo rl trains a fresh policy: no BC initialisation
         fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
+        if isinstance(self.policy_hidden, (tuple, list)):  # (64, 64) as given in Python
+            self.policy_hidden = ",".join(str(n) for n in self.policy_hidden)
 
 
 #: Values of the task-dependent fields (``None`` in :class:`TrainConfig`) for every task that

@@ -126,6 +126,10 @@ def test_policy_network_validation(kw, msg):
         check_config(TrainConfig(env="hopper", **kw))
 
 
+def test_policy_hidden_given_as_a_tuple_is_stored_as_text():
+    assert TrainConfig(env="hopper", policy_hidden=(64, 64)).policy_hidden == "64,64"
+
+
 def test_policy_width_and_init_are_trained_saved_and_reloaded(tmp_path, demo_files):
     """A 64 x 64 orthogonally initialised policy trains, and its final policy reloads (the
     widths read from the saved weights) to the same actions as the trainer's."""
