@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from report import decision_rules, pages, policy_step
+from report import decision_rules, decisions, pages, policy_step
 from report._paths import PAGES
 
 
@@ -17,6 +17,7 @@ def all_pages() -> dict[str, str]:
     out = pages.build()
     out["policy_step.md"] = policy_step.build_page(json.loads(policy_step.SUMMARY.read_text()))
     out["statistics.md"] = decision_rules.build_page(json.loads(decision_rules.SOURCE.read_text()))
+    out["decisions.md"] = decisions.build_page()
     return out
 
 

@@ -55,6 +55,9 @@ PAGES = {
 }
 #: The pages of docs/results/ that other writers make: file stem -> (title, answers, commands).
 OTHER_PAGES = {
+    "decisions": ("The paper's claims, decided", "each claim of the paper's Sec. 5 per task: confirmed, "
+                  "refuted or undecided, with budget, seeds and interval; every one-demonstration cell "
+                  "on the expert's scale and on TRPO's", "`python -m report` (`report/decisions.py`)"),
     "policy_step": ("The policy step", "does our TRPO learn as much per sample as sb3-contrib's, and how fast is it",
                     "`python -m report`, or alone `python -m report.policy_step`"),
     "statistics": ("Statistics", "how the pages decide \"separated\" or \"undecided\" over a few seeds, "

@@ -462,7 +462,8 @@ SURFACE_TITLE = "Reward surfaces (the paper's Fig. 3 method)"
 SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.json",
                  "reward_surface_hopper_k20_seeds12.json", "reward_surface_walker_k20.json",
                  "reward_surface_walker_k20_seeds12.json", "reward_surface_humanoid_k20.json",
-                 "reward_surface_humanoid_k20_std.json")
+                 "reward_surface_humanoid_k20_std.json",
+                 "reward_surface_hopper_k20_five_seeds.json")
 
 
 def _surface_heading(d: dict) -> str:
@@ -483,14 +484,19 @@ def surface_comparison(runs: list[dict], f) -> list[str]:
     is the smoother. A seed with only one of the two methods is left out."""
     groups: dict[tuple, dict[int, dict[str, dict]]] = {}
     for r in runs:
-        key = (r["env_id"], r["demos"], r.get("demo_subsample", 1), r.get("pca", "raw"))
+        # the runs' folder is the grid they came from (another grid: another policy step)
+        key = (r["env_id"], r["demos"], r.get("demo_subsample", 1), r.get("pca", "raw"),
+               Path(r.get("run_dir", "")).parent.name)
         groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = r
+    several = len({key[-1] for key in groups}) > 1
     out = []
-    for (env, n, k, pca), by_seed in sorted(groups.items()):
+    for (env, n, k, pca, folder), by_seed in sorted(groups.items()):
         if pca != "raw":  # the board's reward range, hence the [0, 1] scale, depends on the plane
             k_label = f"{_pairs(k)}, {pca} PCA plane"
         else:
             k_label = _pairs(k)
+        if several:
+            k_label += f", runs of `{folder}`"
         pairs = [(s, by["wail"]["lipschitz_scaled"]["p95"], by["gail"]["lipschitz_scaled"]["p95"])
                  for s, by in sorted(by_seed.items()) if {"wail", "gail"} <= by.keys()]
         if not pairs:

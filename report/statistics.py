@@ -38,6 +38,7 @@ from scipy import stats
 
 __all__ = [
     "Interval",
+    "against",
     "cell_summary",
     "compare",
     "interval_estimate",
@@ -46,6 +47,7 @@ __all__ = [
     "mean",
     "performance_profile",
     "probability_of_improvement",
+    "sign_test_p",
 ]
 
 Scores = Sequence[np.ndarray] | np.ndarray
@@ -265,3 +267,40 @@ def mannwhitney_p(x: Sequence[float], y: Sequence[float]) -> float:
     correction (``scipy.stats.mannwhitneyu`` ``method='auto'``)."""
     x, y = _tasks(x, "x")[0], _tasks(y, "y")[0]
     return float(stats.mannwhitneyu(x, y, alternative="two-sided", method="auto").pvalue)
+
+
+def sign_test_p(x: Sequence[float], threshold: float, alternative: str) -> float:
+    r"""Exact one-sided sign test of the runs ``x`` against ``threshold``: with :math:`k` of the
+    :math:`n` runs that differ from it above (``alternative="greater"``; ``"less"``: below),
+    :math:`p = P(\mathrm{Bin}(n, 1/2) \ge k)` (``scipy.stats.binomtest``), the chance of so
+    many on that side if the median were ``threshold``. Runs equal to it are left out; none
+    left: 1."""
+    if alternative not in ("greater", "less"):
+        raise ValueError(f"alternative must be 'greater' or 'less', got {alternative!r}")
+    x = _tasks(x, "x")[0]
+    d = x[x != threshold] - threshold
+    if d.size == 0:
+        return 1.0
+    k = int(np.sum(d > 0)) if alternative == "greater" else int(np.sum(d < 0))
+    return float(stats.binomtest(k, d.size, 0.5, alternative="greater").pvalue)
+
+
+def against(x: Sequence[float], threshold: float, confidence: float = 0.95,
+            seed: int = 0) -> dict:
+    """Whether one cell's runs lie above or below ``threshold`` (e.g. "near the expert"):
+    the mean with its bootstrap interval, the exact one-sided sign tests, and the verdict.
+
+    The verdict is ``"above"`` only when the bootstrap interval of the mean lies above
+    ``threshold`` **and** the sign test "more runs above than a median at the threshold
+    gives" rejects at level ``1 - confidence`` (so at least 5 runs, all above: p = 1/32);
+    ``"below"`` likewise; otherwise ``"undecided"``. As in :func:`compare`, the percentile
+    interval alone is too eager at few seeds, the exact test holds its level at any size.
+    Each direction is a one-sided test at ``1 - confidence`` of its own claim."""
+    ci = interval_estimate("mean", x, confidence=confidence, seed=seed)
+    alpha = 1.0 - confidence
+    p_above = sign_test_p(x, threshold, "greater")
+    p_below = sign_test_p(x, threshold, "less")
+    verdict = ("above" if ci.low > threshold and p_above < alpha else
+               "below" if ci.high < threshold and p_below < alpha else "undecided")
+    return {"threshold": threshold, "mean": ci.as_dict(), "p_above": p_above,
+            "p_below": p_below, "verdict": verdict}

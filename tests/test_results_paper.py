@@ -417,3 +417,16 @@ def test_late_trend_tells_a_rising_run_from_a_levelled_one(tmp_path):
     (tmp_path / "sweep.json").write_text(json.dumps(table))
     (c,) = rp.collect(tmp_path)
     assert [p.parent.name for p in c.metrics] == ["up", "flat"]
+
+
+def test_surface_comparison_keeps_the_grids_apart():
+    """Seed 0 of two grids (two policy steps) is two pairs, not one overwritten by the other."""
+    def run(algo, p95, folder):
+        return {"algo": algo, "demos": 1, "env_id": "Hopper-v5", "demo_subsample": 20, "seed": 0,
+                "run_dir": f"benchmarks/results/{folder}/hopper__{algo}__d1__s0__x",
+                "lipschitz_scaled": {"p95": p95}}
+    lines = rp.surface_comparison([run("wail", 0.1, "a_runs"), run("gail", 0.3, "a_runs"),
+                                   run("wail", 0.5, "b_runs"), run("gail", 0.2, "b_runs")], f)
+    assert len(lines) == 2
+    assert "runs of `a_runs`" in lines[0] and "WAIL's surface is the smoother" in lines[0]
+    assert "runs of `b_runs`" in lines[1] and "GAIL's surface is the smoother" in lines[1]

@@ -196,3 +196,41 @@ def test_bad_statistic_and_confidence():
         S.interval_estimate("mean_difference", [1.0, 2.0])
     with pytest.raises(ValueError, match=r"^statistic .p_improvement. needs other"):
         S.interval_estimate("p_improvement", [1.0, 2.0])
+
+
+# ------------------------------------------------------------------ one cell against a threshold
+def test_sign_test_p_by_hand():
+    # 5 runs all above: P(Bin(5, 1/2) >= 5) = 1/32; 4 of 5: (5 + 1) / 32
+    assert S.sign_test_p([0.9, 0.95, 1.0, 0.81, 0.99], 0.8, "greater") == pytest.approx(1 / 32)
+    assert S.sign_test_p([0.9, 0.95, 1.0, 0.7, 0.99], 0.8, "greater") == pytest.approx(6 / 32)
+    # the other side of the same runs: P(Bin(5, 1/2) >= 1) = 31 / 32
+    assert S.sign_test_p([0.9, 0.95, 1.0, 0.7, 0.99], 0.8, "less") == pytest.approx(31 / 32)
+    # a run at the threshold is dropped: 3 of 3 left -> 1/8
+    assert S.sign_test_p([0.8, 0.9, 0.95, 1.0], 0.8, "greater") == pytest.approx(1 / 8)
+    assert S.sign_test_p([0.8, 0.8], 0.8, "less") == 1.0
+    with pytest.raises(ValueError, match="alternative must be 'greater' or 'less'"):
+        S.sign_test_p([1.0], 0.5, "two-sided")
+
+
+def test_sign_test_p_against_enumeration():
+    """The p-value is the share of the 2**n sign patterns with at least as many runs above."""
+    x = np.array([0.3, 0.9, 0.7, 0.95, 0.6, 0.99])
+    k = int(np.sum(x > 0.5))
+    patterns = list(itertools.product([0, 1], repeat=x.size))
+    want = sum(sum(p) >= k for p in patterns) / len(patterns)
+    assert S.sign_test_p(x, 0.5, "greater") == pytest.approx(want)
+
+
+def test_against_needs_five_runs_on_one_side():
+    three = [0.95, 0.97, 0.99]
+    assert S.against(three, 0.75)["verdict"] == "undecided"  # p = 1/8 however far above
+    five = [0.90, 0.95, 0.97, 0.99, 1.0]
+    assert S.against(five, 0.75)["verdict"] == "above"
+    assert S.against([0.1, 0.05, 0.0, 0.2, 0.12], 0.75)["verdict"] == "below"
+    # 9 of 10 above (sign test p = 11/1024) but one run far below pulls the mean under: undecided
+    mixed = [0.8, 0.81, 0.82, 0.83, 0.84, 0.85, 0.86, 0.87, 0.88, -5.0]
+    assert S.sign_test_p(mixed, 0.75, "greater") == pytest.approx(11 / 1024)
+    assert S.against(mixed, 0.75)["verdict"] == "undecided"
+    r = S.against(five, 0.75)
+    assert r["mean"]["estimate"] == pytest.approx(np.mean(five))
+    assert r["p_above"] == pytest.approx(1 / 32) and r["p_below"] == pytest.approx(1.0)

@@ -1,0 +1,435 @@
+"""The paper's claims, decided: each claim of Sec. 5 (and the two of its conclusion that the
+results test) per task, confirmed / refuted / undecided, at which budget, on how many seeds,
+with the interval and the test behind the word; and every one-demonstration cell on two scales
+(the expert's and TRPO on the true reward at the same budget and policy step).
+
+``python -m report`` writes the page ``docs/results/decisions.md`` from committed JSON only:
+the reproduction grids' summaries (:data:`GRIDS`) and the configurations of their committed run
+directories, the policy-step benchmark's runs (TRPO on the true reward), the reward-surface
+files and the reward-transfer study.
+
+The rules (``report.statistics``, measured in ``docs/results/statistics.md``):
+
+* a claim about one cell ("WAIL approaches the expert") uses :func:`report.statistics.against`
+  with the threshold :data:`NEAR_EXPERT`: confirmed when the bootstrap interval of the mean and
+  the exact sign test both put the cell above it, refuted when both put it below;
+* a claim that one learner is ahead of another uses :func:`report.statistics.compare`
+  (bootstrap interval of P(X > Y) and the exact Mann–Whitney test); "refuted" is the other
+  learner decided ahead; two learners that are level stay "undecided" (no test here can show
+  "the same");
+* the reward-surface claim pairs WAIL's and GAIL's runs of one seed and tests the paired
+  differences of their Lipschitz p95 against 0 with the same one-cell rule.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+
+from continuous.config import TrainConfig
+from report import statistics as S
+from report._format import f, load
+from report._paths import RESULTS
+from report.paper_values import paper_budget, paper_normalized
+from report.results_paper import SURFACE_FILES
+
+#: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
+#: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
+#: newer grid); a comparison from one grid only (both learners on the same policy step).
+GRIDS = (("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
+         ("reduced.json", "reduced_runs"))
+
+#: "Approaches expert behaviour" (Sec. 5: "only one expert trajectory is sufficient for WAIL to
+#: approach expert behavior"): a normalised score of at least 0.75. The paper's own lowest
+#: one-demonstration WAIL score that its text counts as approaching is HalfCheetah's 0.787.
+NEAR_EXPERT = 0.75
+
+#: Every k-th pair of each trajectory, the paper's protocol (about 50 pairs per trajectory,
+#: continuous/sweeps/reduced.toml); Reacher's 50-step trajectories are kept whole.
+PROTOCOL_K = {"cartpole": 10, "acrobot": 2, "mountaincar": 2, "reacher": 1}
+CLASSIC = ("cartpole", "acrobot", "mountaincar")
+MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
+TASK_ORDER = CLASSIC + MUJOCO
+
+#: The TrainConfig fields that make a run's policy step: two runs with equal values train their
+#: policy with the same TRPO.
+POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damping",
+                      "cg_iters", "fvp_stride", "vf_lr", "vf_epochs", "vf_minibatch",
+                      "log_std_init")
+
+#: The policy-step benchmark's runs of TRPO on the true reward (``benchmarks.bench_trpo_vs_sb3``)
+#: and the reproduction grid's true-reward cells: the references of the second scale.
+RL_RUNS = "trpo_vs_sb3_runs"
+RL_GRIDS = (("reduced_true_reward.json", "reduced_true_reward_runs"),)
+
+NAMES = {"wail": "WAIL", "gail": "GAIL", "bc": "BC"}
+TASK_NAMES = {"cartpole": "CartPole", "acrobot": "Acrobot", "mountaincar": "MountainCar",
+              "hopper": "Hopper", "walker": "Walker2d", "halfcheetah": "HalfCheetah",
+              "ant": "Ant", "humanoid": "Humanoid", "reacher": "Reacher"}
+
+
+# ------------------------------------------------------------------------------------- data
+def _signature(config: dict) -> tuple | None:
+    """The policy-step values of a stored config, fields added since at their defaults (as
+    ``continuous.sweep`` compares configs); ``None`` if it no longer fits ``TrainConfig``."""
+    known = {fl.name for fl in dataclasses.fields(TrainConfig)}
+    try:
+        full = dataclasses.asdict(TrainConfig(**{k: v for k, v in config.items() if k in known}))
+    except (TypeError, ValueError):
+        return None
+    return tuple(full[k] for k in POLICY_STEP_FIELDS)
+
+
+def _run_config(folder: str, run_dir: str) -> dict | None:
+    p = RESULTS / folder / Path(run_dir).name / "config.json"
+    if not p.exists():
+        return None
+    return json.loads(p.read_text()).get("config")
+
+
+def grid_cells(grids=GRIDS) -> list[dict]:
+    """Every finished cell of the grids: ``{grid, task, algo, demos, k, steps, runs, seeds,
+    policy_step}`` (``policy_step``: the :data:`POLICY_STEP_FIELDS` values of its runs, ``None``
+    for BC, which trains no TRPO)."""
+    cells: dict[tuple, dict] = {}
+    for name, folder in grids:
+        d = load(name)
+        if d is None:
+            continue
+        for r in d["rows"]:
+            if r.get("status") != "ok" or r.get("normalized_score") is None:
+                continue
+            key = (name, r["task"], r["algo"], r["demos"], r.get("demo_subsample", 1))
+            c = cells.setdefault(key, {"grid": name, "task": r["task"], "algo": r["algo"],
+                                       "demos": r["demos"], "k": r.get("demo_subsample", 1),
+                                       "steps": r.get("steps") or 0, "runs": [], "seeds": [],
+                                       "policy_step": None})
+            c["runs"].append(float(r["normalized_score"]))
+            c["seeds"].append(int(r["seed"]))
+            if r["algo"] != "bc" and c["policy_step"] is None:
+                cfg = _run_config(folder, r["run_dir"])
+                c["policy_step"] = _signature(cfg) if cfg else None
+    return list(cells.values())
+
+
+def rl_references() -> list[dict]:
+    """TRPO on the true reward: ``{env_id, steps, policy_step, runs, source}`` per (task,
+    settings, budget), from the policy-step benchmark's runs and the true-reward grid."""
+    refs: dict[tuple, dict] = {}
+
+    def add(env_id, steps, sig, score, source):
+        key = (env_id, sig, int(round(steps, -4)))
+        refs.setdefault(key, {"env_id": env_id, "steps": steps, "policy_step": sig,
+                              "runs": [], "source": source})["runs"].append(float(score))
+
+    run_dir = RESULTS / RL_RUNS
+    for p in sorted(run_dir.glob("*.json")) if run_dir.exists() else []:
+        d = json.loads(p.read_text())
+        if d.get("impl") != "ours" or d.get("normalized_score") is None:
+            continue
+        add(d["env_id"], d["steps"], _signature(d["settings"]), d["normalized_score"],
+            f"benchmarks/results/{RL_RUNS}/")
+    for name, folder in RL_GRIDS:
+        d = load(name)
+        for r in (d or {}).get("rows", []):
+            if r.get("status") != "ok" or r.get("normalized_score") is None:
+                continue
+            cfg = _run_config(folder, r["run_dir"])
+            add(r["env_id"], r["steps"], _signature(cfg) if cfg else None,
+                r["normalized_score"], f"benchmarks/results/{name}")
+    return list(refs.values())
+
+
+ENV_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
+           "hopper": "Hopper-v5", "walker": "Walker2d-v5", "halfcheetah": "HalfCheetah-v5",
+           "ant": "Ant-v5", "humanoid": "Humanoid-v5", "reacher": "Reacher-v5"}
+
+
+def rl_reference_for(cell: dict, refs: list[dict]) -> dict | None:
+    """The TRPO-on-the-true-reward runs with ``cell``'s policy step and budget (within 1 %)."""
+    if cell["policy_step"] is None or not cell["steps"]:
+        return None
+    for r in refs:
+        if (r["env_id"] == ENV_IDS.get(cell["task"]) and r["policy_step"] == cell["policy_step"]
+                and abs(r["steps"] - cell["steps"]) <= 0.01 * cell["steps"]):
+            return r
+    return None
+
+
+def one_cell(cells: list[dict], task: str, algo: str, demos: int = 1) -> dict | None:
+    """The cell (task, algo, demos, the paper's protocol) with the most seeds over the grids."""
+    k = PROTOCOL_K.get(task, 20)
+    found = [c for c in cells if (c["task"], c["algo"], c["demos"], c["k"]) == (task, algo, demos, k)]
+    order = {name: i for i, (name, _) in enumerate(GRIDS)}
+    return min(found, key=lambda c: (-len(c["runs"]), order.get(c["grid"], 99)), default=None)
+
+
+def cell_pair(cells: list[dict], task: str, a: str, b: str, demos: int = 1):
+    """Cells of ``a`` and ``b`` from one grid, the grid whose smaller cell is the largest."""
+    k = PROTOCOL_K.get(task, 20)
+    best = None
+    for i, (name, _) in enumerate(GRIDS):
+        x = [c for c in cells if (c["grid"], c["task"], c["algo"], c["demos"], c["k"])
+             == (name, task, a, demos, k)]
+        y = [c for c in cells if (c["grid"], c["task"], c["algo"], c["demos"], c["k"])
+             == (name, task, b, demos, k)]
+        if x and y:
+            score = (min(len(x[0]["runs"]), len(y[0]["runs"])), -i)
+            if best is None or score > best[0]:
+                best = (score, x[0], y[0])
+    return (best[1], best[2]) if best else (None, None)
+
+
+# ----------------------------------------------------------------------------------- claims
+def _interval(d: dict) -> str:
+    return f"{f(d['estimate'])} [{f(d['low'])}, {f(d['high'])}]"
+
+
+def _budget(cell: dict) -> str:
+    if cell["algo"] == "bc":
+        return "no environment steps"
+    paper = paper_budget(cell["task"], cell["algo"])
+    return f"{cell['steps'] / 1e6:.1f}M ({cell['steps'] / paper:.0%} of the paper's {paper / 1e6:g}M)"
+
+
+def _where(cell: dict) -> str:
+    return f"`{cell['grid']}`, seeds {', '.join(map(str, sorted(cell['seeds'])))}"
+
+
+def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str) -> dict:
+    """A one-cell claim: ``want`` is 'above' (the claim: the cell is near the expert) or
+    'below' (the claim: it is not)."""
+    row = {"claim": claim, "task": task, "what": f"{NAMES[algo]}, 1 demonstration"}
+    if cell is None:
+        return row | {"verdict": "not run", "evidence": "—", "budget": "—", "source": "—", "n": 0}
+    r = S.against(cell["runs"], NEAR_EXPERT)
+    verdict = ("undecided" if r["verdict"] == "undecided" else
+               "confirmed" if r["verdict"] == want else "refuted")
+    p = r["p_above"] if want == "above" else r["p_below"]
+    return row | {"verdict": verdict, "n": len(cell["runs"]), "budget": _budget(cell),
+                  "source": _where(cell),
+                  "evidence": f"mean {_interval(r['mean'])}; {sum(np.asarray(cell['runs']) > NEAR_EXPERT)} "
+                              f"of {len(cell['runs'])} runs above {NEAR_EXPERT}, sign test "
+                              f"(claim: {want}) p = {f(p)}"}
+
+
+def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
+    """X ahead of Y (the claim) against the runs of one grid."""
+    if x is None or y is None:
+        what = "1 demonstration"
+        return {"claim": claim, "task": task, "what": what, "verdict": "not run", "evidence": "—",
+                "budget": "—", "source": "—", "n": 0}
+    c = S.compare(x["runs"], y["runs"])
+    diff = S.interval_estimate("mean_difference", np.asarray(x["runs"]), np.asarray(y["runs"]))
+    verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
+    return {"claim": claim, "task": task,
+            "what": f"{NAMES[x['algo']]} {f(float(np.mean(x['runs'])))} against "
+                    f"{NAMES[y['algo']]} {f(float(np.mean(y['runs'])))}",
+            "verdict": verdict, "n": min(len(x["runs"]), len(y["runs"])),
+            "budget": _budget(x), "source": f"{_where(x)} / {len(y['runs'])} seeds",
+            "evidence": f"P({NAMES[x['algo']]} > {NAMES[y['algo']]}) "
+                        f"{_interval(c['p_improvement'])}, Mann–Whitney p = "
+                        f"{f(c['mannwhitney_p'][0])}; difference of means {_interval(diff.as_dict())}"}
+
+
+def surface_rows(claim: str) -> list[dict]:
+    """WAIL's reward surface smoother than GAIL's: per (task, N, grid), the paired per-seed
+    differences GAIL p95 − WAIL p95 on the picture's [0, 1] scale, against 0."""
+    groups: dict[tuple, dict[int, dict]] = {}
+    for name in SURFACE_FILES:
+        for r in (load(name) or {}).get("runs", []):
+            if r.get("pca", "raw") != "raw":
+                continue
+            key = (r["env_id"], r["demos"], r.get("demo_subsample", 1),
+                   Path(r.get("run_dir", "")).parent.name)
+            groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = \
+                r["lipschitz_scaled"]["p95"]
+    rows = []
+    for (env, n, k, folder), by_seed in sorted(groups.items()):
+        pairs = [(s, v["wail"], v["gail"]) for s, v in sorted(by_seed.items())
+                 if {"wail", "gail"} <= v.keys()]
+        if not pairs:
+            continue
+        d = [g - w for _, w, g in pairs]
+        r = S.against(d, 0.0)
+        verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+        p = r["p_above"] if r["verdict"] != "below" else r["p_below"]
+        rows.append({"claim": claim, "task": env.split("-")[0],
+                     "what": f"N = {n}, every {k}th pair" if k > 1 else f"N = {n}, all pairs",
+                     "verdict": verdict, "n": len(pairs), "budget": "the runs' budget",
+                     "source": f"runs of `{folder}`, seeds {', '.join(str(s) for s, _, _ in pairs)}",
+                     "evidence": f"GAIL − WAIL Lipschitz p95 {_interval(r['mean'])}; WAIL's the "
+                                 f"smoother in {sum(x > 0 for x in d)} of {len(d)} seeds, sign "
+                                 f"test p = {f(p)}"})
+    return rows
+
+
+def transfer_rows(claim: str) -> list[dict]:
+    """A fresh policy trained on WAIL's frozen reward beats one trained on the survival
+    reward alone (the part of the reward that is not the gait)."""
+    d = load("reward_transfer.json")
+    if d is None:
+        return []
+    cells = {(c["task"], c["reward"]): [r["final"] for r in c["runs"]] for c in d["cells"]}
+    rows = []
+    for task in sorted({t for t, _ in cells}):
+        w, s = cells.get((task, "wail")), cells.get((task, "survival"))
+        if not w or not s:
+            continue
+        c = S.compare(w, s)
+        verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
+        rows.append({"claim": claim, "task": TASK_NAMES.get(task, task),
+                     "what": f"frozen WAIL {f(float(np.mean(w)))} against survival only "
+                             f"{f(float(np.mean(s)))}",
+                     "verdict": verdict, "n": min(len(w), len(s)),
+                     "budget": f"{d.get('steps', 0) / 1e6:.1f}M",
+                     "source": "`studies/reward_transfer/reward_transfer.json`",
+                     "evidence": f"P(frozen WAIL > survival) {_interval(c['p_improvement'])}, "
+                                 f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
+    return rows
+
+
+CLAIMS = {
+    "one_demo": "One demonstration suffices for WAIL to approach expert behaviour, on every task",
+    "wail_gail": "WAIL ahead of GAIL with one demonstration",
+    "wail_bc": "WAIL ahead of BC with one demonstration",
+    "classic": "Classic control: all three methods near the expert with one demonstration",
+    "bc_fails": "BC cannot imitate from one demonstration's subsampled pairs (MuJoCo but Reacher)",
+    "reacher": "Reacher: BC near the expert, GAIL not, with one demonstration",
+    "smooth": "WAIL's reward surface is smoother than GAIL's (Fig. 3)",
+    "transfer": "WAIL's reward is a proper reward: it trains a fresh policy beyond survival",
+}
+
+
+def decision_rows(cells: list[dict]) -> list[dict]:
+    """Every row of the decision table, claim by claim."""
+    rows = []
+    for t in TASK_ORDER:
+        rows.append(threshold_row(CLAIMS["one_demo"], one_cell(cells, t, "wail"), TASK_NAMES[t],
+                                  "wail", "above"))
+    for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
+        for t in TASK_ORDER:
+            x, y = cell_pair(cells, t, "wail", other)
+            rows.append(compare_row(CLAIMS[key], x, y, TASK_NAMES[t]))
+    for t in CLASSIC:
+        for a in ("gail", "bc"):
+            rows.append(threshold_row(CLAIMS["classic"], one_cell(cells, t, a), TASK_NAMES[t],
+                                      a, "above"))
+    for t in MUJOCO[:-1]:
+        rows.append(threshold_row(CLAIMS["bc_fails"], one_cell(cells, t, "bc"), TASK_NAMES[t],
+                                  "bc", "below"))
+    rows.append(threshold_row(CLAIMS["reacher"], one_cell(cells, "reacher", "bc"), "Reacher",
+                              "bc", "above"))
+    rows.append(threshold_row(CLAIMS["reacher"], one_cell(cells, "reacher", "gail"), "Reacher",
+                              "gail", "below"))
+    rows += surface_rows(CLAIMS["smooth"])
+    rows += transfer_rows(CLAIMS["transfer"])
+    return rows
+
+
+# ------------------------------------------------------------------------------------- page
+def _counts(rows: list[dict]) -> str:
+    n = {v: sum(r["verdict"] == v for r in rows) for v in ("confirmed", "refuted", "undecided",
+                                                           "not run")}
+    return ", ".join(f"{k} {v}" for k, v in n.items() if v)
+
+
+def two_scales(cells: list[dict], refs: list[dict]) -> list[str]:
+    """Every one-demonstration cell of the paper's protocol: mean and IQM with intervals, and
+    the mean relative to TRPO on the true reward at the same budget and policy step."""
+    out = ["| task | learner | grid, seeds | budget | mean [95 % CI] | IQM [95 % CI] | TRPO on the "
+           "true reward (same step, budget): seeds, mean | imitation / TRPO | paper |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for t in TASK_ORDER:
+        for a in ("wail", "gail", "bc"):
+            k = PROTOCOL_K.get(t, 20)
+            for c in sorted((c for c in cells if (c["task"], c["algo"], c["demos"], c["k"])
+                             == (t, a, 1, k)), key=lambda c: c["grid"]):
+                s = S.cell_summary(c["runs"])
+                ref = rl_reference_for(c, refs)
+                rl = (f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}" if ref else "—")
+                ratio = (f(float(np.mean(c["runs"]) / np.mean(ref["runs"])))
+                         if ref and np.mean(ref["runs"]) > 0 else "—")
+                out.append(f"| {TASK_NAMES[t]} | {NAMES[a]} | {_where(c)} | {_budget(c)} | "
+                           f"{_interval(s['mean'])} | {_interval(s['iqm'])} | {rl} | {ratio} | "
+                           f"{f(paper_normalized(t, a, 1).mean)} |")
+    return out
+
+
+def aggregates(cells: list[dict]) -> list[str]:
+    """Over the MuJoCo tasks: P(WAIL > GAIL), P(WAIL > BC) with intervals (the cells of one
+    grid per task, as in the table) and the performance profiles."""
+    out = []
+    for other in ("gail", "bc"):
+        xs, ys = {}, {}
+        for t in MUJOCO:
+            x, y = cell_pair(cells, t, "wail", other)
+            if x and y:
+                xs[t], ys[t] = x["runs"], y["runs"]
+        if xs:
+            ci = S.interval_estimate("p_improvement", [np.asarray(xs[t]) for t in xs],
+                                     [np.asarray(ys[t]) for t in xs])
+            out.append(f"- P(WAIL > {NAMES[other]}) over the {len(xs)} MuJoCo tasks, one "
+                       f"demonstration: **{_interval(ci.as_dict())}** (tasks "
+                       f"{', '.join(TASK_NAMES[t] for t in xs)})")
+    taus = (0.25, 0.5, 0.75, 0.9)
+    out.append("\nPerformance profiles over the MuJoCo tasks (fraction of runs with a normalised "
+               "score above τ, averaged over tasks; each task's cell as in the table above):\n")
+    out.append("| learner | tasks | " + " | ".join(f"τ = {t}" for t in taus) + " |")
+    out.append("|---|---|" + "---|" * len(taus))
+    for a in ("wail", "gail", "bc"):
+        got = [one_cell(cells, t, a) for t in MUJOCO]
+        got = [c for c in got if c]
+        if got:
+            prof = S.performance_profile([np.asarray(c["runs"]) for c in got], taus)
+            out.append(f"| {NAMES[a]} | {len(got)} | " + " | ".join(f(float(v), 2) for v in prof)
+                       + " |")
+    return out
+
+
+def build_page() -> str:
+    """docs/results/decisions.md."""
+    cells = grid_cells()
+    rows = decision_rows(cells)
+    out = ["# The paper's claims, decided\n", "[← results](index.md)\n",
+           "Each claim of the paper's Sec. 5 (and two of its conclusion), per task: **confirmed**, "
+           "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
+           "Computed by `python -m report` (`report/decisions.py`) from committed JSON: the "
+           "reproduction grids `benchmarks/results/one_demo_five_seeds.json` (today's policy step, "
+           "5 seeds) and `benchmarks/results/reduced.json` (the earlier policy step, 3 seeds; a "
+           "cell is read from the grid with more seeds, a comparison from one grid), the "
+           "reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
+           f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
+           "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
+           "0.787). A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
+           "exact one-sided sign test (p < 0.05) agree, which takes at least 5 seeds on one side; "
+           "a comparison when the interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
+           "test rejects at 5 % (never at 3 seeds against 3; "
+           "[statistics](statistics.md)). \"Refuted\" is the opposite decided, not a failure to "
+           "decide; level learners stay undecided. A claim is never stronger than its interval: "
+           "most cells below rest on 3 seeds and cannot be more than undecided until their "
+           "5- or 10-seed re-runs land.\n",
+           f"**Count:** {_counts(rows)} (of {len(rows)} rows).\n",
+           "| claim | task | cell | verdict | seeds | budget | evidence | runs |",
+           "|---|---|---|---|---|---|---|---|"]
+    last = None
+    for r in rows:
+        claim = r["claim"] if r["claim"] != last else "〃"
+        last = r["claim"]
+        word = f"**{r['verdict']}**" if r["verdict"] in ("confirmed", "refuted") else r["verdict"]
+        out.append(f"| {claim} | {r['task']} | {r['what']} | {word} | {r['n']} | {r['budget']} | "
+                   f"{r['evidence']} | {r['source']} |")
+    out.append("\n## Every one-demonstration cell on two scales\n")
+    out.append("Normalised by the expert (1 = expert, 0 = random; our MuJoCo experts are SAC agents "
+               "that TRPO may not reach) and relative to TRPO on the true reward with the same "
+               "policy step and budget (the policy-step benchmark's runs, "
+               "`benchmarks/results/trpo_vs_sb3_runs/`, and `reduced_true_reward.json`; — where no "
+               "such run exists yet; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
+               "scale (`report/paper_values.py`).\n")
+    out.extend(two_scales(cells, rl_references()))
+    out.append("\n## Over tasks\n")
+    out.extend(aggregates(cells))
+    return "\n".join(out) + "\n"

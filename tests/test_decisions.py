@@ -1,0 +1,95 @@
+"""report.decisions: each rule gives confirmed / refuted / undecided where the hand-made runs
+say it must, a cell and a comparison come from the right grid, the policy step of a stored
+config is read with later fields at their defaults, and the page's table counts its rows."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from report import decisions as D
+
+
+def _cell(task, algo, runs, grid="one_demo_five_seeds.json", k=None, steps=1_001_472, step=("s",)):
+    return {"grid": grid, "task": task, "algo": algo, "demos": 1,
+            "k": D.PROTOCOL_K.get(task, 20) if k is None else k, "steps": 0 if algo == "bc" else steps,
+            "runs": list(runs), "seeds": list(range(len(runs))),
+            "policy_step": None if algo == "bc" else step}
+
+
+@pytest.mark.parametrize("runs,want,verdict", [
+    ([0.9, 0.95, 0.97, 0.99, 1.0], "above", "confirmed"),
+    ([0.9, 0.95, 0.97, 0.99, 1.0], "below", "refuted"),
+    ([0.1, 0.0, 0.05, 0.2, 0.12], "below", "confirmed"),
+    ([0.1, 0.0, 0.05, 0.2, 0.12], "above", "refuted"),
+    ([0.95, 0.97, 0.99], "above", "undecided"),          # 3 seeds: sign test p = 1/8
+    ([0.9, 0.95, 0.1, 0.99, 1.0], "above", "undecided"),  # 4 of 5: p = 6/32
+])
+def test_threshold_row(runs, want, verdict):
+    row = D.threshold_row("c", _cell("hopper", "wail", runs), "Hopper", "wail", want)
+    assert row["verdict"] == verdict and row["n"] == len(runs)
+
+
+def test_threshold_row_without_a_cell():
+    assert D.threshold_row("c", None, "Ant", "wail", "above")["verdict"] == "not run"
+
+
+@pytest.mark.parametrize("x,y,verdict", [
+    ([0.9, 0.95, 0.97, 0.99, 1.0], [0.1, 0.2, 0.3, 0.4, 0.5], "confirmed"),
+    ([0.1, 0.2, 0.3, 0.4, 0.5], [0.9, 0.95, 0.97, 0.99, 1.0], "refuted"),
+    ([0.9, 0.95, 0.97], [0.1, 0.2, 0.3], "undecided"),  # 3 against 3 never decides
+    ([0.1, 0.9, 0.3, 0.7, 0.5], [0.2, 0.8, 0.4, 0.6, 0.45], "undecided"),
+])
+def test_compare_row(x, y, verdict):
+    row = D.compare_row("c", _cell("hopper", "wail", x), _cell("hopper", "gail", y), "Hopper")
+    assert row["verdict"] == verdict
+
+
+def test_cells_come_from_the_grid_with_more_seeds_and_comparisons_from_one_grid():
+    five = _cell("walker", "wail", [0.9] * 5)
+    three = _cell("walker", "wail", [0.5] * 3, grid="reduced.json")
+    gail3 = _cell("walker", "gail", [0.4] * 3, grid="reduced.json")
+    other_k = _cell("walker", "wail", [0.1] * 9, k=1)
+    cells = [three, five, gail3, other_k]
+    assert D.one_cell(cells, "walker", "wail") is five      # most seeds at the protocol's k
+    x, y = D.cell_pair(cells, "walker", "wail", "gail")
+    assert (x, y) == (three, gail3)                          # the only grid with both
+    gail5 = _cell("walker", "gail", [0.4] * 5)
+    assert D.cell_pair([*cells, gail5], "walker", "wail", "gail") == (five, gail5)
+    assert D.one_cell(cells, "ant", "wail") is None
+
+
+def test_rl_reference_matches_policy_step_and_budget():
+    refs = [{"env_id": "Hopper-v5", "steps": 1_001_472, "policy_step": ("s",), "runs": [1.0]},
+            {"env_id": "Hopper-v5", "steps": 1_003_520, "policy_step": ("old",), "runs": [0.4]},
+            {"env_id": "Hopper-v5", "steps": 5_000_000, "policy_step": ("s",), "runs": [1.1]}]
+    assert D.rl_reference_for(_cell("hopper", "wail", [0.9]), refs) is refs[0]
+    assert D.rl_reference_for(_cell("hopper", "wail", [0.9], step=("old",), steps=1_003_520),
+                              refs) is refs[1]
+    assert D.rl_reference_for(_cell("walker", "wail", [0.9]), refs) is None
+    assert D.rl_reference_for(_cell("hopper", "bc", [0.9]), refs) is None
+
+
+def test_signature_fills_later_fields_with_their_defaults():
+    from continuous.config import TrainConfig
+
+    old = {"env": "hopper", "algo": "wail", "n_envs": 16, "steps_per_env": 320, "gamma": 0.99,
+           "lam": 0.97, "max_kl": 0.02, "log_std_init": -0.5}  # no cg_iters, fvp_stride, ...
+    sig = D._signature(old)
+    want = TrainConfig(env="hopper", n_envs=16, steps_per_env=320, lam=0.97, max_kl=0.02,
+                       log_std_init=-0.5)
+    assert sig == tuple(getattr(want, k) for k in D.POLICY_STEP_FIELDS)
+    assert D._signature({"no_such_field_anywhere": 1, "env": "hopper"}) is not None
+
+
+def test_the_page_counts_its_rows():
+    text = D.build_page()
+    rows = [ln for ln in text.split("\n## ")[0].splitlines() if ln.startswith("| ")
+            and not ln.startswith("| claim")]
+    count = text.split("**Count:** ")[1].split(" (of ")[0]
+    total = sum(int(part.rsplit(" ", 1)[1]) for part in count.split(", "))
+    assert total == len(rows) == int(text.split(" (of ")[1].split(" rows")[0])
+    for verdict in ("confirmed", "refuted", "undecided"):
+        got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln for ln in rows)
+        assert (f"{verdict} {got}" in count) == (got > 0)
+    assert np.all([ln.count("|") == 9 for ln in rows])
