@@ -16,6 +16,7 @@ from report._paths import ROOT, find_result
 from report.results_bc import bc_generalisation_section
 from report.results_budget import budget_section
 from report.results_drivers import (
+    _verdict,
     ablation_section,
     conclusion_section,
     reacher_section,
@@ -200,13 +201,41 @@ def build() -> dict[str, str]:
     def findings():
         """Headline change, late collapse (stability), CartPole study, Reacher / MountainCar."""
         out.append("### What the fixes changed, and what the headline now says\n")
-        out.append("With the trust-region-safe normaliser and the metric-preserving feature scaling, WAIL is no longer "
-                   "ahead everywhere. Hopper: WAIL and BC are level (a full 1000-pair trajectory is an easy target for BC; "
-                   "the paper's 50 subsampled pairs are a different problem, see the sweep configs), GAIL loses one seed. "
-                   "Walker2d: GAIL is ahead, because WAIL seed 0 found an expert-level policy (monitored 1.005 at iteration "
-                   "160) and lost it by the end (0.697, episodes falling). What moves which number is attributed by the "
-                   "ablation grid below (absorbing cost, absorbing states off, BC init off, sampled-action demos) and "
-                   "its computed reading, \"What drives the result\".\n")
+        parts = []
+        for name, task in (("bench_continuous_imitation", "Hopper"),
+                           ("bench_continuous_imitation_walker", "Walker2d")):
+            d = load(f"{name}.json")
+            if d is None:
+                continue
+            by = {}
+            for r in d.get("runs", []):
+                if r.get("normalized_score") is not None:
+                    by.setdefault(r["algo"], []).append(r["normalized_score"])
+            for other in ("gail", "bc"):
+                if by.get("wail") and by.get(other):
+                    parts.append(f"{task}, WAIL {f(sum(by['wail']) / len(by['wail']))} against "
+                                 f"{other.upper()} {f(sum(by[other]) / len(by[other]))}: "
+                                 + _verdict(by["wail"], by[other], "WAIL ahead", "WAIL behind",
+                                            "undecided") + f" ({len(by['wail'])} against "
+                                 f"{len(by[other])} seeds)")
+        # the benchmarks' runs that found a policy and lost it (final below best monitored by > 0.1)
+        names = {r["run_dir"].rsplit("/", 1)[-1]
+                 for b in ("bench_continuous_imitation", "bench_continuous_imitation_walker")
+                 for r in (load(f"{b}.json") or {}).get("runs", [])}
+        lost = "".join(
+            f" {r['env_id'].split('-')[0]} {r['algo'].upper()} seed {r['seed']} found a policy "
+            f"monitored at {f(r['best_monitored'])} ("
+            f"{'epoch chunk' if r['algo'] == 'bc' else 'iteration'} {r['best_iteration']}) and ended at "
+            f"{f(r['final'])} (stability below)."
+            for r in (load("stability.json") or {"runs": []})["runs"]
+            if r["run"] in names and r["final_minus_best"] < -0.1)
+        out.append("With the trust-region-safe normaliser and the metric-preserving feature scaling, on "
+                   "one demonstration's 1000 pairs at 1M steps (the benchmarks above; rule of "
+                   "[statistics](statistics.md)): " + "; ".join(parts) + "." + lost + " The 5-seed re-runs on today's "
+                   "policy step are `one_demo_five_seeds.json` ([the claims, decided](decisions.md)). "
+                   "What moves which number is attributed by the ablation grid below (absorbing cost, "
+                   "absorbing states off, BC init off, sampled-action demos) and its computed reading, "
+                   "\"What drives the result\".\n")
         d = load("stability.json")
         if d is not None:
             out.append("### Stability: final score minus best monitored score\n")
