@@ -15,6 +15,7 @@ from report._paths import RESULTS as RES
 from report._paths import ROOT, find_result
 from report.results_bc import bc_generalisation_section
 from report.results_budget import budget_section
+from report.results_calibration import calibration_section
 from report.results_drivers import (
     _verdict,
     ablation_section,
@@ -318,6 +319,7 @@ def build() -> dict[str, str]:
         out.append("![normalised score against demonstrations, ours beside the paper](figures/fig2_ours_beside_paper.png)\n")
 
     out.extend(budget_section(CELLS, f, RES))
+    out.extend(calibration_section(f))
 
     out = pages["survival_trap"]
     out.extend(trap_section(RES, f))

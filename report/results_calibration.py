@@ -1,0 +1,47 @@
+"""The reproduction page's subsection on each hard task's imitation budget: TRPO's learning
+curve on the task's true reward (``continuous/sweeps/true_reward_calibration.toml``) and the
+budget the rule of ``studies/true_reward_calibration.py`` reads off it."""
+
+from __future__ import annotations
+
+from report._format import load
+from report.paper_values import paper_budget
+
+TITLE = "Each hard task's imitation budget, from TRPO on its true reward"
+
+
+def calibration_section(f) -> list[str]:
+    """Markdown lines: one row per calibration run (finished or still running)."""
+    d = load("true_reward_calibration.json")
+    out = [f"### {TITLE}\n"]
+    if d is None:
+        out.append("> **TODO** — no calibration yet: `python -m continuous.sweep "
+                   "continuous/sweeps/true_reward_calibration.toml`, then `python -m "
+                   "studies.true_reward_calibration`.\n")
+        return out
+    r0 = d["runs"][0] if d["runs"] else {}
+    out.append(
+        "Command: `python -m continuous.sweep continuous/sweeps/true_reward_calibration.toml` (TRPO "
+        "with every setting of the imitation runs, one seed, on the environment's reward), read by "
+        "`python -m studies.true_reward_calibration` (file "
+        "`studies/true_reward_calibration/true_reward_calibration.json`). **Rule:** the curve is the "
+        "deterministic 5-episode evaluation every 25 iterations, normalised by the shipped expert; "
+        f"smoothed by a trailing mean over {f(r0.get('window', 5e5) / 1e6, 1)}M steps; the plateau is "
+        "the largest smoothed value; the budget is the first step at which the smoothed curve is "
+        f"within {1 - r0.get('level', 0.9):.0%} of the plateau. \"Plateaued\": the last 10 % of the "
+        f"run's evaluations average at most {r0.get('rise', 0.05)} above the 10 % before; where not, "
+        "the plateau is a lower bound and so is the budget.\n")
+    out.append("| task | steps run (asked) | state | plateau (normalised) | late rise | plateaued | "
+               "budget by the rule | paper's WAIL budget |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    for r in d["runs"]:
+        budget = "—" if r["budget"] is None else f"{r['budget'] / 1e6:.1f}M"
+        out.append(
+            f"| {r['env_id']} | {r['steps_done'] / 1e6:.1f}M ({r['budget_asked'] / 1e6:g}M) | "
+            f"{'finished' if r['finished'] else 'running (checkpoint committed)'} | "
+            f"{f(r['plateau'])} | {f(r['late_rise'])} | {f(r['plateaued'])} | "
+            f"{budget} | "
+            f"{paper_budget(r['env'], 'wail') / 1e6:g}M |")
+    out.append("\n![TRPO on the true reward, calibration curves]"
+               "(../studies/true_reward_calibration/true_reward_calibration.png)\n")
+    return out

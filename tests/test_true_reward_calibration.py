@@ -1,0 +1,64 @@
+"""studies.true_reward_calibration: the budget rule on curves whose answer is known in closed
+form, and its errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from studies import true_reward_calibration as C
+
+
+def test_saturating_curve_budget_is_tau_ln10():
+    """r(s) = 1 - exp(-s / tau): the plateau is ~1, the curve reaches 0.9 of it at
+    s = tau ln 10 (no smoothing: a window shorter than the spacing), the first evaluation at
+    or after that is the budget, and the curve has plateaued."""
+    tau = 2e6
+    steps = np.arange(1, 401) * 5e4  # 20M steps, tau * 10
+    cal = C.calibrate(steps, 1 - np.exp(-steps / tau), window=1.0)
+    assert cal["plateau"] == pytest.approx(1 - np.exp(-10))
+    want = tau * np.log(1 / (1 - 0.9 * cal["plateau"]))
+    assert cal["budget"] == steps[np.searchsorted(steps, want)]
+    assert cal["budget"] == pytest.approx(tau * np.log(10), abs=5e4)
+    assert cal["plateaued"] and cal["late_rise"] < 1e-3
+
+
+def test_a_linear_curve_has_not_plateaued_and_its_budget_is_at_90_percent():
+    steps = np.arange(1, 101) * 1e5
+    cal = C.calibrate(steps, steps / steps[-1], window=1.0)
+    assert not cal["plateaued"] and cal["late_rise"] == pytest.approx(0.1, rel=0.02)
+    assert cal["budget"] == pytest.approx(0.9 * steps[-1])
+
+
+def test_smoothing_is_a_trailing_mean():
+    steps = np.array([1.0, 2.0, 3.0, 4.0])
+    assert C.smooth(steps, np.array([0.0, 2.0, 4.0, 6.0]), 2.0).tolist() == [0.0, 1.0, 3.0, 5.0]
+
+
+def test_noise_smoothed_budget_against_the_noise_free_one():
+    """With 5-episode noise (sd 0.05) on the saturating curve, the smoothed rule finds a budget
+    within ~2 smoothing windows of the noise-free one."""
+    tau, rng = 2e6, np.random.default_rng(0)
+    steps = np.arange(1, 401) * 5e4
+    clean = C.calibrate(steps, 1 - np.exp(-steps / tau), window=1.0)["budget"]
+    noisy = C.calibrate(steps, 1 - np.exp(-steps / tau) + rng.normal(0, 0.05, steps.size))
+    assert abs(noisy["budget"] - clean) <= 1e6
+
+
+@pytest.mark.parametrize("steps,score,match", [
+    ([1.0], [0.5], "same length >= 2"),
+    ([1.0, 2.0], [0.5], "same length >= 2"),
+    ([2.0, 1.0], [0.5, 0.6], "steps must increase"),
+])
+def test_bad_curves_are_named(steps, score, match):
+    with pytest.raises(ValueError, match=match):
+        C.calibrate(np.array(steps), np.array(score))
+
+
+def test_a_late_dip_does_not_lower_the_plateau():
+    steps = np.arange(1, 101) * 1e5
+    score = np.minimum(steps / 5e6, 1.0)
+    score[-3:] = 0.5  # three bad evaluations at the end
+    cal = C.calibrate(steps, score, window=1.0)
+    assert cal["plateau"] == pytest.approx(1.0)
+    assert cal["budget"] == pytest.approx(4.5e6)
