@@ -10,6 +10,7 @@ figure is out of date).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -35,6 +36,10 @@ LABELS = {
     "fast_logstd-0.5": "'fast' with the old initial log-std -0.5",
     "fast_kl0.04": "'fast' with max KL 0.04 (the RL Zoo's HalfCheetah target KL)",
     "zoo_kl0.04": "'zoo' with max KL 0.04: sb3-contrib's HalfCheetah settings in our code",
+    "fast_orthogonal": "'fast' with sb3's initialisation of the policy and value nets "
+                       "(orthogonal, gain sqrt 2; output gains 0.01 and 1)",
+    "fast_orthogonal_64x64": "'fast_orthogonal' with sb3's 64 x 64 networks",
+    "fast_logstd-0.5_orthogonal": "'fast_logstd-0.5' (Ant's defaults) with sb3's initialisation",
 }
 
 #: Labels that run sb3-contrib's own settings in our code: against sb3-contrib on the same
@@ -43,7 +48,14 @@ SB3_SETTINGS_LABELS = ("zoo", "zoo_kl0.04")
 
 #: Settings whose values differ between the labels, in the order the table shows them.
 SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
-                "fvp_stride", "vf_epochs", "vf_minibatch")
+                "fvp_stride", "vf_epochs", "vf_minibatch", "policy_init", "policy_hidden")
+
+
+def _setting(settings: dict, key: str):
+    """A label's value of ``key``; a run recorded before the field existed ran its default."""
+    if key in settings:
+        return settings[key]
+    return next(fl.default for fl in dataclasses.fields(TrainConfig) if fl.name == key)
 
 
 def default_label(env_id: str, cells: dict) -> str | None:
@@ -53,7 +65,7 @@ def default_label(env_id: str, cells: dict) -> str | None:
     cfg = TrainConfig(env=env_id, algo="rl", reward_from="env")
     want = {k: getattr(cfg, k) for k in SETTING_KEYS}
     for label, c in sorted(cells.items()):
-        if label != "sb3" and all(c["settings"].get(k) == v for k, v in want.items()):
+        if label != "sb3" and all(_setting(c["settings"], k) == v for k, v in want.items()):
             return label
     return None
 
@@ -149,7 +161,7 @@ def build_page(summary: dict) -> str:
                 seen.setdefault(label, c["settings"])
     for label, st in sorted(seen.items()):
         lines.append(f"| {label} | {LABELS.get(label, '')} | "
-                     + " | ".join(str(st.get(k)) for k in SETTING_KEYS) + " |")
+                     + " | ".join(str(_setting(st, k)) for k in SETTING_KEYS) + " |")
     zoo = next((c["settings"] for cells in tasks.values() for k, c in cells.items()
                 if k == "sb3"), None)
     if zoo is not None:
@@ -164,10 +176,16 @@ def build_page(summary: dict) -> str:
     return "\n".join(lines)
 
 
-#: One-setting changes of "fast" and what each tests.
-ABLATIONS = {"fast_batch5120": "the batch (16 x 320 = 5120 steps per update instead of 2048)",
-             "fast_logstd-0.5": "the initial log-std (-0.5 instead of 0)",
-             "fast_kl0.04": "the KL bound (0.04, the RL Zoo's HalfCheetah setting, instead of 0.01)"}
+#: One-setting changes of a label (most of "fast"): label -> (the label it changes, what it tests).
+ABLATIONS = {
+    "fast_batch5120": ("fast", "the batch (16 x 320 = 5120 steps per update instead of 2048)"),
+    "fast_logstd-0.5": ("fast", "the initial log-std (-0.5 instead of 0)"),
+    "fast_kl0.04": ("fast", "the KL bound (0.04, the RL Zoo's HalfCheetah setting, instead of 0.01)"),
+    "fast_orthogonal": ("fast", "the initialisation (sb3's orthogonal one)"),
+    "fast_orthogonal_64x64": ("fast", "the initialisation and the width (sb3's orthogonal 64 x 64 "
+                                      "networks)"),
+    "fast_logstd-0.5_orthogonal": ("fast_logstd-0.5", "the initialisation (sb3's orthogonal one)"),
+}
 
 
 def _mean_text(c: dict) -> str:
@@ -208,12 +226,18 @@ def _reading(tasks: dict) -> list[str]:
                          "its steps per second")
         if fast and before:
             parts.append(f"the earlier defaults reach {_mean_text(before)}")
-        for label, what in ABLATIONS.items():
-            c = cells.get(label)
-            if c and fast:
-                same = _scores_on(fast, c["seeds"])
-                parts.append(f"changing only {what} gives {_mean_text(c)} against "
-                             f"{np.mean(same):.3f} for 'fast' on the same seed(s)")
+        for label, (base_label, what) in ABLATIONS.items():
+            c, base = cells.get(label), cells.get(base_label)
+            if c and base:
+                same = _scores_on(base, c["seeds"])
+                if not same:
+                    continue
+                text = (f"changing only {what} gives {_mean_text(c)} against "
+                        f"{np.mean(same):.3f} for '{base_label}' on the same seed(s)")
+                if len(c["seeds"]) >= 2 and len(same) >= 2:
+                    d = S.interval_estimate("mean_difference", c["normalized_score"], same)
+                    text += f" (difference {_interval(d.as_dict())})"
+                parts.append(text)
         for label in SB3_SETTINGS_LABELS:
             c = cells.get(label)
             if c and sb3:

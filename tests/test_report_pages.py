@@ -38,3 +38,20 @@ def test_policy_step_names_the_label_that_runs_todays_defaults():
     assert policy_step.default_label("Hopper-v5", cells) == "a"
     del cells["a"]
     assert policy_step.default_label("Hopper-v5", cells) is None
+    # a run recorded before policy_init / policy_hidden existed ran their defaults; one that
+    # sets sb3's initialisation is not today's defaults
+    cells = {"a_orthogonal": {"settings": base | {"log_std_init": 0.0,
+                                                   "policy_init": "orthogonal"}},
+             "z": {"settings": base | {"log_std_init": 0.0}}}
+    assert policy_step.default_label("Hopper-v5", cells) == "z"
+
+
+def test_policy_step_reads_a_change_against_its_base_label_on_the_same_seeds():
+    def cell(scores, seeds):
+        return {"seeds": seeds, "normalized_score": scores, "settings": {}, "curves": [],
+                "steps_per_s_mean": 1.0}
+    tasks = {"Ant-v5": {"fast_logstd-0.5": cell([0.7, 0.8, 0.9], [0, 1, 2]),
+                        "fast_logstd-0.5_orthogonal": cell([0.5, 0.6], [0, 2])}}
+    text = "\n".join(policy_step._reading(tasks))
+    assert ("changing only the initialisation (sb3's orthogonal one) gives 0.550 (2 seeds) "
+            "against 0.800 for 'fast_logstd-0.5' on the same seed(s)") in text
