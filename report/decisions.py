@@ -39,7 +39,8 @@ from report.results_paper import SURFACE_FILES
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
+GRIDS = (("calibrated_budget.json", "calibrated_budget_runs"),
+         ("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 
 #: "Approaches expert behaviour" (Sec. 5: "only one expert trajectory is sufficient for WAIL to
@@ -148,14 +149,34 @@ ENV_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "M
            "ant": "Ant-v5", "humanoid": "Humanoid-v5", "reacher": "Reacher-v5"}
 
 
-def rl_reference_for(cell: dict, refs: list[dict]) -> dict | None:
-    """The TRPO-on-the-true-reward runs with ``cell``'s policy step and budget (within 1 %)."""
+def calibration_curves() -> list[dict]:
+    """The true-reward calibration runs (``studies/true_reward_calibration``): per run its
+    policy step and smoothed deterministic curve, a reference at any budget it ran past."""
+    d = load("true_reward_calibration.json")
+    out = []
+    for r in (d or {}).get("runs", []):
+        cfg = _run_config("true_reward_calibration_runs", r["run"]) or _run_config(
+            "in_progress/true_reward_calibration/runs", r["run"])
+        out.append({"env_id": r["env_id"], "policy_step": _signature(cfg) if cfg else None,
+                    "steps": r["steps"], "smoothed": r["smoothed"]})
+    return out
+
+
+def rl_reference_for(cell: dict, refs: list[dict], curves: list[dict] = ()) -> dict | None:
+    """The TRPO-on-the-true-reward runs with ``cell``'s policy step and budget (within 1 %);
+    else a calibration curve of that policy step that ran past the budget, read at it (its
+    smoothed deterministic 5-episode evaluations, one seed: ``{"runs": [value], "curve": True}``)."""
     if cell["policy_step"] is None or not cell["steps"]:
         return None
     for r in refs:
         if (r["env_id"] == ENV_IDS.get(cell["task"]) and r["policy_step"] == cell["policy_step"]
                 and abs(r["steps"] - cell["steps"]) <= 0.01 * cell["steps"]):
             return r
+    for c in curves:
+        if (c["env_id"] == ENV_IDS.get(cell["task"]) and c["policy_step"] == cell["policy_step"]
+                and c["steps"] and c["steps"][-1] >= cell["steps"]):
+            i = int(np.searchsorted(c["steps"], cell["steps"]))
+            return {"env_id": c["env_id"], "runs": [float(c["smoothed"][i])], "curve": True}
     return None
 
 
@@ -337,7 +358,7 @@ def _counts(rows: list[dict]) -> str:
     return ", ".join(f"{k} {v}" for k, v in n.items() if v)
 
 
-def two_scales(cells: list[dict], refs: list[dict]) -> list[str]:
+def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> list[str]:
     """Every one-demonstration cell of the paper's protocol: mean and IQM with intervals, and
     the mean relative to TRPO on the true reward at the same budget and policy step."""
     out = ["| task | learner | grid, seeds | budget | mean [95 % CI] | IQM [95 % CI] | TRPO on the "
@@ -349,8 +370,10 @@ def two_scales(cells: list[dict], refs: list[dict]) -> list[str]:
             for c in sorted((c for c in cells if (c["task"], c["algo"], c["demos"], c["k"])
                              == (t, a, 1, k)), key=lambda c: c["grid"]):
                 s = S.cell_summary(c["runs"])
-                ref = rl_reference_for(c, refs)
-                rl = (f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}" if ref else "—")
+                ref = rl_reference_for(c, refs, curves)
+                rl = ("—" if not ref else
+                      f"calibration curve at this budget, {f(ref['runs'][0])}" if ref.get("curve")
+                      else f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}")
                 ratio = (f(float(np.mean(c["runs"]) / np.mean(ref["runs"])))
                          if ref and np.mean(ref["runs"]) > 0 else "—")
                 out.append(f"| {TASK_NAMES[t]} | {NAMES[a]} | {_where(c)} | {_budget(c)} | "
@@ -429,7 +452,7 @@ def build_page() -> str:
                "`benchmarks/results/trpo_vs_sb3_runs/`, and `reduced_true_reward.json`; — where no "
                "such run exists yet; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
                "scale (`report/paper_values.py`).\n")
-    out.extend(two_scales(cells, rl_references()))
+    out.extend(two_scales(cells, rl_references(), calibration_curves()))
     out.append("\n## Over tasks\n")
     out.extend(aggregates(cells))
     return "\n".join(out) + "\n"

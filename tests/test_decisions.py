@@ -93,3 +93,14 @@ def test_the_page_counts_its_rows():
         got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln for ln in rows)
         assert (f"{verdict} {got}" in count) == (got > 0)
     assert np.all([ln.count("|") == 9 for ln in rows])
+
+
+def test_rl_reference_falls_back_to_a_calibration_curve_past_the_budget():
+    curves = [{"env_id": "HalfCheetah-v5", "policy_step": ("s",), "steps": [1e6, 5e6, 9e6, 2e7],
+               "smoothed": [0.1, 0.4, 0.5, 0.55]}]
+    ref = D.rl_reference_for(_cell("halfcheetah", "wail", [0.3], steps=9_000_000), [], curves)
+    assert ref["curve"] and ref["runs"] == [0.5]
+    assert D.rl_reference_for(_cell("halfcheetah", "wail", [0.3], steps=30_000_000), [],
+                              curves) is None  # the curve stops before this budget
+    assert D.rl_reference_for(_cell("halfcheetah", "wail", [0.3], step=("old",)), [],
+                              curves) is None
