@@ -442,7 +442,9 @@ def build_page() -> str:
     for r in rows:
         claim = r["claim"] if r["claim"] != last else "〃"
         last = r["claim"]
-        word = f"**{r['verdict']}**" if r["verdict"] in ("confirmed", "refuted") else r["verdict"]
+        word = (f"**{r['verdict']}**" if r["verdict"] in ("confirmed", "refuted") else
+                f"{r['verdict']} (fewer than 5 seeds: cannot be decided)"
+                if r["verdict"] == "undecided" and 0 < r["n"] < 5 else r["verdict"])
         out.append(f"| {claim} | {r['task']} | {r['what']} | {word} | {r['n']} | {r['budget']} | "
                    f"{r['evidence']} | {r['source']} |")
     out.append("\n## Every one-demonstration cell on two scales\n")

@@ -90,7 +90,8 @@ def test_the_page_counts_its_rows():
     total = sum(int(part.rsplit(" ", 1)[1]) for part in count.split(", "))
     assert total == len(rows) == int(text.split(" (of ")[1].split(" rows")[0])
     for verdict in ("confirmed", "refuted", "undecided"):
-        got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln for ln in rows)
+        got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln
+                  or f"| {verdict} (fewer than 5 seeds" in ln for ln in rows)
         assert (f"{verdict} {got}" in count) == (got > 0)
     assert np.all([ln.count("|") == 9 for ln in rows])
 
