@@ -194,14 +194,17 @@ class CategoricalPolicy(nn.Module):
     discrete = True
 
     def __init__(self, obs_dim: int, n_actions: int, hidden=(100, 100),
-                 obs_clip: float | None = 10.0):
+                 obs_clip: float | None = 10.0, init: str = "torch"):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, n_actions
         self.normalizer = ObsNormalizer(obs_dim, obs_clip)
         self.logits_net = mlp(obs_dim, n_actions, hidden)
-        with torch.no_grad():
-            self.logits_net[-1].weight.mul_(0.01)
-            self.logits_net[-1].bias.zero_()
+        if init == "orthogonal":
+            orthogonal_init_(self.logits_net, output_gain=0.01)
+        else:
+            with torch.no_grad():
+                self.logits_net[-1].weight.mul_(0.01)
+                self.logits_net[-1].bias.zero_()
 
     def dist(self, obs: torch.Tensor) -> Categorical:
         """Action distribution for raw observations ``obs`` (B, obs_dim)."""
@@ -224,12 +227,12 @@ def make_policy(spec, hidden=(100, 100), log_std_init: float = 0.0,
                 obs_clip: float | None = 10.0, init: str = "torch") -> nn.Module:
     """Gaussian policy for Box actions, categorical for Discrete (``spec``: ``EnvSpec``);
     ``obs_clip``: see :class:`ObsNormalizer`; ``init``: one of :data:`INITS` ("torch":
-    PyTorch's default with the last layer scaled by 0.01; "orthogonal": :func:`orthogonal_init_`,
-    Gaussian policies only)."""
+    PyTorch's default with the last layer scaled by 0.01; "orthogonal": :func:`orthogonal_init_`
+    with output gain 0.01)."""
     if init not in INITS:
         raise ValueError(f"init must be one of {', '.join(INITS)}; got {init!r}")
     if spec.discrete:
-        return CategoricalPolicy(spec.obs_dim, spec.act_dim, hidden, obs_clip)
+        return CategoricalPolicy(spec.obs_dim, spec.act_dim, hidden, obs_clip, init)
     return GaussianPolicy(spec.obs_dim, spec.act_dim, hidden, log_std_init, obs_clip, init)
 
 
@@ -383,6 +386,8 @@ class ValueNet(nn.Module):
 
     def __init__(self, obs_dim: int, hidden=(100, 100), init: str = "torch"):
         super().__init__()
+        if init not in INITS:
+            raise ValueError(f"init must be one of {', '.join(INITS)}; got {init!r}")
         self.net = mlp(obs_dim, 1, hidden)
         if init == "orthogonal":
             orthogonal_init_(self.net, output_gain=1.0)

@@ -153,3 +153,9 @@ def test_orthogonal_init_returns_the_net_and_hidden_of_reads_widths():
     assert hidden_of(pol.state_dict(), "mean_net.") == (64, 32)
     with pytest.raises(ValueError, match="init must be one of torch, orthogonal; got 'xavier'"):
         make_policy(env_spec("hopper"), init="xavier")
+    with pytest.raises(ValueError, match="init must be one of torch, orthogonal; got 'xavier'"):
+        ValueNet(3, init="xavier")
+    # a categorical policy takes the same initialisation (nothing is silently left at torch's)
+    cat = make_policy(env_spec("cartpole"), (64, 64), init="orthogonal")
+    w = cat.logits_net[0].weight.detach().double()
+    assert torch.allclose(w.T @ w, 2 * torch.eye(w.shape[1], dtype=torch.float64), atol=1e-5)
