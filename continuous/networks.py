@@ -64,6 +64,19 @@ def orthogonal_init_(net: nn.Sequential, output_gain: float) -> nn.Sequential:
     return net
 
 
+def _init_policy_head(net: nn.Sequential, init: str) -> nn.Sequential:
+    """A policy's :func:`mlp` with a small last layer, so that the initial actions (means or
+    logits) are near 0 (Andrychowicz et al. 2021, "What matters"): "torch" scales PyTorch's
+    default last layer by 0.01 and zeroes its bias, "orthogonal" is :func:`orthogonal_init_`
+    with output gain 0.01."""
+    if init == "orthogonal":
+        return orthogonal_init_(net, output_gain=0.01)
+    with torch.no_grad():
+        net[-1].weight.mul_(0.01)
+        net[-1].bias.zero_()
+    return net
+
+
 def hidden_of(state: dict, prefix: str) -> tuple[int, ...]:
     """The hidden widths of an :func:`mlp` saved in a state dict under ``prefix`` (e.g.
     ``"mean_net."``): the output sizes of its linear layers but the last."""
@@ -155,14 +168,7 @@ class GaussianPolicy(nn.Module):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, act_dim
         self.normalizer = ObsNormalizer(obs_dim, obs_clip)
-        self.mean_net = mlp(obs_dim, act_dim, hidden)
-        if init == "orthogonal":
-            orthogonal_init_(self.mean_net, output_gain=0.01)
-        else:
-            # small last layer: initial actions near 0 (Andrychowicz et al. 2021, "What matters")
-            with torch.no_grad():
-                self.mean_net[-1].weight.mul_(0.01)
-                self.mean_net[-1].bias.zero_()
+        self.mean_net = _init_policy_head(mlp(obs_dim, act_dim, hidden), init)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(log_std_init)))
 
     def dist(self, obs: torch.Tensor) -> Independent:
@@ -198,13 +204,7 @@ class CategoricalPolicy(nn.Module):
         super().__init__()
         self.obs_dim, self.act_dim = obs_dim, n_actions
         self.normalizer = ObsNormalizer(obs_dim, obs_clip)
-        self.logits_net = mlp(obs_dim, n_actions, hidden)
-        if init == "orthogonal":
-            orthogonal_init_(self.logits_net, output_gain=0.01)
-        else:
-            with torch.no_grad():
-                self.logits_net[-1].weight.mul_(0.01)
-                self.logits_net[-1].bias.zero_()
+        self.logits_net = _init_policy_head(mlp(obs_dim, n_actions, hidden), init)
 
     def dist(self, obs: torch.Tensor) -> Categorical:
         """Action distribution for raw observations ``obs`` (B, obs_dim)."""
