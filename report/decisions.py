@@ -33,8 +33,10 @@ from continuous.config import TrainConfig
 from report import statistics as S
 from report._format import f, load
 from report._paths import RESULTS
+from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import paper_budget, paper_normalized
-from report.results_paper import SURFACE_FILES
+from report.results_paper import METHOD_NAMES as NAMES
+from report.results_paper import SURFACE_FILES, surface_pairs
 
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
@@ -66,10 +68,8 @@ POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damp
 RL_RUNS = "trpo_vs_sb3_runs"
 RL_GRIDS = (("reduced_true_reward.json", "reduced_true_reward_runs"),)
 
-NAMES = {"wail": "WAIL", "gail": "GAIL", "bc": "BC"}
-TASK_NAMES = {"cartpole": "CartPole", "acrobot": "Acrobot", "mountaincar": "MountainCar",
-              "hopper": "Hopper", "walker": "Walker2d", "halfcheetah": "HalfCheetah",
-              "ant": "Ant", "humanoid": "Humanoid", "reacher": "Reacher"}
+#: The task as the pages name it: its gymnasium id without the version ("Walker2d").
+TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in ENV_IDS.items()}
 
 
 # ------------------------------------------------------------------------------------- data
@@ -142,11 +142,6 @@ def rl_references() -> list[dict]:
             add(r["env_id"], r["steps"], _signature(cfg) if cfg else None,
                 r["normalized_score"], f"benchmarks/results/{name}")
     return list(refs.values())
-
-
-ENV_IDS = {"cartpole": "CartPole-v1", "acrobot": "Acrobot-v1", "mountaincar": "MountainCar-v0",
-           "hopper": "Hopper-v5", "walker": "Walker2d-v5", "halfcheetah": "HalfCheetah-v5",
-           "ant": "Ant-v5", "humanoid": "Humanoid-v5", "reacher": "Reacher-v5"}
 
 
 def calibration_curves() -> list[dict]:
@@ -259,20 +254,10 @@ def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
 def surface_rows(claim: str) -> list[dict]:
     """WAIL's reward surface smoother than GAIL's: per (task, N, grid), the paired per-seed
     differences GAIL p95 − WAIL p95 on the picture's [0, 1] scale, against 0."""
-    groups: dict[tuple, dict[int, dict]] = {}
-    for name in SURFACE_FILES:
-        for r in (load(name) or {}).get("runs", []):
-            if r.get("pca", "raw") != "raw":
-                continue
-            key = (r["env_id"], r["demos"], r.get("demo_subsample", 1),
-                   Path(r.get("run_dir", "")).parent.name)
-            groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = \
-                r["lipschitz_scaled"]["p95"]
+    runs = [r for name in SURFACE_FILES for r in (load(name) or {}).get("runs", [])]
     rows = []
-    for (env, n, k, folder), by_seed in sorted(groups.items()):
-        pairs = [(s, v["wail"], v["gail"]) for s, v in sorted(by_seed.items())
-                 if {"wail", "gail"} <= v.keys()]
-        if not pairs:
+    for (env, n, k, pca, folder), pairs in surface_pairs(runs).items():
+        if pca != "raw":  # another plane: another [0, 1] scale of the same runs
             continue
         d = [g - w for _, w, g in pairs]
         r = S.against(d, 0.0)

@@ -202,12 +202,13 @@ def build() -> dict[str, str]:
     def findings():
         """Headline change, late collapse (stability), CartPole study, Reacher / MountainCar."""
         out.append("### What the fixes changed, and what the headline now says\n")
-        parts = []
+        parts, names = [], set()
         for name, task in (("bench_continuous_imitation", "Hopper"),
                            ("bench_continuous_imitation_walker", "Walker2d")):
             d = load(f"{name}.json")
             if d is None:
                 continue
+            names |= {r["run_dir"].rsplit("/", 1)[-1] for r in d.get("runs", [])}
             by = {}
             for r in d.get("runs", []):
                 if r.get("normalized_score") is not None:
@@ -219,10 +220,8 @@ def build() -> dict[str, str]:
                                  + _verdict(by["wail"], by[other], "WAIL ahead", "WAIL behind",
                                             "undecided") + f" ({len(by['wail'])} against "
                                  f"{len(by[other])} seeds)")
-        # the benchmarks' runs that found a policy and lost it (final below best monitored by > 0.1)
-        names = {r["run_dir"].rsplit("/", 1)[-1]
-                 for b in ("bench_continuous_imitation", "bench_continuous_imitation_walker")
-                 for r in (load(f"{b}.json") or {}).get("runs", [])}
+        # the benchmarks' runs (names) that found a policy and lost it (final below best
+        # monitored by > 0.1)
         lost = "".join(
             f" {r['env_id'].split('-')[0]} {r['algo'].upper()} seed {r['seed']} found a policy "
             f"monitored at {f(r['best_monitored'])} ("

@@ -478,30 +478,41 @@ def _surface_heading(d: dict) -> str:
             + ", ".join(map(str, seeds)) + "".join(f", {p} PCA plane" for p in planes))
 
 
-def surface_comparison(runs: list[dict], f) -> list[str]:
-    """Per (task, N, pairs): WAIL's and GAIL's Lipschitz p95 on the picture's [0, 1] scale,
-    paired by run seed, and which surface is the smoother by that number (the paper's claim:
-    WAIL's); with several seeds, their means, the per-seed values and in how many seeds WAIL's
-    is the smoother. A seed with only one of the two methods is left out."""
-    groups: dict[tuple, dict[int, dict[str, dict]]] = {}
+def surface_pairs(runs: list[dict]) -> dict[tuple, list[tuple[int, float, float]]]:
+    """The reward-surface runs paired by seed: ``{(env_id, N, k, PCA plane, run folder):
+    [(seed, WAIL p95, GAIL p95), ...]}``, Lipschitz p95 on the picture's [0, 1] scale, seeds in
+    order; a seed with only one of the two methods, and a group with no pair, are left out. The
+    run folder is the grid the runs came from (another grid: another policy step)."""
+    groups: dict[tuple, dict[int, dict[str, float]]] = {}
     for r in runs:
-        # the runs' folder is the grid they came from (another grid: another policy step)
         key = (r["env_id"], r["demos"], r.get("demo_subsample", 1), r.get("pca", "raw"),
                Path(r.get("run_dir", "")).parent.name)
-        groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = r
+        groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = \
+            r["lipschitz_scaled"]["p95"]
+    out = {}
+    for key, by_seed in sorted(groups.items()):
+        pairs = [(s, by["wail"], by["gail"]) for s, by in sorted(by_seed.items())
+                 if {"wail", "gail"} <= by.keys()]
+        if pairs:
+            out[key] = pairs
+    return out
+
+
+def surface_comparison(runs: list[dict], f) -> list[str]:
+    """Per (task, N, pairs): WAIL's and GAIL's Lipschitz p95 on the picture's [0, 1] scale,
+    paired by run seed (:func:`surface_pairs`), and which surface is the smoother by that number
+    (the paper's claim: WAIL's); with several seeds, their means, the per-seed values and in how
+    many seeds WAIL's is the smoother."""
+    groups = surface_pairs(runs)
     several = len({key[-1] for key in groups}) > 1
     out = []
-    for (env, n, k, pca, folder), by_seed in sorted(groups.items()):
+    for (env, n, k, pca, folder), pairs in groups.items():
         if pca != "raw":  # the board's reward range, hence the [0, 1] scale, depends on the plane
             k_label = f"{_pairs(k)}, {pca} PCA plane"
         else:
             k_label = _pairs(k)
         if several:
             k_label += f", runs of `{folder}`"
-        pairs = [(s, by["wail"]["lipschitz_scaled"]["p95"], by["gail"]["lipschitz_scaled"]["p95"])
-                 for s, by in sorted(by_seed.items()) if {"wail", "gail"} <= by.keys()]
-        if not pairs:
-            continue
         if len(pairs) == 1:
             _, w, g = pairs[0]
             verdict = ("WAIL's surface is the smoother" if w < g else
