@@ -41,9 +41,19 @@ from report.results_paper import SURFACE_FILES, surface_pairs
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("calibrated_budget.json", "calibrated_budget_runs"),
+GRIDS = (("walker_ten_seeds.json", "walker_ten_seeds_runs"),
+         ("calibrated_budget.json", "calibrated_budget_runs"),
          ("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
          ("reduced.json", "reduced_runs"))
+#: What each grid of :data:`GRIDS` holds, for the page's introduction.
+GRID_TEXT = {
+    "walker_ten_seeds.json": "Walker2d's paper-protocol cells, today's policy step, 10 seeds",
+    "calibrated_budget.json": "HalfCheetah and Reacher at the budgets calibrated on TRPO's "
+                              "true-reward curves, today's policy step, 5 seeds",
+    "one_demo_five_seeds.json": "Hopper and Walker2d, today's policy step, 5 seeds",
+    "reduced.json": "every task at 1M steps (Humanoid 2M; classic control 0.2-0.5M), the earlier "
+                    "policy step, 3 seeds",
+}
 
 #: "Approaches expert behaviour" (Sec. 5: "only one expert trajectory is sufficient for WAIL to
 #: approach expert behavior"): a normalised score of at least 0.75. The paper's own lowest
@@ -406,10 +416,10 @@ def build_page() -> str:
            "Each claim of the paper's Sec. 5 (and two of its conclusion), per task: **confirmed**, "
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
            "Computed by `python -m report` (`report/decisions.py`) from committed JSON: the "
-           "reproduction grids `benchmarks/results/one_demo_five_seeds.json` (today's policy step, "
-           "5 seeds) and `benchmarks/results/reduced.json` (the earlier policy step, 3 seeds; a "
-           "cell is read from the grid with more seeds, a comparison from one grid), the "
-           "reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
+           "reproduction grids in `benchmarks/results/` ("
+           + "; ".join(f"`{name}`: {GRID_TEXT[name]}" for name, _ in GRIDS if load(name))
+           + "; a cell is read from the grid with the most seeds, a comparison from one grid), "
+           "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
            "0.787). A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "

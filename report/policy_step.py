@@ -39,6 +39,7 @@ LABELS = {
     "fast_orthogonal": "'fast' with sb3's initialisation of the policy and value nets "
                        "(orthogonal, gain sqrt 2; output gains 0.01 and 1)",
     "fast_orthogonal_64x64": "'fast_orthogonal' with sb3's 64 x 64 networks",
+    "fast_64x64": "'fast' with sb3's 64 x 64 networks (PyTorch's initialisation)",
     "fast_logstd-0.5_orthogonal": "'fast_logstd-0.5' (Ant's defaults) with sb3's initialisation",
 }
 
@@ -184,6 +185,7 @@ ABLATIONS = {
     "fast_orthogonal": ("fast", "the initialisation (sb3's orthogonal one)"),
     "fast_orthogonal_64x64": ("fast", "the initialisation and the width (sb3's orthogonal 64 x 64 "
                                       "networks)"),
+    "fast_64x64": ("fast", "the width (sb3's 64 x 64 networks)"),
     "fast_logstd-0.5_orthogonal": ("fast_logstd-0.5", "the initialisation (sb3's orthogonal one)"),
 }
 

@@ -105,3 +105,7 @@ def test_rl_reference_falls_back_to_a_calibration_curve_past_the_budget():
                               curves) is None  # the curve stops before this budget
     assert D.rl_reference_for(_cell("halfcheetah", "wail", [0.3], step=("old",)), [],
                               curves) is None
+
+
+def test_every_grid_is_described_on_the_page():
+    assert {name for name, _ in D.GRIDS} == set(D.GRID_TEXT)
