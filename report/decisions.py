@@ -41,18 +41,21 @@ from report.results_paper import SURFACE_FILES, surface_pairs
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("walker_ten_seeds.json", "walker_ten_seeds_runs"),
+GRIDS = (("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
+         ("walker_ten_seeds.json", "walker_ten_seeds_runs"),
          ("calibrated_budget.json", "calibrated_budget_runs"),
          ("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "classic_control_ten_seeds.json": "CartPole, Acrobot and MountainCar at the reduced grid's "
+                                      "budgets and settings, 10 seeds",
     "walker_ten_seeds.json": "Walker2d's paper-protocol cells, today's policy step, 10 seeds",
     "calibrated_budget.json": "HalfCheetah and Reacher at the budgets calibrated on TRPO's "
                               "true-reward curves, today's policy step, 5 seeds",
     "one_demo_five_seeds.json": "Hopper and Walker2d, today's policy step, 5 seeds",
     "reduced.json": "every task at 1M steps (Humanoid 2M; classic control 0.2-0.5M), the earlier "
-                    "policy step, 3 seeds",
+                    "MuJoCo policy step, 3 seeds",
 }
 
 #: "Approaches expert behaviour" (Sec. 5: "only one expert trajectory is sufficient for WAIL to
