@@ -245,6 +245,32 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                               f"(claim: {want}) p = {f(p)}"}
 
 
+def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> dict:
+    """A one-cell claim on the scale of a TRPO expert: the cell's runs divided by TRPO's mean
+    on the true reward with the same policy step and budget (:func:`rl_reference_for`), near
+    it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The reference's own seed
+    spread is not in the interval (one calibration seed, or a few benchmark seeds)."""
+    row = {"claim": claim, "task": task, "what": "WAIL / TRPO on the true reward"}
+    if cell is None or ref is None or np.mean(ref["runs"]) <= 0:
+        why = "not run" if cell is None else "no TRPO reference"
+        return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0}
+    base = float(np.mean(ref["runs"]))
+    ratios = np.asarray(cell["runs"]) / base
+    r = S.against(ratios, NEAR_EXPERT)
+    verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+    below = r["verdict"] == "below" or (r["verdict"] == "undecided"
+                                        and r["mean"]["estimate"] < NEAR_EXPERT)
+    p = r["p_below"] if below else r["p_above"]
+    where = ("its calibration curve (1 seed, smoothed) at this budget" if ref.get("curve") else
+             f"{len(ref['runs'])} seed{'s' if len(ref['runs']) > 1 else ''}")
+    return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
+                  "source": _where(cell),
+                  "evidence": f"ratio {_interval(r['mean'])} (TRPO {f(base)}, {where}); "
+                              f"{int(np.sum(ratios > NEAR_EXPERT))} of {len(ratios)} runs above "
+                              f"{NEAR_EXPERT}, sign test ({'below' if below else 'above'}) "
+                              f"p = {f(p)}"}
+
+
 def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
     """X ahead of Y (the claim) against the runs of one grid."""
     if x is None or y is None:
@@ -313,6 +339,9 @@ def transfer_rows(claim: str) -> list[dict]:
 
 CLAIMS = {
     "one_demo": "One demonstration suffices for WAIL to approach expert behaviour, on every task",
+    "one_demo_trpo": "One demonstration suffices, on the scale of a TRPO expert (as the "
+                     "paper's): WAIL's score over TRPO's on the true reward at the same policy "
+                     "step and budget",
     "wail_gail": "WAIL ahead of GAIL with one demonstration",
     "wail_bc": "WAIL ahead of BC with one demonstration",
     "classic": "Classic control: all three methods near the expert with one demonstration",
@@ -323,12 +352,18 @@ CLAIMS = {
 }
 
 
-def decision_rows(cells: list[dict]) -> list[dict]:
-    """Every row of the decision table, claim by claim."""
+def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] = ()
+                  ) -> list[dict]:
+    """Every row of the decision table, claim by claim (``refs``, ``curves``: the TRPO
+    references of :func:`rl_references` and :func:`calibration_curves`)."""
     rows = []
     for t in TASK_ORDER:
         rows.append(threshold_row(CLAIMS["one_demo"], one_cell(cells, t, "wail"), TASK_NAMES[t],
                                   "wail", "above"))
+    for t in MUJOCO:
+        c = one_cell(cells, t, "wail")
+        ref = rl_reference_for(c, list(refs), list(curves)) if c else None
+        rows.append(relative_row(CLAIMS["one_demo_trpo"], c, ref, TASK_NAMES[t]))
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
         for t in TASK_ORDER:
             x, y = cell_pair(cells, t, "wail", other)
@@ -352,7 +387,7 @@ def decision_rows(cells: list[dict]) -> list[dict]:
 # ------------------------------------------------------------------------------------- page
 def _counts(rows: list[dict]) -> str:
     n = {v: sum(r["verdict"] == v for r in rows) for v in ("confirmed", "refuted", "undecided",
-                                                           "not run")}
+                                                           "not run", "no TRPO reference")}
     return ", ".join(f"{k} {v}" for k, v in n.items() if v)
 
 
@@ -414,7 +449,8 @@ def aggregates(cells: list[dict]) -> list[str]:
 def build_page() -> str:
     """docs/results/decisions.md."""
     cells = grid_cells()
-    rows = decision_rows(cells)
+    refs, curves = rl_references(), calibration_curves()
+    rows = decision_rows(cells, refs, curves)
     out = ["# The paper's claims, decided\n", "[← results](index.md)\n",
            "Each claim of the paper's Sec. 5 (and two of its conclusion), per task: **confirmed**, "
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
@@ -425,7 +461,11 @@ def build_page() -> str:
            "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
-           "0.787). A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
+           "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "
+           "from the true reward with the same policy step and budget (the paper's experts are "
+           "TRPO agents, and its imitation runs use their TRPO settings; ours are SAC agents "
+           "that TRPO may never reach), with the same threshold; the reference's own seed spread "
+           "is not in that interval. A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
            "exact one-sided sign test (p < 0.05) agree, which takes at least 5 seeds on one side; "
            "a comparison when the interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
            "test rejects at 5 % (never at 3 seeds against 3; "
@@ -452,7 +492,7 @@ def build_page() -> str:
                "`benchmarks/results/trpo_vs_sb3_runs/`, and `reduced_true_reward.json`; — where no "
                "such run exists yet; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
                "scale (`report/paper_values.py`).\n")
-    out.extend(two_scales(cells, rl_references(), calibration_curves()))
+    out.extend(two_scales(cells, refs, curves))
     out.append("\n## Over tasks\n")
     out.extend(aggregates(cells))
     return "\n".join(out) + "\n"

@@ -109,3 +109,27 @@ def test_rl_reference_falls_back_to_a_calibration_curve_past_the_budget():
 
 def test_every_grid_is_described_on_the_page():
     assert {name for name, _ in D.GRIDS} == set(D.GRID_TEXT)
+
+
+@pytest.mark.parametrize("runs,ref,verdict", [
+    # 0.40 / 0.50 = 0.8 > 0.75 on every seed: near TRPO although below 0.75 on the expert's scale
+    ([0.40, 0.41, 0.42, 0.43, 0.44], [0.5], "confirmed"),
+    ([0.20, 0.21, 0.22, 0.23, 0.24], [0.5, 0.5], "refuted"),     # ratios 0.40-0.48
+    ([0.40, 0.41, 0.42], [0.5], "undecided"),                    # 3 seeds: p = 1/8
+])
+def test_relative_row_divides_by_trpo(runs, ref, verdict):
+    cell = _cell("halfcheetah", "wail", runs)
+    row = D.relative_row("c", cell, {"runs": ref}, "HalfCheetah")
+    assert row["verdict"] == verdict and row["n"] == len(runs)
+    # the threshold rule on the expert's scale says the opposite for the first case
+    if verdict == "confirmed":
+        assert D.threshold_row("c", cell, "HalfCheetah", "wail", "above")["verdict"] == "refuted"
+    # the reported ratio is the mean of the runs over TRPO's mean
+    assert f"ratio {D.f(float(np.mean(runs)) / float(np.mean(ref)))}" in row["evidence"]
+
+
+def test_relative_row_without_a_reference():
+    cell = _cell("humanoid", "wail", [0.1] * 5)
+    assert D.relative_row("c", cell, None, "Humanoid")["verdict"] == "no TRPO reference"
+    assert D.relative_row("c", cell, {"runs": [-0.1]}, "Humanoid")["verdict"] == "no TRPO reference"
+    assert D.relative_row("c", None, None, "Humanoid")["verdict"] == "not run"
