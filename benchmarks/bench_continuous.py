@@ -36,10 +36,11 @@ import numpy as np
 import torch
 
 from benchmarks._machine import peak_rss_mib, write_result
-from continuous import trpo
-from continuous.demos import Demonstrations, save_demos, shipped_demos_path
+from continuous.demos.dataset import Demonstrations, save_demos
+from continuous.demos.files import shipped_demos_path
 from continuous.envs import env_spec, make_vector_env, resolve_env_id, short_name
 from continuous.networks import make_policy
+from continuous.rl import trpo
 from continuous.train import TrainConfig, Trainer
 
 
@@ -63,12 +64,12 @@ def random_stepping(env: str, n_envs: int, n_steps: int, seed: int = 0,
     return (n_steps // n_envs) * n_envs / dt
 
 
-#: accumulated seconds in the functions of continuous.trpo that training calls (reset per round)
+#: accumulated seconds in the functions of continuous.rl.trpo that training calls (reset per round)
 _TIMERS: dict[str, list[float]] = {}
 
 
 def _time_trpo_parts() -> None:
-    """Wrap ``continuous.trpo.trpo_step`` / ``fit_value`` with timers (once per process).
+    """Wrap ``continuous.rl.trpo.trpo_step`` / ``fit_value`` with timers (once per process).
 
     ``update_policy`` looks them up as module globals at call time, so the wrappers time
     exactly the calls training makes.

@@ -48,11 +48,11 @@ import continuous
 import wail_ref
 from benchmarks._machine import RESULTS_DIR, peak_rss_mib, write_result
 from continuous import finite_env as fe
-from continuous.demos import load_demos, shipped_demos_path
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.learners import fit_potential
 from continuous.rewards import FeatureScaler, reward_inputs, rollout_samples
-from continuous.rollout import Sampler
+from continuous.rl.rollout import Sampler
 from continuous.train import TASK_DEFAULTS
 from continuous.trainer import TrainerCallback
 from wail_ref import (

@@ -1,4 +1,4 @@
-"""Benchmark: SAC expert training throughput (``continuous.expert_sac``), to plan CPU-hours.
+"""Benchmark: SAC expert training throughput (``continuous.experts.sac``), to plan CPU-hours.
 
 Run from the repository root (about a minute of CPU per task on an idle core)::
 
@@ -27,7 +27,7 @@ import torch
 
 from benchmarks._machine import peak_rss_mib, write_result
 from continuous.envs import env_spec
-from continuous.expert_sac import SACConfig, actor_policy, make_model, model_state, require_sb3
+from continuous.experts.sac import SACConfig, actor_policy, make_model, model_state, require_sb3
 
 
 def _rates(fn, n: int) -> dict:

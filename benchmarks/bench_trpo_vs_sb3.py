@@ -9,7 +9,7 @@ reward normalisation by ``VecNormalize``). Ours runs as a user runs it::
 
     python -m continuous.train --env ENV --algo rl --reward-from env --seed S [overrides]
 
-Both are scored by the same evaluator (:func:`continuous.rollout.evaluate`: 50 deterministic
+Both are scored by the same evaluator (:func:`continuous.rl.rollout.evaluate`: 50 deterministic
 episodes from seed ``5_000_000 + S``, the seeds of every ``results.json``), normalised by the
 shipped expert's ``stats.json``; throughput is training steps over training wall time
 (sampling and updates, the final evaluation excluded). Each run writes one JSON file
@@ -45,7 +45,7 @@ import torch
 from benchmarks._machine import RESULTS_DIR, machine_info, write_result
 from benchmarks.bench_continuous import parse_train_overrides
 from continuous.envs import env_spec, resolve_env_id, short_name
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
 from continuous.train import TrainConfig, expert_reference, normalized_score, train
 
 RUNS_DIR = RESULTS_DIR / "trpo_vs_sb3_runs"
@@ -63,7 +63,7 @@ EVAL_SEED_OFFSET = 5_000_000
 
 class _SB3Deterministic(torch.nn.Module):
     """sb3 policy + frozen ``VecNormalize`` statistics, seen through the interface of our
-    policies that :func:`continuous.rollout.evaluate` uses (``mode``, ``discrete``)."""
+    policies that :func:`continuous.rl.rollout.evaluate` uses (``mode``, ``discrete``)."""
 
     discrete = False
 

@@ -17,7 +17,7 @@ from wail_ref._validation import check_memory
 
 #: Values of ``TrainConfig.algo``.
 ALGOS = ("wail", "gail", "bc", "rl")
-#: TrainConfig.bc_protocol values (continuous.bc: fit_bc, fit_bc_validated)
+#: TrainConfig.bc_protocol values (continuous.rl.bc: fit_bc, fit_bc_validated)
 BC_PROTOCOLS = ("epochs", "gail")
 #: Values of ``TrainConfig.absorbing_input`` (continuous.rewards.reward_inputs).
 ABSORBING_INPUTS = ("flag", "cost")
@@ -159,7 +159,7 @@ class TrainConfig:
     """BC: 'epochs' (bc_epochs shuffled passes over every kept pair, the last parameters) or
     'gail' (GAIL's experiments: 70/30 train / held-out split, 20,000 Adam steps on minibatches
     of 128 drawn with replacement, the snapshot with the smallest held-out squared error of the
-    mean action, scored every 1000 steps; continuous.bc.fit_bc_validated, split and minibatches
+    mean action, scored every 1000 steps; continuous.rl.bc.fit_bc_validated, split and minibatches
     from seed; bc_epochs and bc_minibatch unused). algo bc only: BC initialisation of WAIL/GAIL
     always runs bc_init_epochs epochs."""
     bc_init_epochs: int | None = None

@@ -40,7 +40,7 @@ s'] + 2[a \ne a']}`, is :func:`onehot_cost` (:func:`wail_ref.euclidean_cost` of
 :func:`onehot_mdp`'s ``sa_features()``): the tabular code uses the same metric.
 
 **Registration.** :func:`register_finite_mdp` registers any MDP under a gymnasium id (derived
-from a digest of the MDP unless given), so that ``gym.make``, :class:`continuous.rollout.Sampler`
+from a digest of the MDP unless given), so that ``gym.make``, :class:`continuous.rl.rollout.Sampler`
 and :class:`continuous.trainer.Trainer` take it like any task. One MDP ships with data:
 ``wail_ref/FiniteGarnet-v0`` (short name ``finite-garnet``, :func:`finite_garnet_mdp`), whose
 expert is the exact soft-optimal policy (:func:`finite_garnet_expert`), with demonstrations,
@@ -61,11 +61,12 @@ import numpy as np
 import torch
 
 from continuous._io import CLIParser, atomic_torch_save, atomic_write_json
-from continuous.demos import DATA_DIR, Demonstrations, save_demos
+from continuous.demos.dataset import Demonstrations, save_demos
+from continuous.demos.files import DATA_DIR
 from continuous.envs import env_spec
 from continuous.networks import CategoricalPolicy
 from continuous.rewards import OccupancySamples
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
 from wail_ref import FiniteMDP, expected_return, garnet, soft_value_iteration
 from wail_ref.costs import euclidean_cost
 from wail_ref.occupancy import occupancy_measure
@@ -125,7 +126,7 @@ class FiniteMDPEnv(gym.Env):
     cut_signal : ``"truncated"`` (default; the MDP does not terminate) or ``"terminated"``
         (only for measuring what goes wrong).
 
-    The current state index is ``self.state`` (what :class:`continuous.rollout.Sampler` saves
+    The current state index is ``self.state`` (what :class:`continuous.rl.rollout.Sampler` saves
     for an exact resume); all randomness comes from ``self.np_random``.
     """
 
@@ -317,7 +318,7 @@ def sample_demonstrations(
     """Record ``n_trajectories`` episodes (geometric length) of the stochastic table ``policy``
     in the registered finite env ``env_id``; episode k is seeded with ``seed + k``.
 
-    Returns :class:`continuous.demos.Demonstrations` (one-hot observations, integer actions,
+    Returns :class:`continuous.demos.dataset.Demonstrations` (one-hot observations, integer actions,
     ``terminated`` all False). Their unweighted step frequencies estimate :math:`\\rho_\\pi`
     (:func:`demonstrations_occupancy`).
     """

@@ -42,7 +42,7 @@ import numpy as np
 import torch
 
 from continuous.config import BASE_DEFAULTS, TASK_DEFAULTS, TrainConfig
-from continuous.demos import Demonstrations
+from continuous.demos.dataset import Demonstrations
 from continuous.envs import env_spec, resolve_env_id
 from continuous.finite_env import env_id_for, finite_mdp_of, policy_table
 from continuous.networks import ScalarNet, make_policy
@@ -243,7 +243,7 @@ class WAIL:
         Parameters
         ----------
         env : task name / gymnasium id, or a :class:`wail_ref.FiniteMDP`.
-        demonstrations : :class:`continuous.demos.Demonstrations` of that task (all are used).
+        demonstrations : :class:`continuous.demos.dataset.Demonstrations` of that task (all are used).
         seed : seeds the environments, networks and minibatches.
         callback : optional ``callback(iteration, trainer, metrics)`` after every iteration.
         callbacks : :class:`~continuous.trainer.TrainerCallback` hooks of the Trainer (e.g. a

@@ -350,9 +350,9 @@ def load_expert_policy(ck: dict | str, spec=None) -> nn.Module:
     ``mode`` / ``sample``; with ``spec`` (an ``EnvSpec``), ``ValueError`` unless it was made
     for that task.
 
-    Formats, by the file's ``kind``: absent (the TRPO experts of :mod:`continuous.expert` and
+    Formats, by the file's ``kind``: absent (the TRPO experts of :mod:`continuous.experts.trpo` and
     finite-garnet's exact expert): :func:`make_policy` with ``hidden``, observation
-    normalisation in the ``state_dict``; ``"sac"`` (:mod:`continuous.expert_sac`):
+    normalisation in the ``state_dict``; ``"sac"`` (:mod:`continuous.experts.sac`):
     :class:`SquashedGaussianPolicy` with ``obs_dim``, ``hidden`` and the action bounds. A file with
     ``scripted`` gives the named controller of :data:`SCRIPTED`. Needs torch only
     (never stable-baselines3)."""

@@ -27,7 +27,8 @@ import torch
 
 from continuous._io import CLIParser, read_json, read_metrics
 from continuous.config import TrainConfig
-from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
+from continuous.demos.dataset import Demonstrations, subsample_demos
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 
 # the run's learned reward (one reader of final_model.pt), re-exported where the notebooks

@@ -59,7 +59,7 @@ from continuous._io import read_json, read_torch
 from continuous.envs import EnvSpec, env_spec
 from continuous.networks import ScalarNet
 from continuous.obs_groups import OBS_GROUPS, obs_group_columns, parse_obs_groups
-from continuous.rollout import env_action
+from continuous.rl.rollout import env_action
 from wail_ref.regularized import ot_dual_objective
 
 
@@ -121,7 +121,7 @@ def _with_absorbing(feat: torch.Tensor, weights: np.ndarray, abs_weights: np.nda
 
 
 def rollout_samples(batch, spec: EnvSpec, use_absorbing: bool = True) -> OccupancySamples:
-    r"""Policy occupancy samples from a :class:`~continuous.rollout.RolloutBatch`.
+    r"""Policy occupancy samples from a :class:`~continuous.rl.rollout.RolloutBatch`.
 
     Each real step has weight 1; each episode that terminated at step :math:`T` (1-based
     length) adds an absorbing sample of weight :math:`H - T`, :math:`H` = the time limit.
@@ -141,10 +141,10 @@ def rollout_samples(batch, spec: EnvSpec, use_absorbing: bool = True) -> Occupan
 def demo_samples(demos, spec: EnvSpec, use_absorbing: bool = True,
                  rows: np.ndarray | None = None, weights: np.ndarray | None = None
                  ) -> OccupancySamples:
-    r"""Expert occupancy samples from :class:`~continuous.demos.Demonstrations` (same scheme).
+    r"""Expert occupancy samples from :class:`~continuous.demos.dataset.Demonstrations` (same scheme).
 
     Without ``rows`` every pair has weight 1. With ``rows`` (m,) (kept pairs, e.g.
-    :attr:`continuous.demos.DemoSubsample.rows`) and ``weights`` (m,) (the real steps each
+    :attr:`continuous.demos.dataset.DemoSubsample.rows`) and ``weights`` (m,) (the real steps each
     stands for, :math:`k_j`; default 1) the real samples are the kept pairs with those weights,
     and a terminated trajectory's absorbing sample keeps its weight :math:`H - T_j` of the full
     length :math:`T_j`, so real vs absorbing mass stays that of the full trajectories.
@@ -454,7 +454,7 @@ def policy_rewards(reward_fn, batch, spec: EnvSpec, gamma: float, use_absorbing:
     Parameters
     ----------
     reward_fn : maps (features (B, D), absorbing (B,) bool) to rewards (B,) (no grad needed).
-    batch : :class:`~continuous.rollout.RolloutBatch`.
+    batch : :class:`~continuous.rl.rollout.RolloutBatch`.
 
     Returns
     -------

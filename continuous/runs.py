@@ -11,7 +11,7 @@ from pathlib import Path
 
 from continuous._io import atomic_write_bytes, package_relative, read_json, read_torch
 from continuous.config import TrainConfig
-from continuous.demos import shipped_demos_path
+from continuous.demos.files import shipped_demos_path
 from continuous.envs import EnvSpec, resolve_env_id, short_name
 from continuous.networks import hidden_of, make_policy
 

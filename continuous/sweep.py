@@ -97,7 +97,7 @@ import numpy as np
 from tqdm import tqdm
 
 from continuous._io import CLIParser, atomic_write_bytes, atomic_write_json, check_seed, read_json
-from continuous.demos import demo_fingerprints
+from continuous.demos.files import demo_fingerprints
 from continuous.envs import ENV_IDS, resolve_env_id, short_name
 from continuous.plot import save_figure
 from continuous.train import (
@@ -407,7 +407,7 @@ def _demo_changed(point: GridPoint, stored_sha: str | None) -> bool:
     """Whether the demonstration file the point would train on now differs from the one the
     run recorded (``config.json``'s ``demo_sha256``): a re-exported expert must not be taken
     for the finished run of the old one (a replay file counts as the full file it was made
-    from, :func:`continuous.demos.demo_fingerprints`). Runs recorded before the fingerprint, runs on
+    from, :func:`continuous.demos.files.demo_fingerprints`). Runs recorded before the fingerprint, runs on
     in-memory demos, and points whose demo file is missing (they fail when run) count as
     unchanged."""
     if not stored_sha or stored_sha == "in-memory":

@@ -83,7 +83,8 @@ from continuous.config import (  # noqa: F401
     TrainConfig,
     check_config,
 )
-from continuous.demos import check_demo_subsample, demo_fingerprints, load_demos
+from continuous.demos.dataset import check_demo_subsample
+from continuous.demos.files import demo_fingerprints, load_demos
 from continuous.envs import resolve_env_id, short_name
 from continuous.rewards import LearnedReward
 from continuous.runs import (  # noqa: F401

@@ -39,9 +39,9 @@ from continuous._io import (
     seed_everything,
     set_rng_state,
 )
-from continuous.bc import fit_bc, fit_bc_validated
 from continuous.config import TrainConfig, check_config, parse_hidden
-from continuous.demos import load_demos, subsample_demos
+from continuous.demos.dataset import subsample_demos
+from continuous.demos.files import load_demos
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -65,14 +65,15 @@ from continuous.rewards import (
     rollout_samples,
     wail_dual_objective,
 )
-from continuous.rollout import RolloutBatch, Sampler, evaluate
+from continuous.rl.bc import fit_bc, fit_bc_validated
+from continuous.rl.rollout import RolloutBatch, Sampler, evaluate
+from continuous.rl.trpo import update_policy
 from continuous.runs import (
     _truncate_metrics,
     demo_path,
     expert_reference,
     normalized_score,
 )
-from continuous.trpo import update_policy
 
 
 class _Stop(KeyboardInterrupt):
@@ -148,7 +149,7 @@ class Trainer:
 
     def __init__(self, cfg: TrainConfig, run_dir: Path | None, demos=None, reward_fn=None,
                  callbacks: Sequence[TrainerCallback] = ()):
-        """``demos``: in-memory :class:`~continuous.demos.Demonstrations` instead of the file;
+        """``demos``: in-memory :class:`~continuous.demos.dataset.Demonstrations` instead of the file;
         ``reward_fn``: a fixed reward ``(features, absorbing) -> (B,) array`` for the policy
         step instead of the learned one (the reward steps still run, unused). Both are hooks
         of :mod:`continuous.learners`; the CLI passes neither. ``callbacks``:

@@ -38,7 +38,7 @@ def sac_resume_section(d: dict | None, f: Callable, todo: Callable) -> list[str]
         "Command: `python -m studies.sac_resume RUN_DIR ...` (file `studies/sac_resume/sac_resume.json`). "
         "`checkpoint.pt` holds no replay buffer; a resume either loads `replay_buffer.pkl` (written at the "
         "stop since 2026-12-22) or refills the buffer with `refill_steps` steps of the current policy "
-        "and no updates (`continuous.expert_sac`). Per resume: the 10-episode evaluations of the "
+        "and no updates (`continuous.experts.sac`). Per resume: the 10-episode evaluations of the "
         "deterministic policy (every 10k steps) in the window before the resume and in the same window "
         "after its refill (cut at the next resume), the training return (the stochastic policy's "
         "last 100 episodes, the refill's among them at first) at the last row of each window, and how many "
@@ -201,7 +201,7 @@ def replay_section(d: dict | None, f: Callable, todo: Callable) -> list[str]:
     out.append(
         "Humanoid-v5's 25 demonstrations would be a 25 MB `demos.npz`; they ship as "
         "`continuous/data/humanoid/demos.replay.npz` (1.6 MB: reset seeds, actions, rewards and a SHA-256 "
-        "digest per trajectory), which `load_demos` rebuilds by stepping the env (`continuous/demo_replay.py`) "
+        "digest per trajectory), which `load_demos` rebuilds by stepping the env (`continuous/demos/replay.py`) "
         "and refuses unless every digest matches. Why a digest and not a tolerance: command "
         "`python -m studies.replay_sensitivity --env TASK` (file `studies/replay_sensitivity/replay_sensitivity.json`) "
         "replays the first shipped trajectories open loop after adding ε to every initial joint velocity. "

@@ -52,7 +52,7 @@ def _method(algo: str, settings: dict) -> str:
 
 #: TrainConfig fields never shown as settings: the grid's own columns, and fields that do not
 #: change what a run computes (monitoring evaluates in its own environments and, with the
-#: deterministic policy, does not touch the torch RNG: continuous.rollout.evaluate;
+#: deterministic policy, does not touch the torch RNG: continuous.rl.rollout.evaluate;
 #: log_cost_shares only logs the cost's shares per feature group, drawing no random number)
 NOT_SETTINGS = ("env", "algo", "demos", "seed", "steps", "demo_subsample", "out", "progress",
                 "checkpoint_every", "monitor_episodes", "monitor_every", "log_cost_shares",
@@ -753,7 +753,7 @@ def bc_protocol_section(doc: dict | None, res_dir: Path, f) -> list[str]:
            f"256, the last parameters) or GAIL's (its code, `openai/imitation`: {g['train_frac']:.0%} of the "
            f"pairs to train on, the rest held out, {g['steps']:,} Adam steps on minibatches of "
            f"{g['batch_size']} drawn with replacement, the snapshot of every {g['eval_every']:,} steps with the "
-           f"smallest held-out squared error of the mean action; `continuous.train --algo bc --bc-protocol gail`, i.e. `continuous.bc.fit_bc_validated`). *Actions*: "
+           f"smallest held-out squared error of the mean action; `continuous.train --algo bc --bc-protocol gail`, i.e. `continuous.rl.bc.fit_bc_validated`). *Actions*: "
            f"the expert's mean action (our shipped demonstrations: *mean actions*), actions sampled from the "
            f"expert's Gaussian (GAIL's pipeline records its demonstrations with `deterministic_expert: "
            f"false`; here new trajectories of the shipped expert: *sampled actions*, which changes the labels "

@@ -54,9 +54,10 @@ import torch
 from scipy.stats import spearmanr
 
 from benchmarks._machine import RESULTS_DIR, write_result
-from continuous.demos import Demonstrations, load_demos, shipped_demos_path, subsample_demos
+from continuous.demos.dataset import Demonstrations, subsample_demos
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import EnvSpec, env_spec
-from continuous.rollout import env_action
+from continuous.rl.rollout import env_action
 from continuous.runs import load_final_policy
 from continuous.train import TrainConfig
 from report._paths import result_dirs

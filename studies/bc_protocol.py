@@ -7,10 +7,10 @@ With the paper's data protocol (every 20th pair of each 1000-step trajectory) ou
 log-likelihood of the expert demonstrations with Adam" and follows GAIL's setup, whose code
 (``openai/imitation``, Ho & Ermon 2016) differs from ours in two places this benchmark varies:
 
-* **training protocol** -- ours (:func:`continuous.bc.fit_bc`, ``continuous.train --algo bc``):
+* **training protocol** -- ours (:func:`continuous.rl.bc.fit_bc`, ``continuous.train --algo bc``):
   every pair, ``bc_epochs`` = 2000 shuffled passes with minibatches of 256, the last
   parameters, i.e. 2000 Adam steps at N <= 5 (<= 256 pairs) and 10,000 at N = 25;
-  GAIL's (:func:`continuous.bc.fit_bc_validated`): 70 % of the pairs for training, 30 % held
+  GAIL's (:func:`continuous.rl.bc.fit_bc_validated`): 70 % of the pairs for training, 30 % held
   out, 20,000 Adam steps on minibatches of 128 drawn with replacement, the snapshot (every
   1000 steps) with the smallest held-out squared error of the mean action;
 * **demonstration actions** -- ours: the expert's mean action (the shipped demos, ``mean``);
@@ -25,7 +25,7 @@ log-likelihood of the expert demonstrations with Adam" and follows GAIL's setup,
 
 Both protocols share everything else: the policy (two tanh layers of 100, observation
 normalisation by the kept expert pairs, Adam lr 1e-3), the subsampling (every 20th pair from a
-per-trajectory offset drawn from the run's seed, :func:`continuous.demos.subsample_demos`),
+per-trajectory offset drawn from the run's seed, :func:`continuous.demos.dataset.subsample_demos`),
 and the final evaluation of ``continuous.train`` (50 deterministic episodes, env seed
 5,000,000 + seed, normalised by the shipped ``stats.json``). Cell (ours, mean actions) re-runs
 the reduced grid's BC runs; their scores must come out the same.
@@ -58,10 +58,11 @@ import torch
 
 from benchmarks._machine import write_result
 from continuous._io import atomic_write_json
-from continuous.bc import fit_bc_validated
-from continuous.demos import Demonstrations, load_demos, save_demos, shipped_demos_path
+from continuous.demos.dataset import Demonstrations, save_demos
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import load_expert_policy
+from continuous.rl.bc import fit_bc_validated
 from continuous.train import TrainConfig, Trainer, expert_reference, normalized_score
 
 HERE = Path(__file__).resolve().parent / "bc_protocol"  # this study's grids and results

@@ -34,7 +34,8 @@ import numpy as np
 import torch
 
 from benchmarks._machine import write_result
-from continuous.demos import Demonstrations, load_demos, shipped_demos_path
+from continuous.demos.dataset import Demonstrations
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import load_expert_policy
 from continuous.runs import load_final_policy

@@ -1,6 +1,6 @@
 r"""How fast an open-loop replay of a demonstration drifts: why replay files check a digest.
 
-A replay file (:mod:`continuous.demo_replay`) rebuilds a trajectory by stepping the
+A replay file (:mod:`continuous.demos.replay`) rebuilds a trajectory by stepping the
 environment from its reset seed with the recorded actions. That is exact on the same build and
 CPU; this benchmark measures what a tiny difference would do. For each perturbation
 :math:`\varepsilon`, trajectory k is reset with its seed, :math:`\varepsilon` is added to every
@@ -40,8 +40,8 @@ import numpy as np
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
-from continuous.demo_replay import is_replay_file, read_replay_header
-from continuous.demos import DEMO_SEED, load_demos, shipped_demos_path
+from continuous.demos.files import DEMO_SEED, load_demos, shipped_demos_path
+from continuous.demos.replay import is_replay_file, read_replay_header
 
 HERE = Path(__file__).resolve().parent / "replay_sensitivity"  # this study's grids and results
 

@@ -1,6 +1,6 @@
 """Why a SAC expert run collapses after a resume that refills its replay buffer.
 
-A resume that cannot load ``replay_buffer.pkl`` refills a fresh buffer (``continuous.expert_sac``)
+A resume that cannot load ``replay_buffer.pkl`` refills a fresh buffer (``continuous.experts.sac``)
 and then updates as before; on Humanoid-v5 at 487,548 steps the deterministic evaluation falls
 from about 4,000 to under 1,000 within a few thousand updates (``studies.sac_resume``). This
 probe takes one checkpoint and, for each variant below, restores it, fills a fresh buffer *without
@@ -59,7 +59,7 @@ import torch
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
-from continuous.expert_sac import (
+from continuous.experts.sac import (
     SACConfig,
     SACRun,
     actor_policy,
@@ -68,7 +68,7 @@ from continuous.expert_sac import (
     model_state,
     read_log,
 )
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
 
 HERE = Path(__file__).resolve().parent / "sac_refill_probe"  # this study's grids and results
 

@@ -1,4 +1,4 @@
-"""What a resume does to a SAC expert run (``continuous.expert_sac``): for every resume of the
+"""What a resume does to a SAC expert run (``continuous.experts.sac``): for every resume of the
 given run directories, the periodic evaluations (10 episodes of the deterministic policy, every
 ``eval_every`` steps) and the training return (mean of the stochastic policy's last episodes)
 in a window before the resume and in the same window after its refill, with how the replay
@@ -25,7 +25,7 @@ import torch
 
 from benchmarks._machine import machine_info
 from continuous._io import atomic_write_json
-from continuous.expert_sac import read_log
+from continuous.experts.sac import read_log
 
 HERE = Path(__file__).resolve().parent / "sac_resume"  # this study's grids and results
 

@@ -1,12 +1,12 @@
-"""continuous.bc: the held-out split of GAIL's BC protocol, the snapshot it keeps (checked by
+"""continuous.rl.bc: the held-out split of GAIL's BC protocol, the snapshot it keeps (checked by
 recomputing the held-out error of the returned policy in numpy), reproducibility, bad input."""
 
 import numpy as np
 import pytest
 import torch
 
-from continuous.bc import fit_bc, fit_bc_validated
 from continuous.networks import GaussianPolicy
+from continuous.rl.bc import fit_bc, fit_bc_validated
 
 
 def _policy(seed: int, obs_dim: int = 3, act_dim: int = 2) -> GaussianPolicy:

@@ -10,10 +10,10 @@ import pytest
 import torch
 from scipy.spatial import cKDTree
 
-from continuous.demos import load_demos, shipped_demos_path
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import make_policy
-from continuous.rollout import env_action
+from continuous.rl.rollout import env_action
 from continuous.train import TrainConfig
 from studies.bc_generalisation import (
     find_runs,

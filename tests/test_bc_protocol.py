@@ -4,7 +4,7 @@ standard deviation where no clipping happens; joined demonstrations keep every t
 import numpy as np
 import pytest
 
-from continuous.demos import Demonstrations
+from continuous.demos.dataset import Demonstrations
 from continuous.envs import env_spec
 from studies.bc_protocol import concatenate, noisy_labels
 
@@ -63,8 +63,8 @@ def test_a_cell_of_gails_protocol_runs_end_to_end(monkeypatch):
 
     import continuous.trainer as trainer_mod
     import studies.bc_protocol as bp
-    from continuous.bc import fit_bc_validated
-    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.demos.files import load_demos, shipped_demos_path
+    from continuous.rl.bc import fit_bc_validated
 
     monkeypatch.setattr(trainer_mod, "fit_bc_validated",
                         functools.partial(fit_bc_validated, steps=40, eval_every=10))
@@ -86,7 +86,7 @@ def test_cli_refuses_more_demonstrations_than_the_sampled_set():
 def test_written_noisy_demos_are_the_benchmarks_noisy_set_and_say_how(tmp_path):
     import json
 
-    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.demos.files import load_demos, shipped_demos_path
     from studies.bc_protocol import expert_std, write_noisy_demos
 
     spec = env_spec("hopper")

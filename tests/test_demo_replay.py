@@ -1,4 +1,4 @@
-"""Replay files (continuous.demo_replay): seeds + actions rebuild the recorded arrays exactly.
+"""Replay files (continuous.demos.replay): seeds + actions rebuild the recorded arrays exactly.
 
 The independent route is the recording itself: ``Demonstrations.from_policy`` stores the
 observations, rewards and final observations as the environment produced them during the
@@ -11,7 +11,16 @@ import pytest
 
 import continuous.sweep as sw
 from continuous._io import file_sha256
-from continuous.demo_replay import (
+from continuous.demos.__main__ import main as demos_main
+from continuous.demos.dataset import Demonstrations, save_demos
+from continuous.demos.files import (
+    DEMO_SEED,
+    demo_fingerprints,
+    expert_demos,
+    load_demos,
+    shipped_demos_path,
+)
+from continuous.demos.replay import (
     FORMAT,
     ReplayMismatch,
     is_replay_file,
@@ -19,16 +28,6 @@ from continuous.demo_replay import (
     replay_demos,
     save_replay_demos,
 )
-from continuous.demos import (
-    DEMO_SEED,
-    Demonstrations,
-    demo_fingerprints,
-    expert_demos,
-    load_demos,
-    save_demos,
-    shipped_demos_path,
-)
-from continuous.demos import main as demos_main
 from continuous.envs import env_spec
 from continuous.networks import make_policy
 
@@ -232,7 +231,7 @@ def test_shipped_humanoid_replay_file():
 
 
 def test_export_writes_a_replay_file_only_for_shipped_data_over_the_limit(tmp_path, recorded):
-    from continuous.demos import save_export_demos
+    from continuous.demos.files import save_export_demos
 
     out, keep = tmp_path / "data", tmp_path / "run" / "demos_full.npz"
     out.mkdir()

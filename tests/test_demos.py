@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from continuous.demos import (
-    Demonstrations,
-    load_demos,
-    save_demos,
-    shipped_demos_path,
-    subsample_demos,
-    subsample_offsets,
-)
+from continuous.demos.dataset import Demonstrations, save_demos, subsample_demos, subsample_offsets
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
 from continuous.networks import load_expert_policy, make_policy
 
@@ -406,7 +400,7 @@ def _assert_same(a, b):
 def test_minari_round_trip(minari_root, env):
     """demos -> a Minari dataset the test makes -> demos: every array identical (Discrete
     and Box actions; terminated and time-limit-truncated episodes)."""
-    from continuous.demos import demos_from_minari, demos_to_minari
+    from continuous.demos.minari import demos_from_minari, demos_to_minari
 
     spec = env_spec(env)
     torch.manual_seed(0)
@@ -430,7 +424,7 @@ def test_minari_round_trip(minari_root, env):
 
 
 def test_minari_cli_round_trip_of_shipped_demos(minari_root, tmp_path, capsys):
-    from continuous.demos import main
+    from continuous.demos.__main__ import main
 
     main(["to-minari", "--env", "cartpole"])
     assert "wail-ref/cartpole/expert-v0" in capsys.readouterr().out
@@ -465,7 +459,8 @@ def _foreign_dataset(dataset_id, obs_dim, n_act, env=None):
 
 
 def test_minari_dataset_checked_against_the_env(minari_root, capsys, tmp_path):
-    from continuous.demos import demos_from_minari, demos_to_minari, main
+    from continuous.demos.__main__ import main
+    from continuous.demos.minari import demos_from_minari, demos_to_minari
 
     _foreign_dataset("other/five-v0", 5, 2)
     with pytest.raises(ValueError, match="observations have dimension 5, CartPole-v1 has 4"):
@@ -509,7 +504,8 @@ def test_minari_dataset_checked_against_the_env(minari_root, capsys, tmp_path):
 def test_minari_torn_dataset_names_the_file(minari_root, tmp_path, capsys, name, cut, msg):
     """A truncated HDF5 file or a torn metadata.json: the library raises and the CLI prints one
     error line naming the dataset and the file (h5py's / json's own message named neither)."""
-    from continuous.demos import demos_from_minari, demos_to_minari, main
+    from continuous.demos.__main__ import main
+    from continuous.demos.minari import demos_from_minari, demos_to_minari
 
     spec = env_spec("cartpole")
     torch.manual_seed(0)
@@ -528,7 +524,7 @@ def test_minari_torn_dataset_names_the_file(minari_root, tmp_path, capsys, name,
 
 
 def test_demos_usage_error_is_one_line_and_a_pointer_to_help(capsys):
-    from continuous.demos import main
+    from continuous.demos.__main__ import main
 
     with pytest.raises(SystemExit) as e:
         main(["from-minari", "x"])
@@ -539,7 +535,7 @@ def test_demos_usage_error_is_one_line_and_a_pointer_to_help(capsys):
 
 
 def test_demo_subsample_longer_than_the_demonstrations_is_refused(cartpole_demos):
-    from continuous.demos import check_demo_subsample
+    from continuous.demos.dataset import check_demo_subsample
 
     longest = int(cartpole_demos.lengths.max())
     assert check_demo_subsample(cartpole_demos, longest) == longest
@@ -549,3 +545,18 @@ def test_demo_subsample_longer_than_the_demonstrations_is_refused(cartpole_demos
         check_demo_subsample(cartpole_demos, longest + 1)
     with pytest.raises(ValueError, match=r"^demo_subsample \(the period k\) must be an int >= 1"):
         check_demo_subsample(cartpole_demos, 0)
+
+
+def test_package_re_exports_the_public_names():
+    """``continuous.demos`` keeps the names users import from it (``from continuous.demos
+    import load_demos, Demonstrations``): each the same object as in its module."""
+    import continuous.demos as pkg
+    from continuous.demos import dataset, files, minari
+
+    for name in pkg.__all__:
+        home = [m for m in (dataset, files, minari) if name in vars(m)
+                and (not callable(vars(m)[name]) or vars(m)[name].__module__ == m.__name__)]
+        assert len(home) == 1, (name, home)
+        assert getattr(pkg, name) is getattr(home[0], name), name
+    assert {"load_demos", "shipped_demos_path", "demo_fingerprints", "Demonstrations",
+            "save_demos", "subsample_demos", "DEMO_SEED"} <= set(pkg.__all__)

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from continuous.envs import ENV_IDS, RunningMeanStd, env_spec, resolve_env_id, short_name
 from continuous.networks import make_policy
-from continuous.rollout import Sampler, env_action, evaluate
+from continuous.rl.rollout import Sampler, env_action, evaluate
 
 torch.set_num_threads(1)
 

@@ -11,17 +11,12 @@ import numpy as np
 import pytest
 import torch
 
-from continuous import expert as expert_mod
-from continuous.demos import load_demos
+from continuous.demos.files import load_demos
 from continuous.envs import env_spec
-from continuous.expert import (
-    ExpertConfig,
-    build_config,
-    export_expert,
-    export_scripted,
-    main,
-    train_expert,
-)
+from continuous.expert import build_config, main
+from continuous.experts import trpo as expert_trpo
+from continuous.experts.scripted import export_scripted
+from continuous.experts.trpo import ExpertConfig, export_expert, train_expert
 from continuous.networks import make_policy
 
 torch.set_num_threads(1)
@@ -145,7 +140,7 @@ def test_default_export_never_touches_the_shipped_data(tmp_path, expert_run, mon
     shipped = tmp_path / "package_data"
     (shipped / "cartpole").mkdir(parents=True)
     (shipped / "cartpole" / "demos.npz").write_bytes(b"shipped")
-    monkeypatch.setattr(expert_mod, "DATA_DIR", shipped)
+    monkeypatch.setattr(expert_trpo, "DATA_DIR", shipped)
     run = _copy(expert_run, tmp_path)
     main(_args(run, "--export-only", "--final-episodes", "2"))
     assert sorted(p.name for p in (run / "export").iterdir()) == [

@@ -1,4 +1,4 @@
-"""``continuous.expert_sac`` (``python -m continuous.expert --learner sac``): a tiny SAC run on
+"""``continuous.experts.sac`` (``python -m continuous.expert --learner sac``): a tiny SAC run on
 InvertedPendulum-v5 (action bounds +-3, early terminations) trains, checkpoints, resumes with the
 step counter continuing and the saved weights and optimiser states loaded as saved, stops on
 SIGTERM with a usable checkpoint, and exports files that ``load_demos`` and
@@ -21,11 +21,12 @@ import torch
 
 pytest.importorskip("stable_baselines3")
 
-from continuous import expert_sac
-from continuous.demos import Demonstrations, load_demos
+from continuous.demos.dataset import Demonstrations
+from continuous.demos.files import load_demos
 from continuous.envs import env_spec
 from continuous.expert import main as expert_main
-from continuous.expert_sac import (
+from continuous.experts import sac as expert_sac
+from continuous.experts.sac import (
     SACRun,
     build_config,
     export_sac_expert,

@@ -9,10 +9,10 @@ import pytest
 import torch
 
 from continuous import finite_env as fe
-from continuous.demos import load_demos, shipped_demos_path
+from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import ENV_IDS, env_spec, resolve_env_id, short_name
 from continuous.rewards import demo_samples, rollout_samples
-from continuous.rollout import Sampler
+from continuous.rl.rollout import Sampler
 from wail_ref import (
     FiniteMDP,
     euclidean_cost,

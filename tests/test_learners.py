@@ -222,7 +222,7 @@ def test_fit_result_mirrors_the_tabular_learner_result():
 def test_fit_and_train_run_the_same_machinery(tmp_path):
     """``train`` (the CLI's path, files and all) with the config ``fit`` builds ends with
     bit-identical policy parameters."""
-    from continuous.demos import save_demos
+    from continuous.demos.dataset import save_demos
 
     mdp, demos, _ = _loop_problem()
     learner = continuous.WAIL(steps=2 * 256, config=TINY)

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from continuous import plot
-from continuous.demos import Demonstrations, save_demos
+from continuous.demos.dataset import Demonstrations, save_demos
 from continuous.envs import env_spec
 from continuous.networks import make_policy
 from continuous.plot import pca_board, segment_lipschitz

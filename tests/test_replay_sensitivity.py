@@ -6,7 +6,7 @@ import json
 import numpy as np
 import torch
 
-from continuous.demos import Demonstrations
+from continuous.demos.dataset import Demonstrations
 from continuous.envs import env_spec
 from continuous.networks import make_policy
 from report.results_experts import replay_section

@@ -9,7 +9,7 @@ import torch
 from scipy.spatial.distance import cdist
 from scipy.special import expit
 
-from continuous.demos import Demonstrations, subsample_demos
+from continuous.demos.dataset import Demonstrations, subsample_demos
 from continuous.envs import EnvSpec
 from continuous.networks import GaussianPolicy, ValueNet
 from continuous.rewards import (
@@ -28,8 +28,8 @@ from continuous.rewards import (
     rollout_samples,
     wail_dual_objective,
 )
-from continuous.rollout import RolloutBatch
-from continuous.trpo import compute_gae, flat_params, update_policy
+from continuous.rl.rollout import RolloutBatch
+from continuous.rl.trpo import compute_gae, flat_params, update_policy
 from wail_ref import gridworld, occupancy_measure
 from wail_ref.costs import euclidean_cost
 from wail_ref.regularized import maximize_ot_dual, ot_dual_objective
@@ -316,7 +316,7 @@ def test_scaler_does_not_magnify_constant_or_unused_features():
 
 
 def _metric_sample(env, scaler_fn, truncate, seed=0):
-    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.demos.files import load_demos, shipped_demos_path
     from continuous.envs import env_spec
     from continuous.rewards import (
         demo_samples,
@@ -359,7 +359,7 @@ def test_reacher_other_expert_episodes_are_near_the_demo_after_scaling():
     """Reacher, 1 demo: the target is constant within an episode. Other episodes of the same
     expert sit within about one expert diameter of the demo under the new scaling (median of
     nearest distances <= 2 diameters), against ~24 diameters (237 vs 10.1) under the old."""
-    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.demos.files import load_demos, shipped_demos_path
     from continuous.envs import env_spec
     from continuous.rewards import (
         demo_samples,

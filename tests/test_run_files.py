@@ -115,7 +115,7 @@ CLIS = [
     ("continuous.plot", ["run"], "python -m continuous.plot"),
     ("continuous.plot", ["reward-surface", "run"], "python -m continuous.plot reward-surface"),
     # an unknown option is the main parser's error, also after a subcommand
-    ("continuous.demos", ["compact", "d.npz"], "python -m continuous.demos"),
+    ("continuous.demos.__main__", ["compact", "d.npz"], "python -m continuous.demos"),
     ("continuous.expert", [], "python -m continuous.expert"),
     ("continuous.expert", ["--learner", "sac"], "python -m continuous.expert --learner sac"),
     ("continuous.finite_env", [], "python -m continuous.finite_env"),

@@ -13,9 +13,9 @@ import torch
 pytest.importorskip("stable_baselines3")
 
 from continuous.envs import env_spec
-from continuous.expert_sac import build_config, train_sac_expert
+from continuous.experts.sac import build_config, train_sac_expert
 from continuous.networks import SquashedGaussianPolicy
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
 from studies import sac_refill_probe
 
 torch.set_num_threads(1)

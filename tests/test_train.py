@@ -22,7 +22,8 @@ import torch
 
 from continuous import train as train_mod
 from continuous import trainer as trainer_mod
-from continuous.demos import Demonstrations, save_demos, shipped_demos_path
+from continuous.demos.dataset import Demonstrations, save_demos
+from continuous.demos.files import shipped_demos_path
 from continuous.envs import env_spec, resolve_env_id
 from continuous.networks import ScalarNet, make_policy
 from continuous.plot import plot_groups, plot_runs
@@ -276,7 +277,7 @@ def test_missing_demos_message(tmp_path, monkeypatch):
         train(cfg)
     # a task without shipped demonstrations says how to make them (every task ships some now:
     # an empty data directory stands in for a checkout without them)
-    import continuous.demos as demos_mod
+    import continuous.demos.files as demos_mod
 
     monkeypatch.setattr(demos_mod, "DATA_DIR", tmp_path / "no_data")
     cfg = TrainConfig(env="ant", out=str(tmp_path), progress=False)
@@ -326,7 +327,7 @@ def _cli(demo_file, out, *extra):
 
 def test_demo_subsample_feeds_the_expert_occupancy_and_bc(tmp_path, demo_files, monkeypatch):
     """--demo-subsample k: the reward sees and BC fits exactly the kept pairs."""
-    from continuous.demos import subsample_demos
+    from continuous.demos.dataset import subsample_demos
 
     cfg = _tiny("hopper", "bc", demo_files["hopper"], tmp_path, demos=2, demo_subsample=4)
     tr = train_mod.Trainer(cfg, tmp_path)
@@ -351,8 +352,8 @@ def test_bc_protocol_gail_runs_fit_bc_validated_once_on_the_kept_pairs(tmp_path,
                                                                         monkeypatch):
     """--bc-protocol gail: one iteration of GAIL's protocol (shortened here) on the subsampled
     pairs, its split and kept snapshot in the metrics, then the usual evaluation."""
-    from continuous.bc import fit_bc_validated
-    from continuous.demos import subsample_demos
+    from continuous.demos.dataset import subsample_demos
+    from continuous.rl.bc import fit_bc_validated
 
     calls = []
 
@@ -570,7 +571,7 @@ def test_resume_accepts_the_replay_file_made_from_its_demo_file(tmp_path, capsys
     replay rebuilds the same arrays, checked on load), and its fingerprint stays the full
     file's; a replay file made from another file is refused as before."""
     from continuous._io import file_sha256
-    from continuous.demo_replay import save_replay_demos
+    from continuous.demos.replay import save_replay_demos
 
     spec = env_spec("cartpole")
     torch.manual_seed(1)

@@ -156,7 +156,7 @@ def test_rl_refuses_an_absorbing_mismatch(wail_run, tmp_path):
 def _agreement_on_held_out_expert_states(run_dir) -> float:
     """Fraction of the states of the shipped demos 2..N (not used for training) on which the
     run's deterministic policy takes the expert's recorded action."""
-    from continuous.demos import load_demos, shipped_demos_path
+    from continuous.demos.files import load_demos, shipped_demos_path
     from continuous.envs import env_spec
     from continuous.networks import make_policy
 

@@ -10,9 +10,9 @@ import numpy as np
 import torch
 from torch.distributions import kl_divergence
 
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
+from continuous.rl.trpo import detach_distribution
 from continuous.train import TrainConfig, Trainer
-from continuous.trpo import detach_distribution
 
 
 def _capturing(trainer: Trainer) -> dict:

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from torch.distributions import kl_divergence
 
 from continuous.networks import CategoricalPolicy, GaussianPolicy, ValueNet
-from continuous.trpo import (
+from continuous.rl.trpo import (
     compute_gae,
     conjugate_gradient,
     detach_distribution,
@@ -291,9 +291,9 @@ def test_update_policy_bootstraps_truncation_and_cuts_the_trace(monkeypatch):
     terminates at t = 1 (terminal_values, not V), env 2 ends at t = 2 with both flags
     (termination wins). Every episode end cuts the lambda-trace; the last step of the batch,
     not an episode end, bootstraps V(next_obs) and carries no trace beyond the batch."""
-    import continuous.trpo as trpo_mod
-    from continuous.rollout import RolloutBatch
-    from continuous.trpo import update_policy
+    import continuous.rl.trpo as trpo_mod
+    from continuous.rl.rollout import RolloutBatch
+    from continuous.rl.trpo import update_policy
 
     rng = np.random.default_rng(0)
     torch.manual_seed(0)

@@ -20,11 +20,11 @@ key                      shape / dtype           meaning
 ``format``               () str                  ``"wail-ref/replay/1"``
 ``env_id``               () str                  gymnasium id (``gymnasium.make`` defaults)
 ``seeds``                (n,) int64              ``env.reset(seed=seeds[k])`` of trajectory k
-``actions``              (L, act_dim) float32    as in :mod:`continuous.demos`
+``actions``              (L, act_dim) float32    as in :mod:`continuous.demos.files`
                          or (L,) int64
 ``rewards``              (L,) float32            the recorded rewards (checked by the replay)
-``episode_boundaries``   (n + 1,) int64          as in :mod:`continuous.demos`
-``terminated``           (n,) bool               as in :mod:`continuous.demos`
+``episode_boundaries``   (n + 1,) int64          as in :mod:`continuous.demos.files`
+``terminated``           (n,) bool               as in :mod:`continuous.demos.files`
 ``trajectory_sha256``    (n,) str                :func:`trajectory_digest` of trajectory k
 ``source_sha256``        () str                  SHA-256 of the full file it was made from
 ``made_with``            () str                  mujoco / gymnasium / numpy versions
@@ -60,7 +60,7 @@ import gymnasium as gym
 import numpy as np
 
 from continuous._io import atomic_write_bytes
-from continuous.demonstrations import Demonstrations
+from continuous.demos.dataset import Demonstrations
 from continuous.envs import env_spec
 
 FORMAT = "wail-ref/replay/1"
@@ -130,7 +130,7 @@ def _replay(env_id: str, seeds: np.ndarray, actions: np.ndarray, boundaries: np.
 
 
 def save_replay_demos(demos, seeds, path: str | os.PathLike, source_sha256: str = "") -> None:
-    """Write ``demos`` (a :class:`continuous.demos.Demonstrations`) as a replay file with reset
+    """Write ``demos`` (a :class:`continuous.demos.dataset.Demonstrations`) as a replay file with reset
     seeds ``seeds`` ((n,) ints; trajectory k was recorded after ``env.reset(seed=seeds[k])``),
     after checking that replaying its actions rebuilds every trajectory exactly.
 
@@ -280,7 +280,7 @@ def replay_demos(path: str | os.PathLike, n_trajectories: int | None = None):
     """Rebuild the demonstrations of a replay file (the first ``n_trajectories``, default all)
     by stepping its environment from each recorded reset seed with the recorded actions.
 
-    Returns a :class:`continuous.demos.Demonstrations` equal, array for array, to the file it
+    Returns a :class:`continuous.demos.dataset.Demonstrations` equal, array for array, to the file it
     was made from. Raises ``ValueError`` for a malformed file or ``n_trajectories`` out of
     range, and :class:`ReplayMismatch` (a ``ValueError``) when a trajectory's replay does not
     match its digest.

@@ -1,5 +1,5 @@
 """The in-memory demonstrations (:class:`Demonstrations`, the arrays of a demonstration file
-of :mod:`continuous.demos`, checked on creation), their subsampling and :func:`save_demos`."""
+of :mod:`continuous.demos.files`, checked on creation), their subsampling and :func:`save_demos`."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import torch
 
 from continuous._io import atomic_write_bytes
 from continuous.envs import EnvSpec
-from continuous.rollout import env_action
+from continuous.rl.rollout import env_action
 
 
 def _check_env_id(env_id: str, spec: EnvSpec) -> None:
@@ -36,7 +36,7 @@ def _readonly(x: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Demonstrations:
-    """Expert trajectories in the file format of :mod:`continuous.demos` (read-only arrays, checked on creation)."""
+    """Expert trajectories in the file format of :mod:`continuous.demos.files` (read-only arrays, checked on creation)."""
 
     observations: np.ndarray
     actions: np.ndarray
@@ -291,7 +291,7 @@ def subsample_demos(demos: Demonstrations, k: int, seed: int = 0,
 
 
 def save_demos(demos: Demonstrations, path: str | os.PathLike) -> None:
-    """Write ``demos`` in the file format of :mod:`continuous.demos` (atomic: temporary file, then rename)."""
+    """Write ``demos`` in the file format of :mod:`continuous.demos.files` (atomic: temporary file, then rename)."""
     buf = io.BytesIO()
     np.savez_compressed(
         buf,

@@ -1,5 +1,5 @@
-"""What the expert exporters share (:mod:`continuous.expert`, TRPO, and
-:mod:`continuous.expert_sac`, SAC): the published reference returns and the ``stats.json``
+"""What the expert exporters share (:mod:`continuous.experts.trpo`, TRPO, and
+:mod:`continuous.experts.sac`, SAC): the published reference returns and the ``stats.json``
 summaries of an evaluation."""
 
 from __future__ import annotations

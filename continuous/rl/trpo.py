@@ -27,7 +27,7 @@ import torch
 from torch import nn
 from torch.distributions import Categorical, Distribution, Independent, Normal, kl_divergence
 
-from continuous.rollout import RolloutBatch
+from continuous.rl.rollout import RolloutBatch
 
 
 def compute_gae(
@@ -389,7 +389,7 @@ def update_policy(
 
     Parameters
     ----------
-    batch : the :class:`~continuous.rollout.RolloutBatch` (``obs``, ``next_obs`` (T, N,
+    batch : the :class:`~continuous.rl.rollout.RolloutBatch` (``obs``, ``next_obs`` (T, N,
         obs_dim) raw observations; ``actions`` (T, N, act_dim) or (T, N); ``terminated``,
         ``dones`` (T, N)).
     rewards : (T, N) rewards to learn from (default ``batch.rewards``, the true ones).

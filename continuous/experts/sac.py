@@ -1,19 +1,19 @@
 """Train an expert with soft actor-critic (stable-baselines3) and export it like the TRPO experts.
 
 ``python -m continuous.expert --env ant --learner sac`` (the same as ``python -m
-continuous.expert_sac --env ant``) trains SAC on the true reward, resuming from ``--run-dir``
+continuous.experts.sac --env ant``) trains SAC on the true reward, resuming from ``--run-dir``
 (default ``scratch/experts/{env}_sac``) when a checkpoint is there, then exports into
-``--out-dir`` (default ``{run_dir}/export``) the files of :mod:`continuous.expert`:
+``--out-dir`` (default ``{run_dir}/export``) the files of :mod:`continuous.experts.trpo`:
 
 * ``expert_policy.pt``: ``{"kind": "sac", "state_dict", "env_id", "obs_dim", "hidden",
   "action_low", "action_high", "discrete", "learner"}``, the actor as a
   :class:`continuous.networks.SquashedGaussianPolicy`; load it with
   :func:`continuous.networks.load_expert_policy` (torch only, no stable-baselines3);
-* ``demos.npz``: ``n_demos`` trajectories in the format of :mod:`continuous.demos`, with
+* ``demos.npz``: ``n_demos`` trajectories in the format of :mod:`continuous.demos.files`, with
   ``--demo-actions mean`` (default: the deterministic action, the squashed mean
   :math:`\\ell + \\frac12(\\tanh\\mu(s) + 1)(h - \\ell)`) or ``sampled`` (drawn from the squashed
   Gaussian); with ``--replace-shipped``, a file over 8 MB is written as ``demos.replay.npz``
-  (reset seeds + actions, :mod:`continuous.demo_replay`; the full file goes to
+  (reset seeds + actions, :mod:`continuous.demos.replay`; the full file goes to
   ``{run_dir}/demos_full.npz``);
 * ``stats.json``: how it was made (learner ``SAC (stable-baselines3 X.Y.Z)``, the
   hyper-parameters, steps, gradient updates, resumes) and the expert's return over 50
@@ -27,7 +27,7 @@ Launch, and resume after a kill or the end of a session (the same command: it co
     python -m continuous.expert --learner sac --env halfcheetah --steps 2000000
     python -m continuous.expert --learner sac --env ant --export-only --replace-shipped
 
-Why an off-policy learner from a library: TRPO (:mod:`continuous.expert`) does not reach the
+Why an off-policy learner from a library: TRPO (:mod:`continuous.experts.trpo`) does not reach the
 Ant / Humanoid / strong-HalfCheetah targets in this project's CPU budget; the expert is only a
 demonstration source, so it is trained with a well-kept implementation (stable-baselines3's
 SAC, the optional extra ``pip install ".[expert-sac]"``, imported only here and only when
@@ -103,13 +103,14 @@ from continuous._io import (
     rng_state,
     set_rng_state,
 )
-from continuous.demos import DEMO_SEED, Demonstrations, save_export_demos
+from continuous.demos.dataset import Demonstrations
+from continuous.demos.files import DEMO_SEED, save_export_demos
 from continuous.envs import env_spec, fill_task_defaults, resolve_env_id, short_name
-from continuous.expert_export import reference_stats, return_stats
+from continuous.experts.export import reference_stats, return_stats
 from continuous.networks import SquashedGaussianPolicy, load_expert_policy
-from continuous.rollout import evaluate
+from continuous.rl.rollout import evaluate
 
-DATA_DIR = Path(__file__).resolve().parent / "data"
+DATA_DIR = Path(__file__).resolve().parents[1] / "data"
 
 #: The optional extra that installs stable-baselines3 (pyproject.toml).
 EXTRA = "expert-sac"
@@ -327,7 +328,7 @@ def _load(path: Path, key: str = "policy") -> dict:
     truncated or unreadable (:func:`continuous._io.read_torch`) or not a SAC run's file."""
     d = read_torch(path, "run_dir")
     if not isinstance(d, dict) or key not in d or d.get("learner") != "sac":
-        raise ValueError(f"{path} is not a file of continuous.expert_sac")
+        raise ValueError(f"{path} is not a file of continuous.experts.sac")
     return d
 
 
@@ -573,7 +574,7 @@ class SACRun:
             self.ckpt_path)
 
     def log_line(self, evaluate_now: bool) -> dict:
-        """Append one record to ``log.jsonl`` (namespaced keys as in :mod:`continuous.expert`):
+        """Append one record to ``log.jsonl`` (namespaced keys as in :mod:`continuous.experts.trpo`):
         training episode statistics, the last losses of stable-baselines3 and, with
         ``evaluate_now``, a deterministic evaluation (best.pt keeps the best)."""
         m, n = self.model, self.model.num_timesteps
@@ -854,7 +855,7 @@ def main(argv=None) -> None:
         print("error: " + " ".join(str(e).split("\n")), file=sys.stderr)
         raise SystemExit(2) from None
     # a fresh interpreter, so that a long job exports with the current code
-    cmd = [sys.executable, "-m", "continuous.expert_sac", "--export-only"]
+    cmd = [sys.executable, "-m", "continuous.experts.sac", "--export-only"]
     for k, v in dataclasses.asdict(cfg).items():
         if isinstance(v, bool):
             cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
