@@ -23,7 +23,7 @@ def cost_features_section(f) -> list[str]:
     out.append(
         "Command: `python -m studies.cost_feature_groups RUN_DIR ...` (file "
         "`studies/cost_feature_groups/cost_feature_groups.json`; runs in "
-        "`studies/cost_feature_groups/runs/`). Each iteration of a run trained with "
+        "`studies/cost_feature_groups/cost_shares_runs/`). Each iteration of a run trained with "
         "`--log-cost-shares` logs, for every feature group g of the ground cost's input (the "
         "task's observation groups, `continuous/obs_groups.py`, and the actions), "
         "share_g = Σ_{k∈g} S_k / Σ_k S_k with S_k = Σ_{i,j} (x̃_ik − ỹ_jk)², the standardised "
