@@ -58,6 +58,10 @@ GRID_TEXT = {
                     "MuJoCo policy step, 3 seeds",
 }
 
+#: Grids that re-ran another grid's runs with later code (same settings and seeds, so the same
+#: run names): ``(re-run, original)``; the page says how many final scores came out identical.
+RERUNS = (("classic_control_ten_seeds.json", "reduced.json"),)
+
 #: "Approaches expert behaviour" (Sec. 5: "only one expert trajectory is sufficient for WAIL to
 #: approach expert behavior"): a normalised score of at least 0.75. The paper's own lowest
 #: one-demonstration WAIL score that its text counts as approaching is HalfCheetah's 0.787.
@@ -384,6 +388,28 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
     return rows
 
 
+def rerun_lines() -> list[str]:
+    """For each pair of :data:`RERUNS`: the runs both grids finished (matched by run name) and
+    how many final normalised scores are identical, with the largest difference."""
+    out = []
+    for again, first in RERUNS:
+        a, b = load(again), load(first)
+        if not a or not b:
+            continue
+        def scores(d):
+            return {Path(r["run_dir"]).name: float(r["normalized_score"]) for r in d["rows"]
+                    if r.get("status") == "ok" and r.get("normalized_score") is not None}
+        sa, sb = scores(a), scores(b)
+        both = sorted(set(sa) & set(sb))
+        if not both:
+            continue
+        diff = [abs(sa[n] - sb[n]) for n in both]
+        out.append(f"- `{again}` re-ran {len(both)} finished runs of `{first}` (same settings "
+                   f"and seeds) with later code: {sum(d == 0 for d in diff)} of {len(both)} "
+                   f"final scores identical, largest difference {f(max(diff))}.")
+    return out
+
+
 # ------------------------------------------------------------------------------------- page
 def _counts(rows: list[dict]) -> str:
     n = {v: sum(r["verdict"] == v for r in rows) for v in ("confirmed", "refuted", "undecided",
@@ -495,4 +521,8 @@ def build_page() -> str:
     out.extend(two_scales(cells, refs, curves))
     out.append("\n## Over tasks\n")
     out.extend(aggregates(cells))
+    again = rerun_lines()
+    if again:
+        out.append("\n## Re-runs\n")
+        out.extend(again)
     return "\n".join(out) + "\n"

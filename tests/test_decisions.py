@@ -133,3 +133,15 @@ def test_relative_row_without_a_reference():
     assert D.relative_row("c", cell, None, "Humanoid")["verdict"] == "no TRPO reference"
     assert D.relative_row("c", cell, {"runs": [-0.1]}, "Humanoid")["verdict"] == "no TRPO reference"
     assert D.relative_row("c", None, None, "Humanoid")["verdict"] == "not run"
+
+
+def test_rerun_lines_count_identical_scores(monkeypatch):
+    def row(name, score):
+        return {"status": "ok", "normalized_score": score, "run_dir": f"runs/{name}"}
+    files = {"again.json": {"rows": [row("a", 0.5), row("b", 0.7), row("c", 0.1)]},
+             "first.json": {"rows": [row("a", 0.5), row("b", 0.75), row("d", 0.3)]}}
+    monkeypatch.setattr(D, "RERUNS", (("again.json", "first.json"),))
+    monkeypatch.setattr(D, "load", files.get)
+    (line,) = D.rerun_lines()
+    assert "re-ran 2 finished runs" in line and "1 of 2 final scores identical" in line
+    assert "largest difference 0.050" in line
