@@ -781,7 +781,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     stats = {
         "env_id": spec.env_id,
         "scripted": False,
-        "how": f"{learner} on the true reward (continuous.expert_sac), RL Zoo's MuJoCo "
+        "how": f"{learner} on the true reward (continuous.experts.sac), RL Zoo's MuJoCo "
                "hyper-parameters; the expert is only a demonstration source",
         "learner": learner,
         "hyperparameters": hyperparameters(cfg) if not meta else hyperparameters(
