@@ -71,6 +71,8 @@ NEAR_EXPERT = 0.75
 #: continuous/sweeps/reduced.toml); Reacher's 50-step trajectories are kept whole.
 PROTOCOL_K = {"cartpole": 10, "acrobot": 2, "mountaincar": 2, "reacher": 1}
 CLASSIC = ("cartpole", "acrobot", "mountaincar")
+#: The hard half of the table: the tasks whose budgets come from the true-reward calibration.
+HARD = ("halfcheetah", "ant", "humanoid", "reacher")
 MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
 TASK_ORDER = CLASSIC + MUJOCO
 
@@ -124,8 +126,10 @@ def grid_cells(grids=GRIDS) -> list[dict]:
             c = cells.setdefault(key, {"grid": name, "task": r["task"], "algo": r["algo"],
                                        "demos": r["demos"], "k": r.get("demo_subsample", 1),
                                        "steps": r.get("steps") or 0, "runs": [], "seeds": [],
-                                       "policy_step": None})
+                                       "wall_s": [], "policy_step": None})
             c["runs"].append(float(r["normalized_score"]))
+            if r.get("wall_time_s"):
+                c["wall_s"].append(float(r["wall_time_s"]))
             c["seeds"].append(int(r["seed"]))
             if r["algo"] != "bc" and c["policy_step"] is None:
                 cfg = _run_config(folder, r["run_dir"])
@@ -216,6 +220,57 @@ def cell_pair(cells: list[dict], task: str, a: str, b: str, demos: int = 1):
     return (best[1], best[2]) if best else (None, None)
 
 
+#: Seeds a one-cell claim needs at the least (the exact sign test reaches p < 0.05 at 5 of 5).
+MIN_SEEDS = 5
+
+
+def calibrated_budgets() -> dict[str, float | None]:
+    """Task -> the imitation budget its true-reward calibration chose (``None``: the run has not
+    reached it yet); tasks without a calibration run are absent."""
+    d = load("true_reward_calibration.json")
+    return {r["env"]: (r["budget"] if r.get("finished") or r.get("plateaued") else None)
+            for r in (d or {}).get("runs", [])}
+
+
+def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
+    """About how long ``runs`` more runs of each cell's learner take at ``steps`` (``None``:
+    the cell's own budget), from its runs' mean wall time scaled by the budget; one core each."""
+    total = 0.0
+    for c in cells:
+        if not c.get("wall_s") or (c["algo"] != "bc" and not c["steps"]):
+            return ""
+        scale = 1.0 if c["algo"] == "bc" or steps is None else steps / c["steps"]
+        total += runs * float(np.mean(c["wall_s"])) * scale
+    return ", a few CPU-minutes" if total < 180 else f", ~{total / 3600:.1f} CPU-h"
+
+
+def to_decide(cells: list[dict], verdict: str, n: int) -> str:
+    """What would let an undecided row decide: for the MuJoCo tasks whose true-reward
+    calibration chose a budget above the cells' (or is still running, or not started), runs at
+    that budget; otherwise at least :data:`MIN_SEEDS` seeds per learner; at enough seeds, more
+    (the runs overlap). Decided rows: empty."""
+    if verdict not in ("undecided", "not run") or not cells:
+        return ""
+    task = cells[0]["task"]
+    trained = [c for c in cells if c["algo"] != "bc"]
+    budgets = calibrated_budgets()
+    if task in HARD and trained:
+        steps = max(c["steps"] for c in trained)
+        if task not in budgets:
+            return "runs at the budget TRPO's true-reward calibration will set (not started)"
+        b = budgets[task]
+        if b is None:
+            return "runs at the budget TRPO's true-reward calibration will set (running)"
+        if steps < 0.99 * b:
+            return (f"{MIN_SEEDS} seeds per learner at the calibrated budget {b / 1e6:.1f}M"
+                    + _cpu_hours(cells, b, MIN_SEEDS))
+    if n < MIN_SEEDS:
+        more = MIN_SEEDS - n
+        return (f"{more} more seed{'s' if more > 1 else ''} per learner"
+                + _cpu_hours(cells, None, more))
+    return f"more seeds than {n} (the runs overlap)"
+
+
 # ----------------------------------------------------------------------------------- claims
 def _interval(d: dict) -> str:
     return f"{f(d['estimate'])} [{f(d['low'])}, {f(d['high'])}]"
@@ -243,6 +298,7 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                "confirmed" if r["verdict"] == want else "refuted")
     p = r["p_above"] if want == "above" else r["p_below"]
     return row | {"verdict": verdict, "n": len(cell["runs"]), "budget": _budget(cell),
+                  "decide": to_decide([cell], verdict, len(cell["runs"])),
                   "source": _where(cell),
                   "evidence": f"mean {_interval(r['mean'])}; {sum(np.asarray(cell['runs']) > NEAR_EXPERT)} "
                               f"of {len(cell['runs'])} runs above {NEAR_EXPERT}, sign test "
@@ -257,7 +313,9 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
     row = {"claim": claim, "task": task, "what": "WAIL / TRPO on the true reward"}
     if cell is None or ref is None or np.mean(ref["runs"]) <= 0:
         why = "not run" if cell is None else "no TRPO reference"
-        return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0}
+        decide = "" if cell is None else "TRPO on the true reward with this policy step and budget"
+        return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0,
+                      "decide": decide}
     base = float(np.mean(ref["runs"]))
     ratios = np.asarray(cell["runs"]) / base
     r = S.against(ratios, NEAR_EXPERT)
@@ -268,6 +326,7 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
     where = ("its calibration curve (1 seed, smoothed) at this budget" if ref.get("curve") else
              f"{len(ref['runs'])} seed{'s' if len(ref['runs']) > 1 else ''}")
     return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
+                  "decide": to_decide([cell], verdict, len(ratios)),
                   "source": _where(cell),
                   "evidence": f"ratio {_interval(r['mean'])} (TRPO {f(base)}, {where}); "
                               f"{int(np.sum(ratios > NEAR_EXPERT))} of {len(ratios)} runs above "
@@ -288,6 +347,7 @@ def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
             "what": f"{NAMES[x['algo']]} {f(float(np.mean(x['runs'])))} against "
                     f"{NAMES[y['algo']]} {f(float(np.mean(y['runs'])))}",
             "verdict": verdict, "n": min(len(x["runs"]), len(y["runs"])),
+            "decide": to_decide([x, y], verdict, min(len(x["runs"]), len(y["runs"]))),
             "budget": _budget(x), "source": f"{_where(x)} / {len(y['runs'])} seeds",
             "evidence": f"P({NAMES[x['algo']]} > {NAMES[y['algo']]}) "
                         f"{_interval(c['p_improvement'])}, Mann–Whitney p = "
@@ -411,6 +471,16 @@ def rerun_lines() -> list[str]:
 
 
 # ------------------------------------------------------------------------------------- page
+def default_decide(row: dict) -> str:
+    """The last column for rows without cells of a grid (surfaces, transfer): seeds only."""
+    if row["verdict"] not in ("undecided", "not run"):
+        return ""
+    if row["n"] < MIN_SEEDS:
+        more = MIN_SEEDS - row["n"]
+        return f"{more} more seed{'s' if more > 1 else ''}"
+    return f"more seeds than {row['n']}"
+
+
 def _counts(rows: list[dict]) -> str:
     n = {v: sum(r["verdict"] == v for r in rows) for v in ("confirmed", "refuted", "undecided",
                                                            "not run", "no TRPO reference")}
@@ -500,8 +570,8 @@ def build_page() -> str:
            "most cells below rest on 3 seeds and cannot be more than undecided until their "
            "5- or 10-seed re-runs land.\n",
            f"**Count:** {_counts(rows)} (of {len(rows)} rows).\n",
-           "| claim | task | cell | verdict | seeds | budget | evidence | runs |",
-           "|---|---|---|---|---|---|---|---|"]
+           "| claim | task | cell | verdict | seeds | budget | evidence | runs | what would decide it |",
+           "|---|---|---|---|---|---|---|---|---|"]
     last = None
     for r in rows:
         claim = r["claim"] if r["claim"] != last else "〃"
@@ -510,7 +580,7 @@ def build_page() -> str:
                 f"{r['verdict']} (fewer than 5 seeds: cannot be decided)"
                 if r["verdict"] == "undecided" and 0 < r["n"] < 5 else r["verdict"])
         out.append(f"| {claim} | {r['task']} | {r['what']} | {word} | {r['n']} | {r['budget']} | "
-                   f"{r['evidence']} | {r['source']} |")
+                   f"{r['evidence']} | {r['source']} | {r.get('decide') or default_decide(r)} |")
     out.append("\n## Every one-demonstration cell on two scales\n")
     out.append("Normalised by the expert (1 = expert, 0 = random; our MuJoCo experts are SAC agents "
                "that TRPO may not reach) and relative to TRPO on the true reward with the same "

@@ -93,7 +93,7 @@ def test_the_page_counts_its_rows():
         got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln
                   or f"| {verdict} (fewer than 5 seeds" in ln for ln in rows)
         assert (f"{verdict} {got}" in count) == (got > 0)
-    assert np.all([ln.count("|") == 9 for ln in rows])
+    assert np.all([ln.count("|") == 10 for ln in rows])
 
 
 def test_rl_reference_falls_back_to_a_calibration_curve_past_the_budget():
@@ -145,3 +145,20 @@ def test_rerun_lines_count_identical_scores(monkeypatch):
     (line,) = D.rerun_lines()
     assert "re-ran 2 finished runs" in line and "1 of 2 final scores identical" in line
     assert "largest difference 0.050" in line
+
+
+def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"halfcheetah": 9e6, "ant": None})
+    hopper = _cell("hopper", "wail", [0.5] * 3) | {"wall_s": [600.0] * 3}
+    # 2 more seeds of a 10-minute run: 1/3 CPU-hour
+    assert D.to_decide([hopper], "undecided", 3) == "2 more seeds per learner, ~0.3 CPU-h"
+    assert D.to_decide([hopper], "confirmed", 3) == ""
+    cheetah = _cell("halfcheetah", "wail", [0.1] * 3, steps=1e6) | {"wall_s": [360.0] * 3}
+    # 5 runs of 9M steps at 360 s per 1M: 4.5 CPU-hours
+    assert D.to_decide([cheetah], "undecided", 3) == ("5 seeds per learner at the calibrated "
+                                                      "budget 9.0M, ~4.5 CPU-h")
+    ant = _cell("ant", "wail", [0.1] * 3)
+    assert "running" in D.to_decide([ant], "undecided", 3)
+    assert "not started" in D.to_decide([_cell("humanoid", "wail", [0.1] * 3)], "undecided", 3)
+    five = _cell("hopper", "wail", [0.5] * 5) | {"wall_s": [1.0] * 5}
+    assert D.to_decide([five], "undecided", 5) == "more seeds than 5 (the runs overlap)"
