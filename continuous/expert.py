@@ -34,14 +34,12 @@ optimal policy unchanged and makes the value regression well conditioned.
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import os
-import subprocess
 import sys
 
 from continuous._io import CLIParser, add_dataclass_arguments, dataclass_from_args
 from continuous.envs import short_name
 from continuous.experts import sac as expert_sac
+from continuous.experts.export import export_in_fresh_interpreter
 from continuous.experts.scripted import export_scripted
 from continuous.experts.trpo import (
     BASE_DEFAULTS,
@@ -140,15 +138,7 @@ def main(argv=None) -> None:
         print("error: " + " ".join(str(e).split("\n")), file=sys.stderr)
         raise SystemExit(2) from None
     # a fresh interpreter, so that a long job exports with the current code
-    cmd = [sys.executable, "-m", "continuous.expert", "--export-only"]
-    for k, v in dataclasses.asdict(cfg).items():
-        if isinstance(v, bool):
-            cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
-        else:
-            cmd += [f"--{k.replace('_', '-')}", str(v)]
-    rc = subprocess.run(cmd, env=os.environ.copy()).returncode
-    if rc:
-        raise SystemExit(rc)
+    export_in_fresh_interpreter("continuous.expert", cfg)
 
 
 if __name__ == "__main__":

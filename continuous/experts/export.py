@@ -4,6 +4,10 @@ summaries of an evaluation."""
 
 from __future__ import annotations
 
+import dataclasses
+import os
+import subprocess
+import sys
 import time
 
 import numpy as np
@@ -47,3 +51,18 @@ def reference_stats(ev_rand, demos, spec, demo_actions: str = "mean",
         "published": PUBLISHED.get(spec.env_id, {}),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
+
+
+def export_in_fresh_interpreter(module: str, cfg) -> None:
+    """Run ``python -m {module} --export-only`` with every field of the dataclass ``cfg`` as
+    its option, in a fresh interpreter, so that a long training job exports with the current
+    code; ``SystemExit`` with its exit code if it fails."""
+    cmd = [sys.executable, "-m", module, "--export-only"]
+    for k, v in dataclasses.asdict(cfg).items():
+        if isinstance(v, bool):
+            cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
+        else:
+            cmd += [f"--{k.replace('_', '-')}", str(v)]
+    rc = subprocess.run(cmd, env=os.environ.copy()).returncode
+    if rc:
+        raise SystemExit(rc)

@@ -70,10 +70,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 import shlex
 import signal
-import subprocess
 import sys
 import threading
 import time
@@ -106,7 +104,7 @@ from continuous._io import (
 from continuous.demos.dataset import Demonstrations
 from continuous.demos.files import DEMO_SEED, save_export_demos
 from continuous.envs import env_spec, fill_task_defaults, resolve_env_id, short_name
-from continuous.experts.export import reference_stats, return_stats
+from continuous.experts.export import export_in_fresh_interpreter, reference_stats, return_stats
 from continuous.networks import SquashedGaussianPolicy, load_expert_policy
 from continuous.rl.rollout import evaluate
 
@@ -855,15 +853,7 @@ def main(argv=None) -> None:
         print("error: " + " ".join(str(e).split("\n")), file=sys.stderr)
         raise SystemExit(2) from None
     # a fresh interpreter, so that a long job exports with the current code
-    cmd = [sys.executable, "-m", "continuous.experts.sac", "--export-only"]
-    for k, v in dataclasses.asdict(cfg).items():
-        if isinstance(v, bool):
-            cmd.append(f"--{'' if v else 'no-'}{k.replace('_', '-')}")
-        else:
-            cmd += [f"--{k.replace('_', '-')}", str(v)]
-    rc = subprocess.run(cmd, env=os.environ.copy()).returncode
-    if rc:
-        raise SystemExit(rc)
+    export_in_fresh_interpreter("continuous.experts.sac", cfg)
 
 
 if __name__ == "__main__":
