@@ -101,10 +101,17 @@ from continuous._io import (
     rng_state,
     set_rng_state,
 )
-from continuous.demos.dataset import Demonstrations
-from continuous.demos.files import DEMO_SEED, save_export_demos
+from continuous.demos.files import save_export_demos
 from continuous.envs import env_spec, fill_task_defaults, resolve_env_id, short_name
-from continuous.experts.export import export_in_fresh_interpreter, reference_stats, return_stats
+from continuous.experts.export import (
+    choose_policy,
+    export_in_fresh_interpreter,
+    policy_references,
+    read_checkpoints,
+    reference_stats,
+    require_run_dir,
+    return_stats,
+)
 from continuous.networks import SquashedGaussianPolicy, load_expert_policy
 from continuous.rl.rollout import evaluate
 
@@ -725,39 +732,19 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     torch.set_num_threads(1)
     spec = _spec(cfg)
     run_dir, out_dir = _paths(cfg)
-    if not run_dir.is_dir():
-        raise FileNotFoundError(
-            f"run_dir: {run_dir} " + ("is not a directory" if run_dir.exists() else
-                                      "does not exist") + ": nothing to export; train first "
-            f"with `python -m continuous.expert --learner sac --env {cfg.env} --run-dir {run_dir}`")
+    train_command = (f"python -m continuous.expert --learner sac --env {cfg.env} "
+                     f"--run-dir {run_dir}")
+    require_run_dir(run_dir, train_command)
     check_run_dir(run_dir, spec)
-    files = {name: _load(run_dir / name) for name in ("final.pt", "best.pt", "checkpoint.pt")
-             if (run_dir / name).exists()}
-    if not files:
-        raise FileNotFoundError(
-            f"run_dir: no final.pt, best.pt or checkpoint.pt in {run_dir}: nothing to export; "
-            f"train first with `python -m continuous.expert --learner sac --env {cfg.env} "
-            f"--run-dir {run_dir}`")
+    files = read_checkpoints(run_dir, _load, train_command)
     ck = files.get("checkpoint.pt")
     candidates = {k: v for k, v in files.items() if not (k == "checkpoint.pt" and "final.pt" in files)}
-    results = {}
-    for name, d in candidates.items():
-        pol = SquashedGaussianPolicy(spec.obs_dim, spec.act_dim, spec.action_low,
-                                     spec.action_high, tuple(d["hidden"]))
-        try:
-            pol.load_state_dict(d["policy"])
-        except RuntimeError:
-            raise ValueError(f"{run_dir / name}: the policy does not fit {spec.env_id}") from None
-        ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
-        results[name] = (ev, pol, d)
-        log(f"{name}: steps {d['steps']}: {ev.mean:.1f} +- {ev.std:.1f} "
-            f"(len {np.mean(ev.lengths):.0f})")
-    chosen = max(results, key=lambda k: results[k][0].mean)
-    ev, pol, d = results[chosen]
-    ev_sto = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000, deterministic=False)
-    ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED,
-                                       deterministic=cfg.demo_actions == "mean")
+    chosen, ev, pol, d = choose_policy(
+        candidates, lambda d: SquashedGaussianPolicy(spec.obs_dim, spec.act_dim, spec.action_low,
+                                                     spec.action_high, tuple(d["hidden"])),
+        spec, cfg.final_episodes, run_dir, log, lambda d: f"steps {d['steps']}")
+    ev_sto, ev_rand, demos = policy_references(pol, spec, cfg.final_episodes, cfg.n_demos,
+                                               cfg.demo_actions)
     meta = ck if ck is not None else {}
     sb3_version = meta.get("sb3_version") or require_sb3().__version__
     learner = f"SAC (stable-baselines3 {sb3_version})"

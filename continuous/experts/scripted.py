@@ -11,7 +11,7 @@ from continuous._io import atomic_torch_save, atomic_write_json, prepare_dir
 from continuous.demos.dataset import Demonstrations, save_demos
 from continuous.demos.files import DEMO_SEED
 from continuous.envs import env_spec
-from continuous.experts.export import reference_stats, return_stats
+from continuous.experts.export import EVAL_SEED, RANDOM_SEED, reference_stats, return_stats
 from continuous.experts.trpo import ExpertConfig, _paths, check_expert_config
 from continuous.networks import SCRIPTED
 from continuous.rl.rollout import evaluate
@@ -29,8 +29,8 @@ def export_scripted(cfg: ExpertConfig, log=print) -> dict:
                          "applies")
     _, out_dir = _paths(cfg)
     pol = SCRIPTED[spec.env_id]()
-    ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
-    ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
+    ev = evaluate(pol, spec, cfg.final_episodes, seed=EVAL_SEED)
+    ev_rand = evaluate(None, spec, cfg.final_episodes, seed=RANDOM_SEED)
     demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED)
     prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"scripted": type(pol).__name__, "env_id": spec.env_id,

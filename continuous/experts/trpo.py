@@ -53,8 +53,7 @@ from continuous._io import (
     seed_everything,
     set_rng_state,
 )
-from continuous.demos.dataset import Demonstrations
-from continuous.demos.files import DEMO_SEED, save_export_demos
+from continuous.demos.files import save_export_demos
 from continuous.envs import (
     RunningMeanStd,
     discounted_return_std,
@@ -63,7 +62,14 @@ from continuous.envs import (
     resolve_env_id,
     short_name,
 )
-from continuous.experts.export import reference_stats, return_stats
+from continuous.experts.export import (
+    choose_policy,
+    policy_references,
+    read_checkpoints,
+    reference_stats,
+    require_run_dir,
+    return_stats,
+)
 from continuous.networks import ValueNet, make_policy
 from continuous.rl.rollout import Sampler, evaluate
 from continuous.rl.trpo import update_policy
@@ -341,46 +347,20 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     torch.set_num_threads(1)
     spec = env_spec(cfg.env)
     run_dir, out_dir = _paths(cfg)
-    if not run_dir.is_dir():
-        raise FileNotFoundError(
-            f"run_dir: {run_dir} " + ("is not a directory" if run_dir.exists() else
-                                      "does not exist") + ": nothing to export; train first "
-            f"with `python -m continuous.expert --env {cfg.env} --run-dir {run_dir}`")
+    train_command = f"python -m continuous.expert --env {cfg.env} --run-dir {run_dir}"
+    require_run_dir(run_dir, train_command)
     _check_run_env(run_dir, spec)
-    candidates = {}
-    ck = None
-    for name in ("final.pt", "best.pt", "checkpoint.pt"):
-        p = run_dir / name
-        if p.exists():
-            d = _load(p)
-            if name == "checkpoint.pt":
-                ck = d
-                d = {"policy": d["policy"], "iteration": d["iteration"],
-                     "steps": d["sampler"]["total_steps"]}
-            candidates[name] = d
-    if not candidates:
-        raise FileNotFoundError(
-            f"run_dir: no final.pt, best.pt or checkpoint.pt in {run_dir}: nothing to export; "
-            f"train first with `python -m continuous.expert --env {cfg.env} --run-dir {run_dir}`")
-    if "final.pt" in candidates:
-        candidates.pop("checkpoint.pt", None)
-    results = {}
-    for name, d in candidates.items():
-        pol = make_policy(spec)
-        try:
-            pol.load_state_dict(d["policy"])
-        except RuntimeError:
-            raise ValueError(f"{run_dir / name}: the policy does not fit {spec.env_id}") from None
-        ev = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000)
-        results[name] = (ev, pol, d)
-        log(f"{name}: it {d['iteration']} steps {d['steps']}: {ev.mean:.1f} +- {ev.std:.1f} "
-            f"(len {np.mean(ev.lengths):.0f})")
-    chosen = max(results, key=lambda k: results[k][0].mean)
-    ev, pol, d = results[chosen]
-    ev_sto = evaluate(pol, spec, cfg.final_episodes, seed=2_000_000, deterministic=False)
-    ev_rand = evaluate(None, spec, cfg.final_episodes, seed=3_000_000)
-    demos = Demonstrations.from_policy(pol, spec, cfg.n_demos, seed=DEMO_SEED,
-                                       deterministic=cfg.demo_actions == "mean")
+    files = read_checkpoints(run_dir, _load, train_command)
+    ck = files.get("checkpoint.pt")
+    candidates = {k: v for k, v in files.items() if k != "checkpoint.pt"}
+    if ck is not None and "final.pt" not in files:
+        candidates["checkpoint.pt"] = {"policy": ck["policy"], "iteration": ck["iteration"],
+                                       "steps": ck["sampler"]["total_steps"]}
+    chosen, ev, pol, d = choose_policy(
+        candidates, lambda _: make_policy(spec), spec, cfg.final_episodes, run_dir, log,
+        lambda d: f"it {d['iteration']} steps {d['steps']}")
+    ev_sto, ev_rand, demos = policy_references(pol, spec, cfg.final_episodes, cfg.n_demos,
+                                               cfg.demo_actions)
     prepare_dir(out_dir, "out_dir")
     atomic_torch_save({"state_dict": pol.state_dict(), "env_id": spec.env_id,
                        "hidden": [100, 100], "discrete": spec.discrete},
