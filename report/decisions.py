@@ -41,13 +41,16 @@ from report.results_paper import SURFACE_FILES, surface_pairs
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
+GRIDS = (("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
+         ("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
          ("walker_ten_seeds.json", "walker_ten_seeds_runs"),
          ("calibrated_budget.json", "calibrated_budget_runs"),
          ("one_demo_five_seeds.json", "one_demo_five_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "reacher_ten_seeds.json": "Reacher at its calibrated budget, today's policy step, 10 seeds "
+                              "(seeds 0-4 are calibrated_budget.json's runs)",
     "classic_control_ten_seeds.json": "CartPole, Acrobot and MountainCar at the reduced grid's "
                                       "budgets and settings, 10 seeds",
     "walker_ten_seeds.json": "Walker2d's paper-protocol cells, today's policy step, 10 seeds",
@@ -77,10 +80,12 @@ MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
 TASK_ORDER = CLASSIC + MUJOCO
 
 #: The TrainConfig fields that make a run's policy step: two runs with equal values train their
-#: policy with the same TRPO.
+#: policy with the same TRPO, from the same kind of network (width and initialisation: the
+#: policy-step benchmark's variants differ in these alone, and must not be pooled with the
+#: defaults as a reference).
 POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damping",
                       "cg_iters", "fvp_stride", "vf_lr", "vf_epochs", "vf_minibatch",
-                      "log_std_init")
+                      "log_std_init", "policy_hidden", "policy_init")
 
 #: The policy-step benchmark's runs of TRPO on the true reward (``benchmarks.bench_trpo_vs_sb3``)
 #: and the reproduction grid's true-reward cells: the references of the second scale.

@@ -82,6 +82,16 @@ def test_signature_fills_later_fields_with_their_defaults():
     assert D._signature({"no_such_field_anywhere": 1, "env": "hopper"}) is not None
 
 
+@pytest.mark.parametrize("change", [{"policy_init": "orthogonal"}, {"policy_hidden": "64,64"},
+                                    {"log_std_init": -0.5}])
+def test_a_variant_of_the_network_is_another_policy_step(change):
+    # the policy-step benchmark's variants (sb3's initialisation, a 64 x 64 policy) share every
+    # TRPO setting with the defaults: pooled, they would move the reference of every cell
+    base = {"env": "walker", "algo": "rl", "n_envs": 16, "steps_per_env": 128, "lam": 0.95,
+            "max_kl": 0.01, "log_std_init": 0.0}
+    assert D._signature(base) != D._signature({**base, **change})
+
+
 def test_the_page_counts_its_rows():
     text = D.build_page()
     rows = [ln for ln in text.split("\n## ")[0].splitlines() if ln.startswith("| ")
