@@ -292,9 +292,12 @@ def _where(cell: dict) -> str:
     return f"`{cell['grid']}`, seeds {', '.join(map(str, sorted(cell['seeds'])))}"
 
 
-def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str) -> dict:
+def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str,
+                  ref: dict | None = None) -> dict:
     """A one-cell claim: ``want`` is 'above' (the claim: the cell is near the expert) or
-    'below' (the claim: it is not)."""
+    'below' (the claim: it is not). ``ref``: TRPO on the true reward at the cell's policy step
+    and budget (:func:`rl_reference_for`); where it is itself below the threshold the evidence
+    says so: then the threshold asks more than the policy step gets from the true reward."""
     row = {"claim": claim, "task": task, "what": f"{NAMES[algo]}, 1 demonstration"}
     if cell is None:
         return row | {"verdict": "not run", "evidence": "—", "budget": "—", "source": "—", "n": 0}
@@ -307,7 +310,16 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                   "source": _where(cell),
                   "evidence": f"mean {_interval(r['mean'])}; {sum(np.asarray(cell['runs']) > NEAR_EXPERT)} "
                               f"of {len(cell['runs'])} runs above {NEAR_EXPERT}, sign test "
-                              f"(claim: {want}) p = {f(p)}"}
+                              f"(claim: {want}) p = {f(p)}" + _ceiling(ref)}
+
+
+def _ceiling(ref: dict | None) -> str:
+    if ref is None or np.mean(ref["runs"]) >= NEAR_EXPERT:
+        return ""
+    return (f"; TRPO on the true reward itself reaches only {f(float(np.mean(ref['runs'])))} "
+            "at this budget (from a random policy), so on this expert's scale the threshold "
+            "asks more than the policy step gets from the true reward: the row on TRPO's scale "
+            "tests the imitation")
 
 
 def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> dict:
@@ -427,8 +439,9 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
     references of :func:`rl_references` and :func:`calibration_curves`)."""
     rows = []
     for t in TASK_ORDER:
-        rows.append(threshold_row(CLAIMS["one_demo"], one_cell(cells, t, "wail"), TASK_NAMES[t],
-                                  "wail", "above"))
+        c = one_cell(cells, t, "wail")
+        ref = rl_reference_for(c, list(refs), list(curves)) if c else None
+        rows.append(threshold_row(CLAIMS["one_demo"], c, TASK_NAMES[t], "wail", "above", ref))
     for t in MUJOCO:
         c = one_cell(cells, t, "wail")
         ref = rl_reference_for(c, list(refs), list(curves)) if c else None
@@ -492,9 +505,32 @@ def _counts(rows: list[dict]) -> str:
     return ", ".join(f"{k} {v}" for k, v in n.items() if v)
 
 
+def without_copies(cells: list[dict]) -> list[dict]:
+    """``cells`` less every cell whose runs (seed and score) are all in another grid's cell with
+    the same task, learner, data, budget and policy step: a grid that extends another with more
+    seeds starts from copies of its runs, and a re-run that came out identical is the same
+    evidence. Equal sets keep the grid first in :data:`GRIDS`."""
+    order = {name: i for i, (name, _) in enumerate(GRIDS)}
+
+    def key(c):
+        return c["task"], c["algo"], c["demos"], c["k"], c["steps"], c["policy_step"]
+
+    def runs(c):
+        return set(zip(c["seeds"], c["runs"], strict=True))
+
+    def copied(c):
+        return any(o is not c and key(o) == key(c) and runs(c) <= runs(o)
+                   and (runs(c) < runs(o) or order.get(o["grid"], 99) < order.get(c["grid"], 99))
+                   for o in cells)
+
+    return [c for c in cells if not copied(c)]
+
+
 def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> list[str]:
-    """Every one-demonstration cell of the paper's protocol: mean and IQM with intervals, and
-    the mean relative to TRPO on the true reward at the same budget and policy step."""
+    """Every one-demonstration cell of the paper's protocol (a grid's copies of another's runs
+    once, :func:`without_copies`): mean and IQM with intervals, and the mean relative to TRPO on
+    the true reward at the same budget and policy step."""
+    cells = without_copies(cells)
     out = ["| task | learner | grid, seeds | budget | mean [95 % CI] | IQM [95 % CI] | TRPO on the "
            "true reward (same step, budget): seeds, mean | imitation / TRPO | paper |",
            "|---|---|---|---|---|---|---|---|---|"]

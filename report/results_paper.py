@@ -189,6 +189,8 @@ def collect(res_dir: Path) -> list[OurCell]:
             key = (r["task"], r["method"], r["demos"], r["demo_subsample"], r["settings"],
                    p.relative_to(base).as_posix(), r["policy_step"])
             groups.setdefault(key, []).append(r)
+    groups = _without_copies(groups)
+
     def metrics(src: str, rows: list[dict]) -> tuple[Path, ...]:
         d = runs_dir(res_dir, src)
         return tuple(d / r["run"] / "metrics.jsonl" for r in rows
@@ -197,6 +199,25 @@ def collect(res_dir: Path) -> list[OurCell]:
     return [OurCell(t, m, d, k, s, src, tuple(float(r["score"]) for r in rows),
                     max(int(r["steps"] or 0) for r in rows), metrics(src, rows), step)
             for (t, m, d, k, s, src, step), rows in sorted(groups.items())]
+
+
+def _without_copies(groups: dict[tuple, list[dict]]) -> dict[tuple, list[dict]]:
+    """``groups`` less every group whose runs (run name and score) are all in another file's
+    group of the same cell: a grid that extends another with more seeds starts from copies of
+    its runs (same settings, same run names), and a cell is shown once, from the file that
+    holds the most of its runs (equal sets: the first file by name)."""
+    def runs(rows):
+        return {(r["run"], float(r["score"])) for r in rows if r.get("run")}
+
+    def copied(key):
+        mine = runs(groups[key])
+        return bool(mine) and any(
+            other[:5] == key[:5] and other[6] == key[6] and other != key
+            and mine <= (theirs := runs(groups[other]))
+            and (mine < theirs or other[5] < key[5])
+            for other in groups)
+
+    return {k: v for k, v in groups.items() if not copied(k)}
 
 
 def newest_policy_step(cells: list[OurCell]) -> list[OurCell]:

@@ -172,3 +172,24 @@ def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
     assert "not started" in D.to_decide([_cell("humanoid", "wail", [0.1] * 3)], "undecided", 3)
     five = _cell("hopper", "wail", [0.5] * 5) | {"wall_s": [1.0] * 5}
     assert D.to_decide([five], "undecided", 5) == "more seeds than 5 (the runs overlap)"
+
+
+def test_a_grid_that_copies_another_grids_runs_is_listed_once():
+    five = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3], grid="calibrated_budget.json")
+    ten = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3, 0.5, 0.6, 0.7, 0.4, 0.0],
+                grid="reacher_ten_seeds.json")
+    other = _cell("reacher", "wail", [0.1, 0.9, 0.2], grid="reduced.json", step=("old",))
+    assert D.without_copies([five, ten, other]) == [ten, other]  # another policy step stays
+    twin = {**five, "grid": "reacher_ten_seeds.json"}  # equal runs: the grid first in GRIDS
+    assert D.without_copies([five, twin]) == [twin]
+    moved = {**five, "runs": [0.1, 0.9, 0.2, 0.8, 0.31]}  # one score differs: both stay
+    assert D.without_copies([moved, ten]) == [moved, ten]
+
+
+def test_a_threshold_out_of_trpos_reach_is_said_beside_the_verdict():
+    c = _cell("halfcheetah", "wail", [0.47, 0.33, 0.50, 0.61, 0.21])
+    low = {"runs": [0.495], "curve": True}
+    row = D.threshold_row("c", c, "HalfCheetah", "wail", "above", low)
+    assert row["verdict"] == "refuted" and "reaches only 0.495" in row["evidence"]
+    high = D.threshold_row("c", c, "HalfCheetah", "wail", "above", {"runs": [0.9, 1.0]})
+    assert "reaches only" not in high["evidence"] and high["verdict"] == "refuted"

@@ -108,6 +108,26 @@ def test_collect_groups_per_file_and_protocol(tmp_path):
     assert cells[1].std == 0.0 and a.steps == 1000
 
 
+def test_a_grid_that_starts_from_another_grids_runs_shows_each_cell_once(tmp_path):
+    # ten.json extends five.json's cell with more seeds: its first runs are copies (same run
+    # names, same scores), so the cell is shown once, from ten.json; a cell whose runs differ
+    # (other.json: same name, another score) is another cell
+    def rows(seeds, score=lambda s: 0.1 * s):
+        return [{"task": "reacher", "algo": "wail", "demos": 1, "seed": s, "demo_subsample": 1,
+                 "steps": 5, "normalized_score": score(s), "status": "ok",
+                 "run_dir": f"runs/reacher__wail__d1__s{s}__abc"} for s in seeds]
+    (tmp_path / "five.json").write_text(json.dumps(_sweep(rows(range(5)))))
+    (tmp_path / "ten.json").write_text(json.dumps(_sweep(rows(range(10)))))
+    (tmp_path / "other.json").write_text(json.dumps(_sweep(rows([0], lambda s: 0.9))))
+    (tmp_path / "same.json").write_text(json.dumps(_sweep(rows([7, 8]))))
+    assert [(c.source, len(c.scores)) for c in rp.collect(tmp_path)] == [
+        ("other.json", 1), ("ten.json", 10)]
+    (tmp_path / "ten.json").unlink()  # equal sets: one of them, the first by name
+    (tmp_path / "twin.json").write_text(json.dumps(_sweep(rows(range(5)))))
+    assert [(c.source, len(c.scores)) for c in rp.collect(tmp_path)] == [
+        ("five.json", 5), ("other.json", 1), ("same.json", 2)]
+
+
 def test_section_puts_every_paper_cell_beside_ours_or_not_run(tmp_path):
     (tmp_path / "a.json").write_text(json.dumps(_bench(scores=(0.5, 0.7, 0.9))))
     text = "\n".join(rp.section(tmp_path, ROOT, f))
