@@ -15,8 +15,9 @@ committed checkpoint and ``metrics.jsonl``) in
 returns; each point is smoothed by the mean of the evaluations within ``window`` steps before it
 (default 500k, ~10 evaluations). The *plateau* :math:`P` is the largest smoothed value (a late
 dip of a few evaluations does not lower it; the smoothing keeps one lucky evaluation from
-raising it). The run has *plateaued* if the mean of the evaluations in the last 10 % of its steps is
-within ``rise`` (default 0.05 of the expert–random span) of the mean in the 10 % before that;
+raising it). The run has *plateaued* if the mean of the evaluations in the last 10 % of its steps
+(at least ``window``: a short run is not judged on two or three noisy evaluations) is within
+``rise`` (default 0.05 of the expert–random span) of the mean over as many steps before that;
 otherwise the plateau is only a lower bound. The *budget* is the smallest step count at which
 the smoothed curve reaches :math:`0.9\,P` (within 10 % of the plateau):
 
@@ -65,7 +66,8 @@ def smooth(steps: np.ndarray, values: np.ndarray, window: float) -> np.ndarray:
 def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: float = 0.9,
               rise: float = 0.05) -> dict:
     """The rule of the module docstring on one normalised curve: ``plateau``, ``plateaued``,
-    ``late_rise`` (last 10 % of the steps minus the 10 % before), ``budget`` (steps) and the
+    ``late_rise`` (the mean over the last 10 % of the steps, at least ``window``, minus the mean
+    over as many steps before), ``budget`` (steps) and the
     smoothed curve. ``steps`` increasing, one score per step count."""
     steps, score = np.asarray(steps, float), np.asarray(score, float)
     if steps.size < 2 or steps.shape != score.shape:
@@ -76,8 +78,9 @@ def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: 
     sm = smooth(steps, score, window)
     plateau = float(sm.max())
     end = steps[-1]
-    last = score[steps > 0.9 * end]
-    before = score[(steps > 0.8 * end) & (steps <= 0.9 * end)]
+    w = max(0.1 * end, window)
+    last = score[steps > end - w]
+    before = score[(steps > end - 2 * w) & (steps <= end - w)]
     late_rise = float(last.mean() - before.mean()) if last.size and before.size else None
     budget = float(steps[np.argmax(sm >= level * plateau)]) if plateau > 0 else None
     return {"plateau": plateau, "plateaued": late_rise is not None and late_rise <= rise,

@@ -30,6 +30,18 @@ def test_a_linear_curve_has_not_plateaued_and_its_budget_is_at_90_percent():
     assert cal["budget"] == pytest.approx(0.9 * steps[-1])
 
 
+def test_a_short_run_is_not_judged_plateaued_on_its_last_few_evaluations():
+    # a rise to 1 at 1M and flat to 1.2M, evaluated every 50k: the last 10 % (two
+    # evaluations) equal the 10 % before, but over the last window (500k) against the window
+    # before, the curve is still rising
+    steps = np.arange(1, 25) * 5e4
+    score = np.minimum(steps / 1e6, 1.0)
+    cal = C.calibrate(steps, score)
+    last, before = score[steps > 7e5].mean(), score[(steps > 2e5) & (steps <= 7e5)].mean()
+    assert not cal["plateaued"] and cal["late_rise"] == pytest.approx(last - before)
+    assert C.calibrate(steps, score, window=1e5)["plateaued"]  # judged on 10 %: 'plateaued'
+
+
 def test_smoothing_is_a_trailing_mean():
     steps = np.array([1.0, 2.0, 3.0, 4.0])
     assert C.smooth(steps, np.array([0.0, 2.0, 4.0, 6.0]), 2.0).tolist() == [0.0, 1.0, 3.0, 5.0]
