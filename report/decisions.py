@@ -324,8 +324,9 @@ def _ceiling(ref: dict | None) -> str:
 
 def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> dict:
     """A one-cell claim on the scale of a TRPO expert: the cell's runs divided by TRPO's mean
-    on the true reward with the same policy step and budget (:func:`rl_reference_for`), near
-    it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The reference's own seed
+    on the true reward with the same policy step and budget (:func:`rl_reference_for`), or by
+    the expert's 1 where TRPO passes the expert (the demonstrations show no more than their
+    demonstrator), near it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The reference's own seed
     spread is not in the interval (one calibration seed, or a few benchmark seeds)."""
     row = {"claim": claim, "task": task, "what": "WAIL / TRPO on the true reward"}
     if cell is None or ref is None or np.mean(ref["runs"]) <= 0:
@@ -333,7 +334,8 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
         decide = "" if cell is None else "TRPO on the true reward with this policy step and budget"
         return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0,
                       "decide": decide}
-    base = float(np.mean(ref["runs"]))
+    trpo = float(np.mean(ref["runs"]))
+    base = min(trpo, 1.0)  # a TRPO expert better than ours would not be the demonstrator
     ratios = np.asarray(cell["runs"]) / base
     r = S.against(ratios, NEAR_EXPERT)
     verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
@@ -345,7 +347,9 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
     return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
                   "decide": to_decide([cell], verdict, len(ratios)),
                   "source": _where(cell),
-                  "evidence": f"ratio {_interval(r['mean'])} (TRPO {f(base)}, {where}); "
+                  "evidence": f"ratio {_interval(r['mean'])} (TRPO {f(trpo)}, {where}"
+                              + ("; above the expert, so divided by the expert's 1"
+                                 if trpo > base else "") + "); "
                               f"{int(np.sum(ratios > NEAR_EXPERT))} of {len(ratios)} runs above "
                               f"{NEAR_EXPERT}, sign test ({'below' if below else 'above'}) "
                               f"p = {f(p)}"}
@@ -422,7 +426,7 @@ CLAIMS = {
     "one_demo": "One demonstration suffices for WAIL to approach expert behaviour, on every task",
     "one_demo_trpo": "One demonstration suffices, on the scale of a TRPO expert (as the "
                      "paper's): WAIL's score over TRPO's on the true reward at the same policy "
-                     "step and budget",
+                     "step and budget (over the expert's where TRPO passes it)",
     "wail_gail": "WAIL ahead of GAIL with one demonstration",
     "wail_bc": "WAIL ahead of BC with one demonstration",
     "classic": "Classic control: all three methods near the expert with one demonstration",
@@ -532,7 +536,7 @@ def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> 
     the true reward at the same budget and policy step."""
     cells = without_copies(cells)
     out = ["| task | learner | grid, seeds | budget | mean [95 % CI] | IQM [95 % CI] | TRPO on the "
-           "true reward (same step, budget): seeds, mean | imitation / TRPO | paper |",
+           "true reward (same step, budget): seeds, mean | imitation / min(TRPO, expert) | paper |",
            "|---|---|---|---|---|---|---|---|---|"]
     for t in TASK_ORDER:
         for a in ("wail", "gail", "bc"):
@@ -544,7 +548,7 @@ def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> 
                 rl = ("—" if not ref else
                       f"calibration curve at this budget, {f(ref['runs'][0])}" if ref.get("curve")
                       else f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}")
-                ratio = (f(float(np.mean(c["runs"]) / np.mean(ref["runs"])))
+                ratio = (f(float(np.mean(c["runs"]) / min(np.mean(ref["runs"]), 1.0)))
                          if ref and np.mean(ref["runs"]) > 0 else "—")
                 out.append(f"| {TASK_NAMES[t]} | {NAMES[a]} | {_where(c)} | {_budget(c)} | "
                            f"{_interval(s['mean'])} | {_interval(s['iqm'])} | {rl} | {ratio} | "
@@ -601,8 +605,9 @@ def build_page() -> str:
            "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "
            "from the true reward with the same policy step and budget (the paper's experts are "
            "TRPO agents, and its imitation runs use their TRPO settings; ours are SAC agents "
-           "that TRPO may never reach), with the same threshold; the reference's own seed spread "
-           "is not in that interval. A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
+           "that TRPO may never reach), with the same threshold; where TRPO passes our expert "
+           "(Ant), the reference is the expert (1): the demonstrations cannot show more than "
+           "their demonstrator does. The reference's own seed spread is not in that interval. A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
            "exact one-sided sign test (p < 0.05) agree, which takes at least 5 seeds on one side; "
            "a comparison when the interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
            "test rejects at 5 % (never at 3 seeds against 3; "
@@ -627,7 +632,7 @@ def build_page() -> str:
                "that TRPO may not reach) and relative to TRPO on the true reward with the same "
                "policy step and budget (the policy-step benchmark's runs, "
                "`benchmarks/results/trpo_vs_sb3_runs/`, and `reduced_true_reward.json`; — where no "
-               "such run exists yet; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
+               "such run exists yet; where TRPO passes the expert the ratio is to the expert's 1, as in the decision table; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
                "scale (`report/paper_values.py`).\n")
     out.extend(two_scales(cells, refs, curves))
     out.append("\n## Over tasks\n")

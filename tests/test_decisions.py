@@ -138,6 +138,16 @@ def test_relative_row_divides_by_trpo(runs, ref, verdict):
     assert f"ratio {D.f(float(np.mean(runs)) / float(np.mean(ref)))}" in row["evidence"]
 
 
+def test_relative_row_divides_by_the_expert_where_trpo_passes_it():
+    # TRPO on Ant's true reward passes our SAC expert: the demonstrations show the expert, so
+    # imitation is measured against it (1), not against a policy better than its demonstrator
+    cell = _cell("ant", "wail", [0.80, 0.82, 0.85, 0.90, 0.95])
+    row = D.relative_row("c", cell, {"runs": [1.8]}, "Ant")
+    assert row["verdict"] == "confirmed" and "divided by the expert's 1" in row["evidence"]
+    assert f"ratio {D.f(float(np.mean(cell['runs'])))}" in row["evidence"]
+    assert D.relative_row("c", cell, {"runs": [2.0, 2.2]}, "Ant")["verdict"] == "confirmed"
+
+
 def test_relative_row_without_a_reference():
     cell = _cell("humanoid", "wail", [0.1] * 5)
     assert D.relative_row("c", cell, None, "Humanoid")["verdict"] == "no TRPO reference"
