@@ -230,10 +230,13 @@ MIN_SEEDS = 5
 
 
 def calibrated_budgets() -> dict[str, float | None]:
-    """Task -> the imitation budget its true-reward calibration chose (``None``: the run has not
-    reached it yet); tasks without a calibration run are absent."""
+    """Task -> the imitation budget its true-reward calibration chose (the plateau capped at the
+    expert, ``studies.true_reward_calibration``; ``None``: not settled yet); tasks without a
+    calibration run are absent."""
     d = load("true_reward_calibration.json")
-    return {r["env"]: (r["budget"] if r.get("finished") or r.get("plateaued") else None)
+    return {r["env"]: (r.get("imitation_budget", r["budget"])
+                       if r.get("imitation_budget_settled",
+                                r.get("finished") or r.get("plateaued")) else None)
             for r in (d or {}).get("runs", [])}
 
 

@@ -10,6 +10,15 @@ from report.paper_values import paper_budget
 TITLE = "Each hard task's imitation budget, from TRPO on its true reward"
 
 
+def _state(r: dict) -> str:
+    """A run is finished (its budget), stopped (plateaued by the rule before it: the sweep was
+    stopped there, its checkpoint is committed and resumes) or still running."""
+    if r["finished"]:
+        return "finished"
+    return ("stopped, plateaued by the rule (checkpoint committed)" if r["plateaued"]
+            else "running (checkpoint committed)")
+
+
 def calibration_section(f) -> list[str]:
     """Markdown lines: one row per calibration run (finished or still running)."""
     d = load("true_reward_calibration.json")
@@ -28,19 +37,29 @@ def calibration_section(f) -> list[str]:
         "deterministic 5-episode evaluation every 25 iterations, normalised by the shipped expert; "
         f"smoothed by a trailing mean over {f(r0.get('window', 5e5) / 1e6, 1)}M steps; the plateau is "
         "the largest smoothed value; the budget is the first step at which the smoothed curve is "
-        f"within {1 - r0.get('level', 0.9):.0%} of the plateau. \"Plateaued\": the last 10 % of the "
-        f"run's evaluations average at most {r0.get('rise', 0.05)} above the 10 % before; where not, "
-        "the plateau is a lower bound and so is the budget.\n")
+        f"within {1 - r0.get('level', 0.9):.0%} of the plateau. \"Plateaued\": the evaluations of "
+        "the last 10 % of the run's steps (at least one smoothing window) average at most "
+        f"{r0.get('rise', 0.05)} above those of as many steps before; where not, "
+        "the plateau is a lower bound and so is the budget. **The imitation budget** caps the "
+        "plateau at the expert's score (1): the first step at 90 % of the lesser of the plateau "
+        "and the expert. The demonstrations show the expert, not a better policy, so where TRPO "
+        "passes our expert (our SAC experts are not all beyond TRPO) imitation needs the budget "
+        "at which TRPO reaches the expert's level; it is settled once the run has plateaued, has "
+        "finished or has passed the expert. The imitation grids run at it (or a round budget "
+        "above it, stated in their TOML).\n")
     out.append("| task | steps run (asked) | state | plateau (normalised) | late rise | plateaued | "
-               "budget by the rule | paper's WAIL budget |")
-    out.append("|---|---|---|---|---|---|---|---|")
+               "budget by the rule | imitation budget | paper's WAIL budget |")
+    out.append("|---|---|---|---|---|---|---|---|---|")
     for r in d["runs"]:
         budget = "—" if r["budget"] is None else f"{r['budget'] / 1e6:.1f}M"
+        imit = r.get("imitation_budget")
+        imit = ("—" if imit is None else f"{imit / 1e6:.1f}M" + (
+            "" if r.get("imitation_budget_settled") else " (not settled)"))
         out.append(
             f"| {r['env_id']} | {r['steps_done'] / 1e6:.1f}M ({r['budget_asked'] / 1e6:g}M) | "
-            f"{'finished' if r['finished'] else 'running (checkpoint committed)'} | "
+            f"{_state(r)} | "
             f"{f(r['plateau'])} | {f(r['late_rise'])} | {f(r['plateaued'])} | "
-            f"{budget} | "
+            f"{budget} | {imit} | "
             f"{paper_budget(r['env'], 'wail') / 1e6:g}M |")
     out.append("\n![TRPO on the true reward, calibration curves]"
                "(../studies/true_reward_calibration/true_reward_calibration.png)\n")

@@ -27,6 +27,17 @@ the smoothed curve reaches :math:`0.9\,P` (within 10 % of the plateau):
 
 Where the run has not plateaued, :math:`B` is a budget at which TRPO has 90 % of what it had
 *when the run stopped*, and the page says so.
+
+**The imitation budget** is the same rule with the plateau capped at the expert's score (1):
+
+.. math::
+    B_\text{imit} = \min\{s : \bar r(s) \ge 0.9\,\min(P, 1)\}.
+
+The demonstrations show the expert, not a better policy, so where TRPO passes our expert (Ant:
+the shipped SAC expert is weaker than TRPO on the true reward) the budget that lets TRPO reach
+the expert's level is the one imitation needs; elsewhere (:math:`P \le 1`) it is :math:`B`. It
+is *settled* once the run has plateaued, has finished, or has a plateau of at least 1 (the
+first step at 90 % of the expert does not move as the curve goes on rising).
 """
 
 from __future__ import annotations
@@ -67,7 +78,9 @@ def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: 
               rise: float = 0.05) -> dict:
     """The rule of the module docstring on one normalised curve: ``plateau``, ``plateaued``,
     ``late_rise`` (the mean over the last 10 % of the steps, at least ``window``, minus the mean
-    over as many steps before), ``budget`` (steps) and the
+    over as many steps before), ``budget`` (steps), ``imitation_budget`` (the plateau capped at
+    the expert's 1) with ``imitation_budget_settled`` (a finished run counts as settled by
+    :func:`study`) and the
     smoothed curve. ``steps`` increasing, one score per step count."""
     steps, score = np.asarray(steps, float), np.asarray(score, float)
     if steps.size < 2 or steps.shape != score.shape:
@@ -83,9 +96,13 @@ def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: 
     before = score[(steps > end - 2 * w) & (steps <= end - w)]
     late_rise = float(last.mean() - before.mean()) if last.size and before.size else None
     budget = float(steps[np.argmax(sm >= level * plateau)]) if plateau > 0 else None
-    return {"plateau": plateau, "plateaued": late_rise is not None and late_rise <= rise,
-            "late_rise": late_rise, "budget": budget, "level": level, "window": window,
-            "rise": rise, "smoothed": sm.tolist()}
+    capped = min(plateau, 1.0)
+    imitation = float(steps[np.argmax(sm >= level * capped)]) if plateau > 0 else None
+    plateaued = late_rise is not None and late_rise <= rise
+    return {"plateau": plateau, "plateaued": plateaued,
+            "late_rise": late_rise, "budget": budget, "imitation_budget": imitation,
+            "imitation_budget_settled": imitation is not None and (plateaued or plateau >= 1.0),
+            "level": level, "window": window, "rise": rise, "smoothed": sm.tolist()}
 
 
 def _run_dirs() -> list[Path]:
@@ -108,8 +125,11 @@ def study(run_dirs: list[Path]) -> dict:
         steps, ret = curve(d)
         score = (ret - ref["random"]) / (ref["expert"] - ref["random"])
         cal = calibrate(steps, score)
+        finished = (d / "results.json").exists()
+        cal["imitation_budget_settled"] = cal["imitation_budget"] is not None and (
+            cal["imitation_budget_settled"] or finished)
         rows.append({"run": d.name, "env": env, "env_id": cfg["env_id"],
-                     "finished": (d / "results.json").exists(),
+                     "finished": finished,
                      "budget_asked": cfg["config"]["steps"], "steps_done": float(steps[-1]),
                      "reference": ref, "steps": steps.tolist(), "score": score.tolist(),
                      **cal})
@@ -117,7 +137,8 @@ def study(run_dirs: list[Path]) -> dict:
 
 
 def draw(data: dict, path: Path) -> None:
-    """The normalised curves, smoothed, with each plateau's 90 % line and budget."""
+    """The normalised curves, smoothed, with each plateau's 90 % line and budget (dotted), and
+    the imitation budget (dash-dotted) where TRPO passes the expert."""
     import matplotlib  # plotting only
 
     matplotlib.use("Agg")
@@ -132,6 +153,8 @@ def draw(data: dict, path: Path) -> None:
         if r["budget"] is not None:
             ax.axvline(r["budget"] / 1e6, color=line.get_color(), ls=":", lw=1)
             ax.axhline(r["level"] * r["plateau"], color=line.get_color(), ls="--", lw=0.8)
+        if r.get("imitation_budget") not in (None, r["budget"]):  # TRPO passes the expert
+            ax.axvline(r["imitation_budget"] / 1e6, color=line.get_color(), ls="-.", lw=1)
     ax.set_xlabel("environment steps (millions)")
     ax.set_ylabel("normalised score (deterministic, 5 episodes)")
     ax.set_title("TRPO on the true reward: budget = first step at 90 % of the plateau")

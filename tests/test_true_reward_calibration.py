@@ -42,6 +42,25 @@ def test_a_short_run_is_not_judged_plateaued_on_its_last_few_evaluations():
     assert C.calibrate(steps, score, window=1e5)["plateaued"]  # judged on 10 %: 'plateaued'
 
 
+def test_the_imitation_budget_caps_the_plateau_at_the_expert():
+    # TRPO passes the expert (Ant): a saturating curve with plateau 2 reaches 0.9 x 1 long before
+    # 0.9 x 2; the imitation budget is settled before the run plateaus. Below the expert
+    # (plateau 0.5) the two budgets are the same.
+    tau = 2e6
+    steps = np.arange(1, 201) * 5e4
+    for top in (2.0, 0.5):
+        score = top * (1 - np.exp(-steps / tau))
+        cal = C.calibrate(steps, score)
+        sm = np.asarray(cal["smoothed"])
+        want = steps[np.argmax(sm >= 0.9 * min(cal["plateau"], 1.0))]
+        assert cal["imitation_budget"] == want
+        assert (cal["imitation_budget"] < cal["budget"]) == (top > 1)
+    short = C.calibrate(steps[:60], 2.0 * (1 - np.exp(-steps[:60] / tau)))
+    assert not short["plateaued"] and short["plateau"] >= 1 and short["imitation_budget_settled"]
+    low = C.calibrate(steps[:20], 0.5 * (1 - np.exp(-steps[:20] / tau)))
+    assert not low["plateaued"] and not low["imitation_budget_settled"]
+
+
 def test_smoothing_is_a_trailing_mean():
     steps = np.array([1.0, 2.0, 3.0, 4.0])
     assert C.smooth(steps, np.array([0.0, 2.0, 4.0, 6.0]), 2.0).tolist() == [0.0, 1.0, 3.0, 5.0]
