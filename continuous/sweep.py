@@ -16,9 +16,15 @@ Example::
 ``demos``          number(s) of demonstrations (default 1)
 ``seeds``          seed(s) (default 0)
 ``out``            output directory (default ``runs/sweeps/{toml stem}``; ``--out`` wins)
+``finished``       folder(s) that hold finished run directories of this grid (e.g. the
+                   committed ``benchmarks/results/{grid}_runs``): a point with no directory in
+                   ``{out}/runs`` whose run is finished there (same checks as a skip) is
+                   copied into ``{out}/runs`` and skipped, so a fresh clone resumes a grid
+                   from its committed checkpoints without re-running what already finished
 any field of       a :class:`~continuous.train.TrainConfig` override (``steps``, ``epsilon``,
 ``TrainConfig``    ``demo_subsample``, ...)
-``[per_task.X]``   overrides of any of the keys above (except ``tasks``, ``out``) for task X
+``[per_task.X]``   overrides of any of the keys above (except ``tasks``, ``out``,
+                   ``finished``) for task X
 =================  ===========================================================================
 
 A scalar is fixed, a list is a grid axis; the grid is the Cartesian product of the axes of each
@@ -83,6 +89,7 @@ import io
 import json
 import os
 import shlex
+import shutil
 import socket
 import sys
 import time
@@ -210,6 +217,8 @@ class Sweep:
     axes: tuple[str, ...]
     out: str | None = None
     source: str = "<dict>"
+    #: the TOML's ``finished`` folders, in order
+    finished: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------------------- parsing
@@ -264,12 +273,16 @@ def _check_task(where: str, name) -> str:
             "gymnasium id)") from None
 
 
+#: The keys of the grid itself, not of its runs (top level only).
+TOP_ONLY = ("tasks", "out", "finished", "per_task")
+
+
 def _check_table(where: str, table: dict, allow_top: bool) -> None:
-    allowed = set(_FIELD_TYPES) | set(AXES) | ({"tasks", "out", "per_task"} if allow_top else set())
+    allowed = set(_FIELD_TYPES) | set(AXES) | (set(TOP_ONLY) if allow_top else set())
     for key in table:
         if key in RESERVED:
             raise SweepConfigError(f"{where}{key!r} is set by the sweep: {RESERVED[key]}")
-        if not allow_top and key in ("tasks", "out", "per_task"):
+        if not allow_top and key in TOP_ONLY:
             raise SweepConfigError(f"{where}{key!r} is only allowed at the top level")
         if key not in allowed:
             raise _unknown_key(where, key, allowed)
@@ -294,6 +307,11 @@ def parse_sweep(data: dict, source: str = "<dict>") -> Sweep:
     out = data.get("out")
     if out is not None and not isinstance(out, str):
         raise SweepConfigError(f"out: expected str, got {_type_name(out)} {out!r}")
+    finished = data.get("finished", [])
+    finished = [finished] if isinstance(finished, str) else finished
+    if not isinstance(finished, list) or not all(isinstance(x, str) for x in finished):
+        raise SweepConfigError(f"finished: expected a folder (str) or a list of folders, got "
+                               f"{_type_name(data.get('finished'))} {data.get('finished')!r}")
     per_task_raw = data.get("per_task", {})
     if not isinstance(per_task_raw, dict):
         raise SweepConfigError(f"per_task: expected tables [per_task.TASK], got "
@@ -307,7 +325,7 @@ def parse_sweep(data: dict, source: str = "<dict>") -> Sweep:
         if env_id in per_task:
             raise SweepConfigError(f"per_task.{name}: a second table for {env_id}")
         per_task[env_id] = table
-    common = {k: v for k, v in data.items() if k not in ("tasks", "out", "per_task")}
+    common = {k: v for k, v in data.items() if k not in TOP_ONLY}
     points: list[GridPoint] = []
     all_axes: list[str] = []
     for task, env_id in zip(tasks, ids, strict=True):
@@ -354,7 +372,7 @@ def parse_sweep(data: dict, source: str = "<dict>") -> Sweep:
                     for c in combos:
                         ov = tuple(sorted({**fixed, **c}.items()))
                         points.append(GridPoint(task, algo, d, s, ov, tuple(axes)))
-    return Sweep(tuple(points), tuple(all_axes), out, source)
+    return Sweep(tuple(points), tuple(all_axes), out, source, tuple(finished))
 
 
 def load_sweep(path: str | os.PathLike) -> Sweep:
@@ -441,6 +459,24 @@ def point_status(point: GridPoint, run_dir: Path) -> str:
     if diff == [] and (run_dir / "checkpoint.pt").exists():
         return "resume"
     return "retry" if (run_dir / "error.txt").exists() else "new"
+
+
+def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
+    """Copy into ``runs`` every point's run that has no directory there and is finished (status
+    ``done``) in one of ``sweep.finished`` (the first that has it); returns the number copied
+    per folder. A directory already in ``runs`` (a checkpoint to resume, another config) is
+    left alone."""
+    copied: dict[str, int] = {}
+    for p in sweep.points:
+        if (runs / p.name).exists():
+            continue
+        for folder in sweep.finished:
+            if point_status(p, Path(folder) / p.name) == "done":
+                runs.mkdir(parents=True, exist_ok=True)
+                shutil.copytree(Path(folder) / p.name, runs / p.name)
+                copied[folder] = copied.get(folder, 0) + 1
+                break
+    return copied
 
 
 def _move_aside(run_dir: Path) -> Path:
@@ -708,6 +744,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     out = Path(out)
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
+    adopted = adopt_finished(sweep, runs)
     points = sweep.points
     records: dict[int, dict] = {}
     todo = []
@@ -718,6 +755,8 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
             todo.append(i)
     bar = tqdm(total=len(points), initial=len(records), unit="run", desc="sweep",
                dynamic_ncols=True, disable=not progress)
+    for folder, n in adopted.items():
+        bar.write(f"{n} finished runs copied from {folder}")
     if records:
         bar.write(f"{len(records)} of {len(points)} runs already finished (skipped)")
     started = False
@@ -813,6 +852,9 @@ def main(argv=None) -> None:
         counts: dict[str, int] = {}
         for pt in sweep.points:
             st = point_status(pt, out / "runs" / pt.name)
+            if st == "new" and any(point_status(pt, Path(f) / pt.name) == "done"
+                                   for f in sweep.finished):
+                st = "done"  # finished in a `finished` folder: copied, not run
             counts[st] = counts.get(st, 0) + 1
             print(f"{st:7s} {out / 'runs' / pt.name}  "
                   + shlex.join(pt.cli_args(out / "runs")[:-3]))

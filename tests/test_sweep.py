@@ -1,6 +1,7 @@
 """Sweep runner: grid parsing and its errors, the shipped configs, and on a local Ray the smoke
 grid, skip-on-rerun, resume of a half-finished sweep and a failing run that does not stop it."""
 
+import dataclasses
 import json
 import os
 
@@ -271,6 +272,39 @@ def test_smoke_sweep_then_rerun_skips_everything(local_ray, tmp_path, monkeypatc
     assert "2 of 2 runs already finished (skipped)" in capsys.readouterr().out
     assert (out / "sweep_results.json").read_bytes() == table
     assert stamps == {r: os.stat(out / r / "results.json").st_mtime_ns for r in stamps}
+
+
+def test_a_fresh_out_adopts_the_runs_finished_in_a_finished_folder(local_ray, tmp_path,
+                                                                   monkeypatch, capsys):
+    # a fresh clone has the committed finished runs ({grid}_runs) but not the sweep's out
+    # folder: with `finished`, nothing finished is run again, and the table is the same
+    first = tmp_path / "first"
+    rows = run_sweep(load_sweep(SWEEPS / "smoke.toml"), first, progress=False, plot=False)
+    monkeypatch.setattr(sw, "_start_ray", lambda *a, **k: pytest.fail("nothing to run"))
+    sweep = dataclasses.replace(load_sweep(SWEEPS / "smoke.toml"),
+                                finished=(str(tmp_path / "missing"), str(first / "runs")))
+    fresh = tmp_path / "fresh"
+    again = run_sweep(sweep, fresh, progress=False, plot=False)
+    assert [(r["run_dir"], r["normalized_score"]) for r in again] == [
+        (r["run_dir"], r["normalized_score"]) for r in rows]
+    assert f"2 finished runs copied from {first / 'runs'}" in capsys.readouterr().out
+    for r in rows:
+        assert ((fresh / r["run_dir"] / "results.json").read_bytes()
+                == (first / r["run_dir"] / "results.json").read_bytes())
+    # another configuration in the finished folder is not taken for this grid's run
+    other = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], **TINY,
+                         "finished": str(first / "runs")})
+    assert sw.adopt_finished(other, tmp_path / "other" / "runs") == {}
+
+
+@pytest.mark.parametrize("grid,match", [
+    ({"finished": 3}, "finished: expected a folder"),
+    ({"finished": ["a", 1]}, "finished: expected a folder"),
+    ({"per_task": {"cartpole": {"finished": "a"}}}, "only allowed at the top level"),
+])
+def test_finished_is_a_top_level_folder_list(grid, match):
+    with pytest.raises(SweepConfigError, match=match):
+        parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], **grid})
 
 
 def test_half_finished_sweep_resumes(local_ray, tmp_path, monkeypatch):
