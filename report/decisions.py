@@ -329,8 +329,9 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
     """A one-cell claim on the scale of a TRPO expert: the cell's runs divided by TRPO's mean
     on the true reward with the same policy step and budget (:func:`rl_reference_for`), or by
     the expert's 1 where TRPO passes the expert (the demonstrations show no more than their
-    demonstrator), near it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The reference's own seed
-    spread is not in the interval (one calibration seed, or a few benchmark seeds)."""
+    demonstrator), near it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The
+    reference's own seed spread is not in the interval (one calibration seed, or a few
+    benchmark seeds)."""
     row = {"claim": claim, "task": task, "what": "WAIL / TRPO on the true reward"}
     if cell is None or ref is None or np.mean(ref["runs"]) <= 0:
         why = "not run" if cell is None else "no TRPO reference"
@@ -609,7 +610,7 @@ def build_page() -> str:
            "from the true reward with the same policy step and budget (the paper's experts are "
            "TRPO agents, and its imitation runs use their TRPO settings; ours are SAC agents "
            "that TRPO may never reach), with the same threshold; where TRPO passes our expert "
-           "(Ant), the reference is the expert (1): the demonstrations cannot show more than "
+           "(Ant by far, Hopper by a little), the reference is the expert (1): the demonstrations cannot show more than "
            "their demonstrator does. The reference's own seed spread is not in that interval. A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
            "exact one-sided sign test (p < 0.05) agree, which takes at least 5 seeds on one side; "
            "a comparison when the interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
