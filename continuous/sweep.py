@@ -461,21 +461,24 @@ def point_status(point: GridPoint, run_dir: Path) -> str:
     return "retry" if (run_dir / "error.txt").exists() else "new"
 
 
+def finished_elsewhere(point: GridPoint, folders: tuple[str, ...]) -> str | None:
+    """The first of ``folders`` in which ``point``'s run is finished (status ``done``), else
+    ``None``."""
+    return next((f for f in folders if point_status(point, Path(f) / point.name) == "done"),
+                None)
+
+
 def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
-    """Copy into ``runs`` every point's run that has no directory there and is finished (status
-    ``done``) in one of ``sweep.finished`` (the first that has it); returns the number copied
-    per folder. A directory already in ``runs`` (a checkpoint to resume, another config) is
-    left alone."""
+    """Copy into ``runs`` every point's run that has no directory there and is finished in one
+    of ``sweep.finished`` (:func:`finished_elsewhere`); returns the number copied per folder.
+    A directory already in ``runs`` (a checkpoint to resume, another config) is left alone."""
     copied: dict[str, int] = {}
     for p in sweep.points:
-        if (runs / p.name).exists():
+        if (runs / p.name).exists() or (folder := finished_elsewhere(p, sweep.finished)) is None:
             continue
-        for folder in sweep.finished:
-            if point_status(p, Path(folder) / p.name) == "done":
-                runs.mkdir(parents=True, exist_ok=True)
-                shutil.copytree(Path(folder) / p.name, runs / p.name)
-                copied[folder] = copied.get(folder, 0) + 1
-                break
+        runs.mkdir(parents=True, exist_ok=True)
+        shutil.copytree(Path(folder) / p.name, runs / p.name)
+        copied[folder] = copied.get(folder, 0) + 1
     return copied
 
 
@@ -851,12 +854,12 @@ def main(argv=None) -> None:
     if a.dry_run:
         counts: dict[str, int] = {}
         for pt in sweep.points:
-            st = point_status(pt, out / "runs" / pt.name)
-            if st == "new" and any(point_status(pt, Path(f) / pt.name) == "done"
-                                   for f in sweep.finished):
-                st = "done"  # finished in a `finished` folder: copied, not run
+            run_dir = out / "runs" / pt.name
+            st = point_status(pt, run_dir)
+            if not run_dir.exists() and finished_elsewhere(pt, sweep.finished):
+                st = "done"  # finished in a `finished` folder: adopt_finished copies it
             counts[st] = counts.get(st, 0) + 1
-            print(f"{st:7s} {out / 'runs' / pt.name}  "
+            print(f"{st:7s} {run_dir}  "
                   + shlex.join(pt.cli_args(out / "runs")[:-3]))
         print(f"{len(sweep.points)} runs: "
               + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))

@@ -37,6 +37,7 @@ from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import paper_budget, paper_normalized
 from report.results_paper import METHOD_NAMES as NAMES
 from report.results_paper import SURFACE_FILES, surface_pairs
+from report.results_paper import without_copies as copies_removed
 
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
@@ -234,9 +235,7 @@ def calibrated_budgets() -> dict[str, float | None]:
     expert, ``studies.true_reward_calibration``; ``None``: not settled yet); tasks without a
     calibration run are absent."""
     d = load("true_reward_calibration.json")
-    return {r["env"]: (r.get("imitation_budget", r["budget"])
-                       if r.get("imitation_budget_settled",
-                                r.get("finished") or r.get("plateaued")) else None)
+    return {r["env"]: r["imitation_budget"] if r["imitation_budget_settled"] else None
             for r in (d or {}).get("runs", [])}
 
 
@@ -325,6 +324,13 @@ def _ceiling(ref: dict | None) -> str:
             "tests the imitation")
 
 
+def reference_level(ref: dict) -> float:
+    """What a cell is divided by on the scale of a TRPO expert: TRPO's mean on the true reward,
+    or the expert's 1 where TRPO passes it (a TRPO expert better than ours would not be the
+    demonstrator)."""
+    return min(float(np.mean(ref["runs"])), 1.0)
+
+
 def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> dict:
     """A one-cell claim on the scale of a TRPO expert: the cell's runs divided by TRPO's mean
     on the true reward with the same policy step and budget (:func:`rl_reference_for`), or by
@@ -338,8 +344,7 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
         decide = "" if cell is None else "TRPO on the true reward with this policy step and budget"
         return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0,
                       "decide": decide}
-    trpo = float(np.mean(ref["runs"]))
-    base = min(trpo, 1.0)  # a TRPO expert better than ours would not be the demonstrator
+    trpo, base = float(np.mean(ref["runs"])), reference_level(ref)
     ratios = np.asarray(cell["runs"]) / base
     r = S.against(ratios, NEAR_EXPERT)
     verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
@@ -446,14 +451,14 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
     """Every row of the decision table, claim by claim (``refs``, ``curves``: the TRPO
     references of :func:`rl_references` and :func:`calibration_curves`)."""
     rows = []
+    wail = {t: one_cell(cells, t, "wail") for t in TASK_ORDER}
+    ref = {t: rl_reference_for(c, list(refs), list(curves)) if c else None
+           for t, c in wail.items()}
     for t in TASK_ORDER:
-        c = one_cell(cells, t, "wail")
-        ref = rl_reference_for(c, list(refs), list(curves)) if c else None
-        rows.append(threshold_row(CLAIMS["one_demo"], c, TASK_NAMES[t], "wail", "above", ref))
+        rows.append(threshold_row(CLAIMS["one_demo"], wail[t], TASK_NAMES[t], "wail", "above",
+                                  ref[t]))
     for t in MUJOCO:
-        c = one_cell(cells, t, "wail")
-        ref = rl_reference_for(c, list(refs), list(curves)) if c else None
-        rows.append(relative_row(CLAIMS["one_demo_trpo"], c, ref, TASK_NAMES[t]))
+        rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t]))
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
         for t in TASK_ORDER:
             x, y = cell_pair(cells, t, "wail", other)
@@ -519,19 +524,11 @@ def without_copies(cells: list[dict]) -> list[dict]:
     seeds starts from copies of its runs, and a re-run that came out identical is the same
     evidence. Equal sets keep the grid first in :data:`GRIDS`."""
     order = {name: i for i, (name, _) in enumerate(GRIDS)}
-
-    def key(c):
-        return c["task"], c["algo"], c["demos"], c["k"], c["steps"], c["policy_step"]
-
-    def runs(c):
-        return set(zip(c["seeds"], c["runs"], strict=True))
-
-    def copied(c):
-        return any(o is not c and key(o) == key(c) and runs(c) <= runs(o)
-                   and (runs(c) < runs(o) or order.get(o["grid"], 99) < order.get(c["grid"], 99))
-                   for o in cells)
-
-    return [c for c in cells if not copied(c)]
+    return copies_removed(
+        cells, cell=lambda c: (c["task"], c["algo"], c["demos"], c["k"], c["steps"],
+                               c["policy_step"]),
+        runs=lambda c: set(zip(c["seeds"], c["runs"], strict=True)),
+        rank=lambda c: order.get(c["grid"], 99))
 
 
 def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> list[str]:
@@ -552,7 +549,7 @@ def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> 
                 rl = ("—" if not ref else
                       f"calibration curve at this budget, {f(ref['runs'][0])}" if ref.get("curve")
                       else f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}")
-                ratio = (f(float(np.mean(c["runs"]) / min(np.mean(ref["runs"]), 1.0)))
+                ratio = (f(float(np.mean(c["runs"]) / reference_level(ref)))
                          if ref and np.mean(ref["runs"]) > 0 else "—")
                 out.append(f"| {TASK_NAMES[t]} | {NAMES[a]} | {_where(c)} | {_budget(c)} | "
                            f"{_interval(s['mean'])} | {_interval(s['iqm'])} | {rl} | {ratio} | "

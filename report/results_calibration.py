@@ -52,9 +52,9 @@ def calibration_section(f) -> list[str]:
     out.append("|---|---|---|---|---|---|---|---|---|")
     for r in d["runs"]:
         budget = "—" if r["budget"] is None else f"{r['budget'] / 1e6:.1f}M"
-        imit = r.get("imitation_budget")
+        imit = r["imitation_budget"]
         imit = ("—" if imit is None else f"{imit / 1e6:.1f}M" + (
-            "" if r.get("imitation_budget_settled") else " (not settled)"))
+            "" if r["imitation_budget_settled"] else " (not settled)"))
         out.append(
             f"| {r['env_id']} | {r['steps_done'] / 1e6:.1f}M ({r['budget_asked'] / 1e6:g}M) | "
             f"{_state(r)} | "

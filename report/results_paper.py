@@ -19,6 +19,7 @@ import argparse
 import dataclasses
 import json
 import statistics
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -201,23 +202,31 @@ def collect(res_dir: Path) -> list[OurCell]:
             for (t, m, d, k, s, src, step), rows in sorted(groups.items())]
 
 
-def _without_copies(groups: dict[tuple, list[dict]]) -> dict[tuple, list[dict]]:
-    """``groups`` less every group whose runs (run name and score) are all in another file's
-    group of the same cell: a grid that extends another with more seeds starts from copies of
-    its runs (same settings, same run names), and a cell is shown once, from the file that
-    holds the most of its runs (equal sets: the first file by name)."""
-    def runs(rows):
-        return {(r["run"], float(r["score"])) for r in rows if r.get("run")}
-
-    def copied(key):
-        mine = runs(groups[key])
+def without_copies(items: list, cell: Callable, runs: Callable, rank: Callable) -> list:
+    """``items`` less every item whose runs are all among another item's of the same cell: a
+    grid that extends another with more seeds starts from copies of its runs (same settings,
+    same run names), and an identical re-run is the same evidence, so a cell is shown once,
+    from the item that holds the most of its runs. ``cell(item)``: what must match;
+    ``runs(item)``: a set of (run, score) pairs (empty: never a copy); ``rank(item)``: which of
+    two items with equal sets stays (the lower)."""
+    def copied(x):
+        mine = runs(x)
         return bool(mine) and any(
-            other[:5] == key[:5] and other[6] == key[6] and other != key
-            and mine <= (theirs := runs(groups[other]))
-            and (mine < theirs or other[5] < key[5])
-            for other in groups)
+            o is not x and cell(o) == cell(x) and mine <= (theirs := runs(o))
+            and (mine < theirs or rank(o) < rank(x)) for o in items)
 
-    return {k: v for k, v in groups.items() if not copied(k)}
+    return [x for x in items if not copied(x)]
+
+
+def _without_copies(groups: dict[tuple, list[dict]]) -> dict[tuple, list[dict]]:
+    """:func:`without_copies` on :func:`collect`'s groups (key: task, method, demos, k,
+    settings, file, policy step): runs by run name and score, equal sets keep the first file by
+    name."""
+    keys = without_copies(
+        list(groups), cell=lambda k: (*k[:5], k[6]),
+        runs=lambda k: {(r["run"], float(r["score"])) for r in groups[k] if r.get("run")},
+        rank=lambda k: k[5])
+    return {k: groups[k] for k in keys}
 
 
 def newest_policy_step(cells: list[OurCell]) -> list[OurCell]:

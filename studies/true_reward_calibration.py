@@ -75,13 +75,12 @@ def smooth(steps: np.ndarray, values: np.ndarray, window: float) -> np.ndarray:
 
 
 def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: float = 0.9,
-              rise: float = 0.05) -> dict:
+              rise: float = 0.05, finished: bool = False) -> dict:
     """The rule of the module docstring on one normalised curve: ``plateau``, ``plateaued``,
     ``late_rise`` (the mean over the last 10 % of the steps, at least ``window``, minus the mean
     over as many steps before), ``budget`` (steps), ``imitation_budget`` (the plateau capped at
-    the expert's 1) with ``imitation_budget_settled`` (a finished run counts as settled by
-    :func:`study`) and the
-    smoothed curve. ``steps`` increasing, one score per step count."""
+    the expert's 1) with ``imitation_budget_settled`` (``finished``: the run reached its
+    budget) and the smoothed curve. ``steps`` increasing, one score per step count."""
     steps, score = np.asarray(steps, float), np.asarray(score, float)
     if steps.size < 2 or steps.shape != score.shape:
         raise ValueError(f"steps and score must be 1-d of the same length >= 2, got "
@@ -95,13 +94,16 @@ def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: 
     last = score[steps > end - w]
     before = score[(steps > end - 2 * w) & (steps <= end - w)]
     late_rise = float(last.mean() - before.mean()) if last.size and before.size else None
-    budget = float(steps[np.argmax(sm >= level * plateau)]) if plateau > 0 else None
-    capped = min(plateau, 1.0)
-    imitation = float(steps[np.argmax(sm >= level * capped)]) if plateau > 0 else None
+
+    def first_at(target: float) -> float | None:  # first step with smoothed >= level x target
+        return float(steps[np.argmax(sm >= level * target)]) if plateau > 0 else None
+
+    budget, imitation = first_at(plateau), first_at(min(plateau, 1.0))
     plateaued = late_rise is not None and late_rise <= rise
     return {"plateau": plateau, "plateaued": plateaued,
             "late_rise": late_rise, "budget": budget, "imitation_budget": imitation,
-            "imitation_budget_settled": imitation is not None and (plateaued or plateau >= 1.0),
+            "imitation_budget_settled": imitation is not None and (
+                plateaued or finished or plateau >= 1.0),
             "level": level, "window": window, "rise": rise, "smoothed": sm.tolist()}
 
 
@@ -124,10 +126,8 @@ def study(run_dirs: list[Path]) -> dict:
         ref = expert_reference(env)
         steps, ret = curve(d)
         score = (ret - ref["random"]) / (ref["expert"] - ref["random"])
-        cal = calibrate(steps, score)
         finished = (d / "results.json").exists()
-        cal["imitation_budget_settled"] = cal["imitation_budget"] is not None and (
-            cal["imitation_budget_settled"] or finished)
+        cal = calibrate(steps, score, finished=finished)
         rows.append({"run": d.name, "env": env, "env_id": cfg["env_id"],
                      "finished": finished,
                      "budget_asked": cfg["config"]["steps"], "steps_done": float(steps[-1]),
@@ -153,7 +153,7 @@ def draw(data: dict, path: Path) -> None:
         if r["budget"] is not None:
             ax.axvline(r["budget"] / 1e6, color=line.get_color(), ls=":", lw=1)
             ax.axhline(r["level"] * r["plateau"], color=line.get_color(), ls="--", lw=0.8)
-        if r.get("imitation_budget") not in (None, r["budget"]):  # TRPO passes the expert
+        if r["imitation_budget"] not in (None, r["budget"]):  # TRPO passes the expert
             ax.axvline(r["imitation_budget"] / 1e6, color=line.get_color(), ls="-.", lw=1)
     ax.set_xlabel("environment steps (millions)")
     ax.set_ylabel("normalised score (deterministic, 5 episodes)")

@@ -107,6 +107,17 @@ def read_checkpoints(run_dir: Path, load: Callable[[Path], dict],
     return files
 
 
+def export_candidates(files: dict[str, dict],
+                      from_checkpoint: Callable[[dict], dict] = lambda d: d) -> dict[str, dict]:
+    """The files of :func:`read_checkpoints` the export chooses among: ``final.pt`` and
+    ``best.pt``, and ``checkpoint.pt`` (as ``from_checkpoint`` makes it a candidate) only where
+    training has not written ``final.pt``."""
+    out = {k: v for k, v in files.items() if k != "checkpoint.pt"}
+    if "checkpoint.pt" in files and "final.pt" not in files:
+        out["checkpoint.pt"] = from_checkpoint(files["checkpoint.pt"])
+    return out
+
+
 def choose_policy(candidates: dict[str, dict], build: Callable[[dict], torch.nn.Module],
                   spec: EnvSpec, episodes: int, run_dir: Path, log: Callable[[str], Any],
                   describe: Callable[[dict], str]) -> tuple[str, EvalResult, torch.nn.Module,

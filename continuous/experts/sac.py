@@ -105,6 +105,7 @@ from continuous.demos.files import save_export_demos
 from continuous.envs import env_spec, fill_task_defaults, resolve_env_id, short_name
 from continuous.experts.export import (
     choose_policy,
+    export_candidates,
     export_in_fresh_interpreter,
     policy_references,
     read_checkpoints,
@@ -738,7 +739,7 @@ def export_sac_expert(cfg: SACConfig, log=print) -> dict:
     check_run_dir(run_dir, spec)
     files = read_checkpoints(run_dir, _load, train_command)
     ck = files.get("checkpoint.pt")
-    candidates = {k: v for k, v in files.items() if not (k == "checkpoint.pt" and "final.pt" in files)}
+    candidates = export_candidates(files)
     chosen, ev, pol, d = choose_policy(
         candidates, lambda d: SquashedGaussianPolicy(spec.obs_dim, spec.act_dim, spec.action_low,
                                                      spec.action_high, tuple(d["hidden"])),

@@ -64,6 +64,7 @@ from continuous.envs import (
 )
 from continuous.experts.export import (
     choose_policy,
+    export_candidates,
     policy_references,
     read_checkpoints,
     reference_stats,
@@ -352,10 +353,9 @@ def export_expert(cfg: ExpertConfig, log=print) -> dict:
     _check_run_env(run_dir, spec)
     files = read_checkpoints(run_dir, _load, train_command)
     ck = files.get("checkpoint.pt")
-    candidates = {k: v for k, v in files.items() if k != "checkpoint.pt"}
-    if ck is not None and "final.pt" not in files:
-        candidates["checkpoint.pt"] = {"policy": ck["policy"], "iteration": ck["iteration"],
-                                       "steps": ck["sampler"]["total_steps"]}
+    candidates = export_candidates(files, lambda c: {"policy": c["policy"],
+                                                     "iteration": c["iteration"],
+                                                     "steps": c["sampler"]["total_steps"]})
     chosen, ev, pol, d = choose_policy(
         candidates, lambda _: make_policy(spec), spec, cfg.final_episodes, run_dir, log,
         lambda d: f"it {d['iteration']} steps {d['steps']}")
