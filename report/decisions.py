@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +33,7 @@ import numpy as np
 from continuous.config import TrainConfig
 from report import statistics as S
 from report._format import f, load
-from report._paths import RESULTS
+from report._paths import RESULTS, ROOT
 from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import paper_budget, paper_normalized
 from report.results_paper import METHOD_NAMES as NAMES
@@ -239,6 +240,18 @@ def calibrated_budgets() -> dict[str, float | None]:
             for r in (d or {}).get("runs", [])}
 
 
+#: the grid that runs the hard tasks' cells at (at least) their calibrated budgets
+CALIBRATED_GRID = ROOT / "continuous" / "sweeps" / "calibrated_budget.toml"
+
+
+def grid_budgets() -> dict[str, int]:
+    """Task -> the steps :data:`CALIBRATED_GRID` runs it at (its ``per_task`` steps, else the
+    grid's own); tasks not in the grid are absent."""
+    doc = tomllib.loads(CALIBRATED_GRID.read_text())
+    per = doc.get("per_task", {})
+    return {t: int(per.get(t, {}).get("steps", doc.get("steps", 0))) for t in doc["tasks"]}
+
+
 def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
     """About how long ``runs`` more runs of each cell's learner take at ``steps`` (``None``:
     the cell's own budget), from its runs' mean wall time scaled by the budget; one core each."""
@@ -269,8 +282,13 @@ def to_decide(cells: list[dict], verdict: str, n: int) -> str:
         if b is None:
             return "runs at the budget TRPO's true-reward calibration will set (running)"
         if steps < 0.99 * b:
+            run_at = grid_budgets().get(task, b)
+            if run_at < 0.99 * b:
+                run_at = b
+            where = ("" if run_at <= 1.01 * b else
+                     f" ({run_at / 1e6:.1f}M in `{CALIBRATED_GRID.name}`)")
             return (f"{MIN_SEEDS} seeds per learner at the calibrated budget {b / 1e6:.1f}M"
-                    + _cpu_hours(cells, b, MIN_SEEDS))
+                    + where + _cpu_hours(cells, run_at, MIN_SEEDS))
     if n < MIN_SEEDS:
         more = MIN_SEEDS - n
         return (f"{more} more seed{'s' if more > 1 else ''} per learner"

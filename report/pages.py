@@ -16,7 +16,7 @@ from report._paths import ROOT, find_result
 from report.results_bc import bc_generalisation_section
 from report.results_budget import budget_section
 from report.results_calibration import calibration_section
-from report.results_cost_features import cost_features_section
+from report.results_cost_features import contact_forces_section, cost_features_section
 from report.results_drivers import (
     _verdict,
     ablation_section,
@@ -321,6 +321,7 @@ def build() -> dict[str, str]:
     out.extend(budget_section(CELLS, f, RES))
     out.extend(calibration_section(f))
     out.extend(cost_features_section(f))
+    out.extend(contact_forces_section(f))
 
     out = pages["survival_trap"]
     out.extend(trap_section(RES, f))

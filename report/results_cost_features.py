@@ -5,6 +5,7 @@ group's share of the squared ground cost between expert and policy samples over 
 from __future__ import annotations
 
 from report._format import load
+from report.statistics import against, interval_estimate
 
 TITLE = "What the ground cost sees: each feature group's share of the cost"
 
@@ -44,4 +45,108 @@ def cost_features_section(f) -> list[str]:
                        f"{f(s['last_tenth'])} | {f(s['all'])} |")
     out.append("\n![each group's share of the ground cost over the run]"
                "(../studies/cost_feature_groups/cost_feature_groups.png)\n")
+    return out
+
+
+LEFT_OUT_FILE = "contact_forces_left_out.json"
+DEFAULT_FILE = "calibrated_budget.json"
+#: the learners that have a cost (BC sees none)
+LEARNERS = ("wail", "gail")
+LEFT_OUT_TITLE = "Contact forces left out of the cost: Ant, paired seed by seed"
+
+
+def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
+    """A sweep table's finished rows of ``task`` keyed by (algo, seed)."""
+    if doc is None:
+        return {}
+    return {(r["algo"], int(r["seed"])): r for r in doc.get("rows", [])
+            if r.get("task") == task and r.get("status", "ok") == "ok"
+            and r.get("normalized_score") is not None}
+
+
+def contact_force_pairs(left_out: dict | None, default: dict | None, task: str = "ant"
+                        ) -> dict[str, list[tuple[int, float, float]]]:
+    """Per learner, the seeds run both ways at the same budget and protocol:
+    ``(seed, score with every feature in the cost, score with the contact forces left out)``.
+    A default-grid row pairs only with a left-out row of the same algo, seed, steps, demos and
+    demo subsampling."""
+    lo, de = _rows(left_out, task), _rows(default, task)
+    out: dict[str, list[tuple[int, float, float]]] = {}
+    for (algo, seed), r in sorted(lo.items()):
+        d = de.get((algo, seed))
+        if algo not in LEARNERS:
+            continue
+        if d is None or any(d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
+            continue
+        out.setdefault(algo, []).append((seed, float(d["normalized_score"]),
+                                         float(r["normalized_score"])))
+    return out
+
+
+def _ci(f, estimate: float, low: float, high: float, n: int) -> str:
+    """``mean [low, high]``; ``mean [—]`` for one seed (no interval)."""
+    return f"{f(estimate)} [—]" if n < 2 else f"{f(estimate)} [{f(low)}, {f(high)}]"
+
+
+def contact_forces_section(f) -> list[str]:
+    """Markdown lines: Ant's WAIL and GAIL with the contact forces left out of what the cost
+    and the reward net see (``studies/cost_feature_groups/contact_forces_left_out.toml``)
+    against the same seeds with every feature (``calibrated_budget.toml``'s Ant cells): per
+    seed, and per learner the two means and the mean paired difference with their bootstrap
+    intervals and the exact sign test of the differences (:func:`report.statistics.against`
+    at 0)."""
+    out = [f"### {LEFT_OUT_TITLE}\n"]
+    left_out, default = load(LEFT_OUT_FILE), load(DEFAULT_FILE)
+    pairs = contact_force_pairs(left_out, default)
+    cmd = ("python -m continuous.sweep studies/cost_feature_groups/contact_forces_left_out.toml "
+           "--max-workers 1")
+    if not pairs:
+        out.append("> **TODO** — no seed is finished both ways yet: run `" + cmd + "` and Ant's "
+                   "cells of `continuous/sweeps/calibrated_budget.toml`.\n")
+        return out
+    out.append(
+        f"Command: `{cmd}` (file `studies/cost_feature_groups/{LEFT_OUT_FILE}`), against the "
+        f"Ant cells of `continuous/sweeps/calibrated_budget.toml` (file "
+        f"`benchmarks/results/{DEFAULT_FILE}`) of the same seeds: the only difference is "
+        "`cost_obs_groups = \"qpos,qvel\"`, so the ground cost and the reward net see Ant's "
+        "positions, velocities and the actions but not its 78 external contact-force "
+        "coordinates (the policy still sees the whole observation; the demonstrations are the "
+        "shipped ones). 1 demonstration, every 20th pair, the calibrated budget. A difference is "
+        "(left out) − (everything), per seed; its verdict needs the bootstrap interval of the "
+        "mean difference to exclude 0 **and** the exact sign test of the differences to reject "
+        "at 5 % (so at least 5 seeds, all on one side).\n")
+    out.append("| learner | seed | steps | cost sees everything | contact forces left out | "
+               "difference |")
+    out.append("|---|---|---|---|---|---|")
+    steps = {(r["algo"], int(r["seed"])): r.get("steps") for r in left_out.get("rows", [])}
+    for algo, ps in pairs.items():
+        for seed, a, b in ps:
+            out.append(f"| {algo.upper()} | {seed} | {f(steps.get((algo, seed)))} | {f(a)} | "
+                       f"{f(b)} | {f(b - a)} |")
+    out.append("")
+    out.append("| learner | seeds | everything: mean [95 % CI] | left out: mean [95 % CI] | "
+               "difference: mean [95 % CI] | sign test p (left out higher / lower) | verdict |")
+    out.append("|---|---|---|---|---|---|---|")
+    reading = []
+    for algo, ps in pairs.items():
+        a = [x for _, x, _ in ps]
+        b = [y for _, _, y in ps]
+        d = [y - x for _, x, y in ps]
+        ia, ib = interval_estimate("mean", a), interval_estimate("mean", b)
+        v = against(d, 0.0)
+        m = v["mean"]
+        verdict = {"above": "left out higher", "below": "left out lower",
+                   "undecided": "undecided"}[v["verdict"]]
+        out.append(f"| {algo.upper()} | {len(ps)} | {_ci(f, ia.estimate, ia.low, ia.high, len(ps))} | "
+                   f"{_ci(f, ib.estimate, ib.low, ib.high, len(ps))} | "
+                   f"{_ci(f, m['estimate'], m['low'], m['high'], len(ps))} | "
+                   f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
+        reading.append(
+            f"* **{algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): leaving the "
+            f"contact forces out of the cost moves the score by "
+            f"{_ci(f, m['estimate'], m['low'], m['high'], len(ps))} on average; "
+            + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
+               if len(ps) < 5 and v["verdict"] == "undecided" else
+               f"verdict: {verdict}") + ".")
+    out.append("\n" + "\n".join(reading) + "\n")
     return out

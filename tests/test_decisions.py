@@ -184,6 +184,28 @@ def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
     assert D.to_decide([five], "undecided", 5) == "more seeds than 5 (the runs overlap)"
 
 
+def test_to_decide_quotes_the_budget_the_grid_runs(monkeypatch, tmp_path):
+    grid = tmp_path / "calibrated_budget.toml"
+    grid.write_text('tasks = ["ant", "reacher"]\nsteps = 500_000\n'
+                    '[per_task.ant]\nsteps = 2_000_000\n')
+    monkeypatch.setattr(D, "CALIBRATED_GRID", grid)
+    assert D.grid_budgets() == {"ant": 2_000_000, "reacher": 500_000}
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.43e6, "reacher": 0.61e6})
+    ant = _cell("ant", "wail", [0.1] * 3, steps=1e6) | {"wall_s": [900.0] * 3}
+    # the grid runs Ant above its calibrated budget: 5 runs of 2M at 900 s per 1M, 2.5 CPU-h
+    assert D.to_decide([ant], "undecided", 3) == ("5 seeds per learner at the calibrated budget "
+                                                  "1.4M (2.0M in `calibrated_budget.toml`), "
+                                                  "~2.5 CPU-h")
+    # a grid at the calibrated budget (to rounding) is not quoted twice
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.995e6, "reacher": 0.61e6})
+    assert "in `calibrated_budget.toml`" not in D.to_decide([ant], "undecided", 3)
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.43e6, "reacher": 0.61e6})
+    # a grid below the calibrated budget is not quoted: the calibrated budget is what decides
+    reacher = _cell("reacher", "wail", [0.1] * 3, steps=1e5) | {"wall_s": [5.0] * 3}
+    assert D.to_decide([reacher], "undecided", 3) == ("5 seeds per learner at the calibrated "
+                                                      "budget 0.6M, a few CPU-minutes")
+
+
 def test_a_grid_that_copies_another_grids_runs_is_listed_once():
     five = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3], grid="calibrated_budget.json")
     ten = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3, 0.5, 0.6, 0.7, 0.4, 0.0],

@@ -1,0 +1,59 @@
+"""report.results_cost_features: the contact-forces-left-out comparison pairs seeds only when
+budget and protocol agree, leaves BC out, and its differences and verdicts match hand
+computations on made-up grid tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import report.results_cost_features as R
+from report._format import f
+
+
+def _row(algo, seed, score, steps=2_000_896, k=20, task="ant"):
+    return {"task": task, "algo": algo, "seed": seed, "demos": 1, "demo_subsample": k,
+            "steps": steps, "normalized_score": score, "status": "ok"}
+
+
+def test_pairs_need_the_same_budget_and_protocol():
+    default = {"rows": [_row("wail", 0, 0.1), _row("wail", 1, 0.2, steps=1_000_000),
+                        _row("gail", 0, 0.3, k=1), _row("bc", 0, 0.5),
+                        _row("wail", 2, 0.4, task="hopper")]}
+    left_out = {"rows": [_row("wail", 0, 0.15), _row("wail", 1, 0.3), _row("gail", 0, 0.2),
+                         _row("bc", 0, 0.6), _row("wail", 2, 0.1)]}
+    assert R.contact_force_pairs(left_out, default) == {"wail": [(0, 0.1, 0.15)]}
+
+
+def test_section_differences_and_verdict(monkeypatch):
+    # five seeds, every left-out run higher: the sign test gives p = 1/32 < 0.05
+    a = [0.10, -0.20, 0.05, 0.00, -0.10]
+    gain = [0.30, 0.10, 0.20, 0.40, 0.25]
+    default = {"rows": [_row("wail", s, x) for s, x in enumerate(a)]}
+    left_out = {"rows": [_row("wail", s, x + g) for s, (x, g) in enumerate(zip(a, gain, strict=True))]}
+    monkeypatch.setattr(R, "load", lambda n: left_out if n == R.LEFT_OUT_FILE else default)
+    text = "\n".join(R.contact_forces_section(f))
+    mean_gain = float(np.mean(gain))
+    assert f"{f(mean_gain)} [" in text
+    assert "left out higher" in text
+    assert f"{f(1 / 32)} / {f(1.0)}" in text
+
+
+def test_one_seed_is_undecided_without_an_interval(monkeypatch):
+    default = {"rows": [_row("gail", 0, -0.11)]}
+    left_out = {"rows": [_row("gail", 0, 0.05)]}
+    monkeypatch.setattr(R, "load", lambda n: left_out if n == R.LEFT_OUT_FILE else default)
+    text = "\n".join(R.contact_forces_section(f))
+    assert f"{f(0.16)} [—]" in text
+    assert "too few seeds" in text
+    assert "| GAIL | 1 |" in text
+
+
+def test_no_pair_is_a_todo(monkeypatch):
+    monkeypatch.setattr(R, "load", lambda n: None)
+    assert "TODO" in "\n".join(R.contact_forces_section(f))
+
+
+@pytest.mark.parametrize("n", [1, 2])
+def test_interval_text(n):
+    assert R._ci(f, 0.5, 0.1, 0.9, n) == ("0.500 [—]" if n == 1 else "0.500 [0.100, 0.900]")
