@@ -5,6 +5,8 @@ group's share of the squared ground cost between expert and policy samples over 
 from __future__ import annotations
 
 from report._format import load
+from report._paths import RESULTS, STUDIES
+from report.results_paper import RISING, late_trend
 from report.statistics import against, interval_estimate
 
 TITLE = "What the ground cost sees: each feature group's share of the cost"
@@ -64,6 +66,19 @@ def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
             and r.get("normalized_score") is not None}
 
 
+#: where each table's finished run directories are committed
+LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
+DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
+
+
+def _trend(row: dict | None, runs) -> float | None:
+    """:func:`report.results_paper.late_trend` of a table row's committed run (``None``: not
+    committed or too short)."""
+    name = (row or {}).get("run_dir")
+    m = runs / name.split("/")[-1] / "metrics.jsonl" if name else None
+    return late_trend(m) if m is not None and m.is_file() else None
+
+
 def contact_force_pairs(left_out: dict | None, default: dict | None, task: str = "ant"
                         ) -> dict[str, list[tuple[int, float, float]]]:
     """Per learner, the seeds run both ways at the same budget and protocol:
@@ -116,14 +131,21 @@ def contact_forces_section(f) -> list[str]:
         "mean difference to exclude 0 **and** the exact sign test of the differences to reject "
         "at 5 % (so at least 5 seeds, all on one side).\n")
     out.append("| learner | seed | steps | cost sees everything | contact forces left out | "
-               "difference |")
-    out.append("|---|---|---|---|---|---|")
-    steps = {(r["algo"], int(r["seed"])): r.get("steps") for r in left_out.get("rows", [])}
+               "difference | late trend: everything / left out |")
+    out.append("|---|---|---|---|---|---|---|")
+    lo_rows, de_rows = _rows(left_out, "ant"), _rows(default, "ant")
+    rising = 0
     for algo, ps in pairs.items():
         for seed, a, b in ps:
-            out.append(f"| {algo.upper()} | {seed} | {f(steps.get((algo, seed)))} | {f(a)} | "
-                       f"{f(b)} | {f(b - a)} |")
-    out.append("")
+            ta = _trend(de_rows.get((algo, seed)), DEFAULT_RUNS)
+            tb = _trend(lo_rows.get((algo, seed)), LEFT_OUT_RUNS)
+            rising += tb is not None and tb > RISING
+            out.append(f"| {algo.upper()} | {seed} | {f(lo_rows[(algo, seed)].get('steps'))} | "
+                       f"{f(a)} | {f(b)} | {f(b - a)} | {f(ta)} / {f(tb)} |")
+    out.append(f"\nThe late trend is the relative change of the mean training return from the "
+               f"second-to-last to the last tenth of a run (`report.results_paper.late_trend`); "
+               f"above {RISING:g} the run was still rising when its budget ended: "
+               f"{rising} of the left-out runs were.\n")
     out.append("| learner | seeds | everything: mean [95 % CI] | left out: mean [95 % CI] | "
                "difference: mean [95 % CI] | sign test p (left out higher / lower) | verdict |")
     out.append("|---|---|---|---|---|---|---|")

@@ -57,3 +57,21 @@ def test_no_pair_is_a_todo(monkeypatch):
 @pytest.mark.parametrize("n", [1, 2])
 def test_interval_text(n):
     assert R._ci(f, 0.5, 0.1, 0.9, n) == ("0.500 [—]" if n == 1 else "0.500 [0.100, 0.900]")
+
+
+def test_late_trend_of_the_committed_runs(monkeypatch, tmp_path):
+    # 20 iterations: the last two returns 10 % above the two before them in the left-out run
+    for name, rets in (("lo", [100.0] * 16 + [100.0, 100.0, 110.0, 110.0]),
+                       ("de", [50.0] * 20)):
+        d = tmp_path / name / "ant__wail__d1__s0__x"
+        d.mkdir(parents=True)
+        d.joinpath("metrics.jsonl").write_text(
+            "".join(f'{{"train/episode_return": {r}}}\n' for r in rets))
+    monkeypatch.setattr(R, "LEFT_OUT_RUNS", tmp_path / "lo")
+    monkeypatch.setattr(R, "DEFAULT_RUNS", tmp_path / "de")
+    row = _row("wail", 0, 0.3) | {"run_dir": "runs/ant__wail__d1__s0__x"}
+    monkeypatch.setattr(R, "load", lambda n: {"rows": [row]})
+    text = "\n".join(R.contact_forces_section(f))
+    assert f"| {f(0.0)} / {f(0.1)} |" in text
+    assert "1 of the left-out runs were" in text
+    assert R._trend({"run_dir": "runs/missing"}, tmp_path) is None
