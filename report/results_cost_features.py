@@ -135,6 +135,7 @@ def contact_forces_section(f) -> list[str]:
     out.append("|---|---|---|---|---|---|---|")
     lo_rows, de_rows = _rows(left_out, "ant"), _rows(default, "ant")
     rising = 0
+    n_pairs = sum(len(ps) for ps in pairs.values())
     for algo, ps in pairs.items():
         for seed, a, b in ps:
             ta = _trend(de_rows.get((algo, seed)), DEFAULT_RUNS)
@@ -145,7 +146,8 @@ def contact_forces_section(f) -> list[str]:
     out.append(f"\nThe late trend is the relative change of the mean training return from the "
                f"second-to-last to the last tenth of a run (`report.results_paper.late_trend`); "
                f"above {RISING:g} the run was still rising when its budget ended: "
-               f"{rising} of the left-out runs were.\n")
+               f"{rising} of the {n_pairs} left-out runs "
+               f"{'was' if rising == 1 else 'were'}.\n")
     out.append("| learner | seeds | everything: mean [95 % CI] | left out: mean [95 % CI] | "
                "difference: mean [95 % CI] | sign test p (left out higher / lower) | verdict |")
     out.append("|---|---|---|---|---|---|---|")

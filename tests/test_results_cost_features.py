@@ -73,5 +73,5 @@ def test_late_trend_of_the_committed_runs(monkeypatch, tmp_path):
     monkeypatch.setattr(R, "load", lambda n: {"rows": [row]})
     text = "\n".join(R.contact_forces_section(f))
     assert f"| {f(0.0)} / {f(0.1)} |" in text
-    assert "1 of the left-out runs were" in text
+    assert "1 of the 1 left-out runs was" in text
     assert R._trend({"run_dir": "runs/missing"}, tmp_path) is None
