@@ -98,6 +98,18 @@ def contact_force_pairs(left_out: dict | None, default: dict | None, task: str =
     return out
 
 
+#: why the paper's Ant and Humanoid costs may not have seen contact forces at all
+HISTORY = (
+    "Why this matters for the reproduction: under MuJoCo 2.0, gym's Ant-v2/v3 and "
+    "Humanoid-v2/v3 observed contact forces that were all zeros, because MuJoCo 2.0 stopped "
+    "calling `mj_rnePostConstraint`, which fills `cfrc_ext`, by default (openai/gym issues "
+    "1541 and 1711); gym's Ant-v4 then left the contact forces out of the observation by "
+    "default (`use_contact_forces=False`, Farama-Foundation/Gymnasium issue 214 for the "
+    "history). The paper (2019) does not say which MuJoCo it used, so its Ant and Humanoid "
+    "costs may have seen zeros in those coordinates. Gymnasium's Ant-v5 and Humanoid-v5, used "
+    "here, compute them (78 of Ant's 105 coordinates).\n")
+
+
 def _ci(f, estimate: float, low: float, high: float, n: int) -> str:
     """``mean [low, high]``; ``mean [—]`` for one seed (no interval)."""
     return f"{f(estimate)} [—]" if n < 2 else f"{f(estimate)} [{f(low)}, {f(high)}]"
@@ -130,6 +142,7 @@ def contact_forces_section(f) -> list[str]:
         "(left out) − (everything), per seed; its verdict needs the bootstrap interval of the "
         "mean difference to exclude 0 **and** the exact sign test of the differences to reject "
         "at 5 % (so at least 5 seeds, all on one side).\n")
+    out.append(HISTORY)
     out.append("| learner | seed | steps | cost sees everything | contact forces left out | "
                "difference | late trend: everything / left out |")
     out.append("|---|---|---|---|---|---|---|")
