@@ -1,6 +1,8 @@
-"""The reproduction page's subsection on what the WAIL ground cost sees: each observation
+"""The reproduction page's subsections on what the WAIL ground cost sees: each observation
 group's share of the squared ground cost between expert and policy samples over a run
-(``studies/cost_feature_groups.py``, runs trained with ``--log-cost-shares``)."""
+(``studies/cost_feature_groups.py``, runs trained with ``--log-cost-shares``), and Ant's cells
+with the contact forces left out of the cost beside the same seeds with every feature
+(``studies/cost_feature_groups/contact_forces_left_out.toml``)."""
 
 from __future__ import annotations
 
@@ -55,6 +57,9 @@ DEFAULT_FILE = "calibrated_budget.json"
 #: the learners that have a cost (BC sees none)
 LEARNERS = ("wail", "gail")
 LEFT_OUT_TITLE = "Contact forces left out of the cost: Ant, paired seed by seed"
+#: where each table's finished run directories are committed
+LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
+DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
 
 
 def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
@@ -64,11 +69,6 @@ def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
     return {(r["algo"], int(r["seed"])): r for r in doc.get("rows", [])
             if r.get("task") == task and r.get("status", "ok") == "ok"
             and r.get("normalized_score") is not None}
-
-
-#: where each table's finished run directories are committed
-LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
-DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
 
 
 def _trend(row: dict | None, runs) -> float | None:
@@ -89,9 +89,8 @@ def contact_force_pairs(left_out: dict | None, default: dict | None, task: str =
     out: dict[str, list[tuple[int, float, float]]] = {}
     for (algo, seed), r in sorted(lo.items()):
         d = de.get((algo, seed))
-        if algo not in LEARNERS:
-            continue
-        if d is None or any(d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
+        if algo not in LEARNERS or d is None or any(
+                d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
             continue
         out.setdefault(algo, []).append((seed, float(d["normalized_score"]),
                                          float(r["normalized_score"])))
