@@ -71,12 +71,33 @@ def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
             and r.get("normalized_score") is not None}
 
 
-def _trend(row: dict | None, runs) -> float | None:
+def _trend(row: dict, runs) -> float | None:
     """:func:`report.results_paper.late_trend` of a table row's committed run (``None``: not
     committed or too short)."""
-    name = (row or {}).get("run_dir")
+    name = row.get("run_dir")
     m = runs / name.split("/")[-1] / "metrics.jsonl" if name else None
     return late_trend(m) if m is not None and m.is_file() else None
+
+
+def _paired_rows(left_out: dict | None, default: dict | None, task: str
+                 ) -> dict[str, list[tuple[int, dict, dict]]]:
+    """Per learner, ``(seed, default row, left-out row)`` of the seeds run both ways at the same
+    budget and protocol (same algo, seed, steps, demos and demo subsampling)."""
+    lo, de = _rows(left_out, task), _rows(default, task)
+    out: dict[str, list[tuple[int, dict, dict]]] = {}
+    for (algo, seed), r in sorted(lo.items()):
+        d = de.get((algo, seed))
+        if algo not in LEARNERS or d is None or any(
+                d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
+            continue
+        out.setdefault(algo, []).append((seed, d, r))
+    return out
+
+
+def _scores(paired: dict[str, list[tuple[int, dict, dict]]]
+            ) -> dict[str, list[tuple[int, float, float]]]:
+    return {algo: [(seed, float(d["normalized_score"]), float(r["normalized_score"]))
+                   for seed, d, r in ps] for algo, ps in paired.items()}
 
 
 def contact_force_pairs(left_out: dict | None, default: dict | None, task: str = "ant"
@@ -85,16 +106,7 @@ def contact_force_pairs(left_out: dict | None, default: dict | None, task: str =
     ``(seed, score with every feature in the cost, score with the contact forces left out)``.
     A default-grid row pairs only with a left-out row of the same algo, seed, steps, demos and
     demo subsampling."""
-    lo, de = _rows(left_out, task), _rows(default, task)
-    out: dict[str, list[tuple[int, float, float]]] = {}
-    for (algo, seed), r in sorted(lo.items()):
-        d = de.get((algo, seed))
-        if algo not in LEARNERS or d is None or any(
-                d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
-            continue
-        out.setdefault(algo, []).append((seed, float(d["normalized_score"]),
-                                         float(r["normalized_score"])))
-    return out
+    return _scores(_paired_rows(left_out, default, task))
 
 
 #: why the paper's Ant and Humanoid costs may not have seen contact forces at all
@@ -123,7 +135,8 @@ def contact_forces_section(f) -> list[str]:
     at 0)."""
     out = [f"### {LEFT_OUT_TITLE}\n"]
     left_out, default = load(LEFT_OUT_FILE), load(DEFAULT_FILE)
-    pairs = contact_force_pairs(left_out, default)
+    paired = _paired_rows(left_out, default, "ant")
+    pairs = _scores(paired)
     cmd = ("python -m continuous.sweep studies/cost_feature_groups/contact_forces_left_out.toml "
            "--max-workers 1")
     if not pairs:
@@ -145,15 +158,14 @@ def contact_forces_section(f) -> list[str]:
     out.append("| learner | seed | steps | cost sees everything | contact forces left out | "
                "difference | late trend: everything / left out |")
     out.append("|---|---|---|---|---|---|---|")
-    lo_rows, de_rows = _rows(left_out, "ant"), _rows(default, "ant")
     rising = 0
     n_pairs = sum(len(ps) for ps in pairs.values())
-    for algo, ps in pairs.items():
-        for seed, a, b in ps:
-            ta = _trend(de_rows.get((algo, seed)), DEFAULT_RUNS)
-            tb = _trend(lo_rows.get((algo, seed)), LEFT_OUT_RUNS)
+    for algo, ps in paired.items():
+        for seed, d, r in ps:
+            a, b = float(d["normalized_score"]), float(r["normalized_score"])
+            ta, tb = _trend(d, DEFAULT_RUNS), _trend(r, LEFT_OUT_RUNS)
             rising += tb is not None and tb > RISING
-            out.append(f"| {algo.upper()} | {seed} | {f(lo_rows[(algo, seed)].get('steps'))} | "
+            out.append(f"| {algo.upper()} | {seed} | {f(r.get('steps'))} | "
                        f"{f(a)} | {f(b)} | {f(b - a)} | {f(ta)} / {f(tb)} |")
     out.append(f"\nThe late trend is the relative change of the mean training return from the "
                f"second-to-last to the last tenth of a run (`report.results_paper.late_trend`); "
