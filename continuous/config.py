@@ -21,6 +21,8 @@ ALGOS = ("wail", "gail", "bc", "rl")
 BC_PROTOCOLS = ("epochs", "gail")
 #: Values of ``TrainConfig.absorbing_input`` (continuous.rewards.reward_inputs).
 ABSORBING_INPUTS = ("flag", "cost")
+#: Values of ``TrainConfig.cost_route`` (continuous.rewards.ground_cost's ``route``).
+COST_ROUTES = ("direct", "matmul")
 
 
 @dataclass
@@ -105,6 +107,12 @@ class TrainConfig:
     Task-dependent."""
     regularization: str = "l2"
     """Omega: l2 (paper) or entropic."""
+    cost_route: str = "direct"
+    """How WAIL's reward step computes the ground cost's Euclidean distances
+    (:func:`continuous.rewards.ground_cost`): 'direct' (differences, then the norm: exact
+    zeros and symmetry; every committed run) or 'matmul' (:math:`|x|^2 + |y|^2 - 2 x^\top y`
+    through BLAS: the same distances to about 1e-12, several times faster at Humanoid's 365
+    features, docs/results/speed.md; other rounding, so another run than 'direct')."""
     reward_lr: float | None = None
     """Adam learning rate of the reward / discriminator (paper: 0.01, too large for Adam on
     our batch sizes; CartPole 1e-4: at 3e-4 the potential re-fits minibatch noise once the
@@ -300,6 +308,9 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         raise ValueError(f"algo must be one of {', '.join(ALGOS)}; got {cfg.algo!r}")
     if cfg.regularization not in ("l2", "entropic"):
         raise ValueError(f"regularization must be 'l2' or 'entropic', got {cfg.regularization!r}")
+    if cfg.cost_route not in COST_ROUTES:
+        raise ValueError(f"cost_route must be one of {', '.join(COST_ROUTES)}; got "
+                         f"{cfg.cost_route!r}")
     if cfg.absorbing_input not in ABSORBING_INPUTS:
         raise ValueError(f"absorbing_input must be one of {', '.join(ABSORBING_INPUTS)}; got "
                          f"{cfg.absorbing_input!r}")

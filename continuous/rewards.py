@@ -376,8 +376,13 @@ def reward_inputs(features: torch.Tensor, absorbing: torch.Tensor, scaler: Featu
     return torch.cat([z, absorbing[:, None].float() * float(scaler.absorbing_flag)], 1)
 
 
+#: ``ground_cost``'s routes -> torch.cdist's compute modes (``continuous.config.COST_ROUTES``).
+_CDIST_MODES = {"direct": "donot_use_mm_for_euclid_dist", "matmul": "use_mm_for_euclid_dist"}
+
+
 def ground_cost(x: OccupancySamples, y: OccupancySamples, scaler: FeatureScaler,
-                absorbing_cost: float, truncate: bool = False) -> torch.Tensor:
+                absorbing_cost: float, truncate: bool = False, route: str = "direct"
+                ) -> torch.Tensor:
     r"""(n, m) ground cost between scaled state-action samples, absorbing state included:
 
     .. math::
@@ -392,11 +397,18 @@ def ground_cost(x: OccupancySamples, y: OccupancySamples, scaler: FeatureScaler,
     absorbing costs apart are affected (logged as ``wail/cost_truncated_frac``). Training with
     absorbing states passes ``truncate=True``; ``truncate=False`` (the default, and runs
     without absorbing states) gives the plain Euclidean cost between real samples.
+
+    ``route`` computes :math:`\|\tilde x - \tilde y\|_2`: ``"direct"`` from the differences
+    (exact zeros on the diagonal and exact symmetry, so ``check_metric``'s audit holds to
+    1e-9), ``"matmul"`` as :math:`\sqrt{|\tilde x|^2 + |\tilde y|^2 - 2\tilde x^\top\tilde y}`
+    through one matrix product (torch's ``use_mm_for_euclid_dist``; the same distances to
+    about 1e-12 between distinct points, and several times faster with hundreds of features:
+    Humanoid's 365, ``docs/results/speed.md``; points that coincide get about 1e-7, not 0).
     """
-    # the direct difference route (not the |x|^2 - 2xy + |y|^2 matrix product): exact zeros on
-    # the diagonal and exact symmetry, so check_metric's audit holds to 1e-9
+    if route not in _CDIST_MODES:
+        raise ValueError(f"route must be one of {', '.join(_CDIST_MODES)}; got {route!r}")
     c = torch.cdist(scaler(x.features.double()), scaler(y.features.double()),
-                    compute_mode="donot_use_mm_for_euclid_dist")
+                    compute_mode=_CDIST_MODES[route])
     if truncate:
         c = torch.clamp(c, max=2.0 * float(absorbing_cost))
     xa, ya = x.absorbing[:, None], y.absorbing[None, :]
@@ -419,13 +431,19 @@ def expert_diameter(samples: OccupancySamples, scaler: FeatureScaler, max_points
 def wail_dual_objective(reward_net: torch.nn.Module, source: OccupancySamples,
                         target: OccupancySamples, scaler: FeatureScaler, epsilon: float,
                         regularization: str = "l2", absorbing_cost: float = 1.0,
-                        truncate: bool = False) -> torch.Tensor:
+                        truncate: bool = False, cost: torch.Tensor | None = None
+                        ) -> torch.Tensor:
     r"""The regularised OT dual of Eq. (reg_ot) for the potential ``reward_net`` (a scalar
     to *maximise*), evaluated by :func:`wail_ref.regularized.ot_dual_objective` on the weighted
-    samples ``source`` (policy) and ``target`` (expert), with the cost of :func:`ground_cost`."""
+    samples ``source`` (policy) and ``target`` (expert), with the cost of :func:`ground_cost`
+    (``cost``: that (n, m) matrix computed beforehand, which the caller may reuse)."""
     r_s = reward_net(reward_inputs(source.features, source.absorbing, scaler)).double()
     r_t = reward_net(reward_inputs(target.features, target.absorbing, scaler)).double()
-    cost = ground_cost(source, target, scaler, absorbing_cost, truncate)
+    if cost is None:
+        cost = ground_cost(source, target, scaler, absorbing_cost, truncate)
+    elif cost.shape != (source.features.shape[0], target.features.shape[0]):
+        raise ValueError(f"cost has shape {tuple(cost.shape)}, expected "
+                         f"({source.features.shape[0]}, {target.features.shape[0]})")
     return ot_dual_objective(r_s, r_t, cost, epsilon, regularization=regularization,
                              source_weights=source.weights, target_weights=target.weights)
 

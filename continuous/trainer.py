@@ -580,10 +580,22 @@ class WAILTrainer(Trainer):
 
     def _reward_loss(self, xs, ys) -> torch.Tensor:
         cfg = self.cfg
+        cost = self._cost(xs, ys)
         obj = wail_dual_objective(self.reward_net, xs, ys, self.scaler, cfg.epsilon,
                                   cfg.regularization, self.absorbing_cost,
-                                  truncate=cfg.absorbing)
+                                  truncate=cfg.absorbing, cost=cost)
         return -obj
+
+    def _cost(self, xs, ys) -> torch.Tensor:
+        """The ground cost between the minibatches ``xs`` and ``ys``, computed once for the
+        reward step's loss and kept for its metrics (the same samples: the same matrix)."""
+        last = getattr(self, "_last_cost", None)
+        if last is not None and last[0] is xs and last[1] is ys:
+            return last[2]
+        cost = ground_cost(xs, ys, self.scaler, self.absorbing_cost, truncate=self.cfg.absorbing,
+                           route=self.cfg.cost_route)
+        self._last_cost = (xs, ys, cost)
+        return cost
 
     def _reward_metrics(self, loss, xs, ys, r_s, r_t) -> dict:
         m = {"wail/dual_objective": float(-loss),
@@ -604,8 +616,7 @@ class WAILTrainer(Trainer):
                      "wail/abs_mass_expert": float(ys.absorbing.double().mean())}
         xr, yr = ~xs.absorbing, ~ys.absorbing
         if xr.any() and yr.any():
-            sub = ground_cost(xs, ys, self.scaler, self.absorbing_cost,
-                              truncate=self.cfg.absorbing)[xr][:, yr]
+            sub = self._cost(xs, ys)[xr][:, yr]
             a = np.full(int(xr.sum()), 1.0 / int(xr.sum()))
             b = np.full(int(yr.sum()), 1.0 / int(yr.sum()))
             if self.cfg.w1_every and self.iteration % self.cfg.w1_every == 0:

@@ -33,6 +33,7 @@ from report.results_finite_mdp import section as finite_mdp_section
 from report.results_paper import SURFACE_FILES, bc_protocol_section, reward_surface_section
 from report.results_paper import collect as collect_cells
 from report.results_paper import section as paper_section
+from report.results_speed import THROUGHPUT_FILES, occupancy_section, ot_section, throughput_section
 from report.results_trap import section as trap_section
 
 #: The pages this module writes: file stem -> (title, what it answers).
@@ -328,8 +329,6 @@ def build() -> dict[str, str]:
     out = pages["reward_surfaces"]
     out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 
-    # ---------------------------------------------------------------- throughput
-    d = load("bench_continuous.json")
     out = pages["experts"]
     # ---------------------------------------------------------------- shipped experts
     out.append("\n## Shipped experts and demonstrations\n")
@@ -371,145 +370,9 @@ def build() -> dict[str, str]:
     out.extend(bc_generalisation_section(load("bc_generalisation.json"), f))
 
     out = pages["speed"]
-    out.append("\n## Training throughput (Hopper-v5)\n")
-    out.append("Command: `OMP_NUM_THREADS=1 nice python -m benchmarks.bench_continuous --env hopper`. File: "
-               "`benchmarks/results/bench_continuous.json`. Baseline: the same `SyncVectorEnv` stepped with random "
-               "actions in the same process. Target: training ≥ 0.7× the baseline's steps/s.\n")
-    if d is None:
-        out.append(todo("throughput", "python -m benchmarks.bench_continuous"))
-    else:
-        try:
-            out.append(machine(d) + f"; load average before {[round(x, 1) for x in d.get('loadavg_before', [])]}\n")
-            rounds = d.get("rounds", [])
-            out.append(f"{len(rounds)} rounds; in each, the same `SyncVectorEnv` ({d.get('n_envs')} envs, "
-                       f"{f(d.get('steps_per_iteration'))} steps per iteration) is stepped with random actions, then "
-                       f"{d.get('iterations_per_round')} training iterations of each algorithm run (demos: {d.get('demos')}). "
-                       f"Random stepping, median over rounds: {f(d.get('random_stepping_steps_per_s_median'), 0)} steps/s"
-                       + (f"; the same through `AsyncVectorEnv` (one process per env): "
-                          f"{f(d.get('async_random_stepping_steps_per_s_median'), 0)} steps/s, so sync/async = "
-                          f"{f(d.get('sync_over_async_median'), 2)}" if 'sync_over_async_median' in d else "")
-                       + ".\n")
-            out.append("| algo | steps/s (median) | ratio to random stepping (median) | ratio per round | time sampling | time in TRPO step | time in value regression |")
-            out.append("|---|---|---|---|---|---|---|")
-            for algo, t in d.get("training", {}).items():
-                per = ", ".join(f(x, 2) for x in t.get("ratio_per_round", []))
-                name = algo.upper() if "[" not in algo else f"WAIL with `{algo[5:-1]}` (not the default)"
-                out.append(f"| {name} | {f(t.get('steps_per_s_median'), 0)} | {f(t.get('ratio_to_random_stepping_median'), 2)} | {per} | "
-                           f"{f(t.get('sampling_fraction_median'), 2)} | {f(t.get('trpo_step_fraction_median'), 2)} | {f(t.get('fit_value_fraction_median'), 2)} |")
-            out.append("\n(Time fractions are shares of the training iteration's wall time; the rest is GAE, the reward "
-                       "steps and the learned reward's evaluation on the batch.)")
-            out.append(f"\nPeak RSS {f(d.get('peak_rss_mib'), 0)} MiB; WAIL at this rate: {f(d.get('minutes_per_1M_steps_wail'), 1)} min per 1M steps.\n")
-            w, rnd = d.get("training", {}).get("wail"), d.get("random_stepping_steps_per_s_median")
-            if w and rnd:
-                # per environment step, in microseconds: where the time goes against the 0.8x target
-                per, base = 1e6 / w["steps_per_s_median"], 1e6 / rnd
-                samp = w["sampling_fraction_median"] * per
-                upd = per - samp
-                budget = base / 0.8 - samp
-                best = max((t["ratio_to_random_stepping_median"], k[5:-1]) for k, t in d["training"].items()
-                           if k.startswith("wail"))
-                light = samp / base <= 1.15
-                out.append(
-                    f"Where the time goes (computed, WAIL, per environment step, from the medians over rounds; "
-                    f"their ratio, {f(base / per, 2)}, differs from the table's median of per-round ratios): "
-                    f"random stepping {f(base, 0)} µs; training {f(per, 0)} µs, of which sampling with the policy "
-                    f"{f(samp, 0)} µs ({f(samp / base, 2)}× random stepping"
-                    + ("; the policy's forward pass costs little on top of the simulator" if light else "")
-                    + f") and the update (value regression, TRPO, GAE, reward steps) {f(upd, 0)} µs. "
-                    + (f"The stricter target, ≥ 0.8× random stepping, leaves {f(budget, 0)} µs per step for the "
-                       "update at this sampling cost. " if budget > 0 else
-                       "At this sampling cost alone training is already below 0.8× random stepping (the stricter "
-                       "target), whatever the update costs. ")
-                    + f"Best measured here: {f(best[0], 2)}"
-                    + (f" (WAIL with `{best[1]}`, not the default)" if best[1] else "") + ". "
-                    "The variants change the numbers (value regression with fewer epochs or larger minibatches) "
-                    "and every committed run, the ablation grid included, used the defaults, so the defaults stay "
-                    "until a variant's effect on the score is measured. Earlier measurements of this benchmark "
-                    "(other machines, versions and code) are in the file's git history.\n")
-        except Exception as e:
-            out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
-
-    # ---------------------------------------------------------------- OT
-    d = load("bench_ot.json")
-    out.append("\n## Exact W1 with its all-pairs Lipschitz potential vs POT, HiGHS, cvxpy; graph W1\n")
-    out.append("Command: `nice python -m benchmarks.bench_ot`. File: `benchmarks/results/bench_ot.json`. "
-               "Targets: `wasserstein` ≤ 1.2× POT's `ot.emd2` (the potential must cost little on top); "
-               "graph W1 with 10^5 state-actions in < 10 s.\n")
-    if d is None:
-        out.append(todo("OT timings", "python -m benchmarks.bench_ot"))
-    else:
-        try:
-            dense_src = {**d, "machine": d["dense_machine"]} if "dense_machine" in d else d
-            out.append(machine(dense_src) + "\n")
-            out.append("Dense (random point cloud in R^4, Euclidean cost, Dirichlet(1) measures; seconds, best of repeats):\n")
-            out.append("| n | POT emd2 | ours (emd + potential) | ratio | abs. value diff. to POT | Lipschitz violation | HiGHS primal | HiGHS dual | cvxpy | peak heap ours (MiB) |")
-            out.append("|---|---|---|---|---|---|---|---|---|---|")
-            for r in d.get("dense", []):
-                out.append(f"| {r['n']} | {f(r.get('pot_emd2_s'))} | {f(r.get('ours_emd_s'))} | {f(r.get('ratio_ours_vs_pot'), 2)} | "
-                           f"{f(r.get('abs_value_diff_vs_pot'))} | {f(r.get('potential_lipschitz_violation'))} | {f(r.get('highs_primal_s'), 2)} | "
-                           f"{f(r.get('highs_dual_s'), 2)} | {f(r.get('cvxpy_s'), 2)} | {f(r.get('heap_peak_mib_ours'), 1)} |")
-            g = d.get("graph", {})
-            gs = g.get("settings", {})
-            out.append(f"\nGraph W1 (`wasserstein_graph`, Beckmann min-cost flow on `gridworld_sa_graph`; command "
-                       f"`nice python -m benchmarks.bench_ot --only graph`); {machine(d)}; load average at start "
-                       f"{', '.join(f(x, 2) for x in gs.get('load_average_at_start', []))}, niceness {gs.get('niceness', '?')}. "
-                       "Each measurement runs in a fresh subprocess: wall and CPU seconds of the whole call (validation, components, "
-                       "solve, potential repair), peak RSS of that process, primal-dual gap `value - <r, q - p>` (the certificate), "
-                       "HiGHS IPM (`solver=\"ipm\"`) as the baseline at 10^4, and at 10^5 the same solver with LEMON's "
-                       f"default pivot rule `block_search` as the baseline of the pivot rule used (`{gs.get('pivot_rule', '?').split()[0]}`).\n")
-            chk = g.get("check_10x10_walls")
-            if chk:
-                out.append(f"Cross-check on a 10×10 grid with walls (n = {chk['n']}) against POT `ot.emd2` on the all-pairs shortest paths: "
-                           f"abs. value difference {f(chk.get('network_abs_value_diff'))} (network), {f(chk.get('ipm_abs_value_diff'))} (IPM); "
-                           f"all-pairs Lipschitz violation of the potential {f(chk.get('network_potential_lipschitz_violation'))} (network), "
-                           f"{f(chk.get('ipm_potential_lipschitz_violation'))} (IPM).\n")
-            wl = gs.get("workloads", {})
-            if wl:
-                out.append("Workloads: " + "; ".join(f"`{k}`: {v}" for k, v in wl.items()) + ".\n")
-            out.append("| n (state-actions) | edges | workload | network wall s | network CPU s | peak RSS MiB | primal-dual gap | edge-Lipschitz violation | IPM wall s | IPM / network (CPU) | abs. value diff. to IPM | block_search wall s | block_search / default (wall) | load avg (1 min) | note |")
-            out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-            for r in g.get("grids", []):
-                n_sa = r.get("n", 4 * r["side"] ** 2)
-                la = r.get("load_average_before") or r.get("load_average_at_kill") or [None]
-                out.append(f"| {f(n_sa)} | {f(r.get('edges'))} | {r.get('workload', '')} | {f(r.get('wall_s'), 2)} | {f(r.get('cpu_s'), 2)} | "
-                           f"{f(r.get('peak_rss_mib'), 0)} | {f(r.get('dual_gap'))} | {f(r.get('edge_lipschitz_violation'))} | "
-                           f"{f(r.get('ipm_wall_s'), 2)} | {f(r.get('ipm_over_network_cpu'), 1)} | {f(r.get('abs_value_diff_vs_ipm'))} | "
-                           f"{f(r.get('block_search_wall_s'), 2)} | {f(r.get('block_search_over_default_wall'), 2)} | "
-                           f"{f(la[0], 2)} | {r.get('note', '')} |")
-        except Exception as e:
-            out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
-
-    # ---------------------------------------------------------------- occupancy
-    d = load("occupancy.json")
-    out.append("\n## Occupancy measures at scale\n")
-    out.append("Command: `python -m benchmarks.bench_occupancy`. File: `benchmarks/results/occupancy.json`. "
-               f"Target: {d.get('target') if d else 'S = 10^6 under 3 s'}.\n")
-    if d is None:
-        out.append(todo("occupancy timings", "python -m benchmarks.bench_occupancy"))
-    else:
-        try:
-            load_end = d.get("load_average_at_end")
-            out.append(machine(d) + f"; target met: {d.get('target_met')}"
-                       + ("" if load_end is None else f"; load average at the end {f(load_end[0], 2)} (1 min) on {d.get('machine', {}).get('cores', '?')} cores")
-                       + "\n")
-            out.append("Wall times are best-of-3 below 10^6 states, single runs at 10^6; `load` is the 1-minute load average "
-                       "after the row (the machine is shared, so wall time exceeds CPU time when it is above the core count). "
-                       "Solver `hybrid`: power iteration from μ0, handed to BiCGSTAB (preconditioned by I + γP_π^T) once a step "
-                       "shrinks the ℓ1 residual by less than 0.5 — after 3 steps on gridworlds, never on Garnets; every "
-                       "iterative route stops at an ℓ1 flow residual ≤ 1e-12 (1 − γ), i.e. ‖ρ − ρ_π‖₁ ≤ 1e-12 (unless it stagnates "
-                       "at the double-precision floor, which only matters for γ near 1; see `wail_ref.occupancy.state_occupancy`). The power "
-                       "iteration baseline is an independent loop from (1 − γ)μ0 on a CSR copy of P_π^T, stopped at a max-abs "
-                       "change of 1e-12.\n")
-            out.append("| MDP | S | solver | `occupancy_measure` wall (s) | CPU (s) | load | flow residual (max) | BiCGSTAB forced (s) | "
-                       "GMRES forced (s) | power iteration baseline (s) | baseline / ours | sparse LU (s) |")
-            out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
-            for r in d.get("rows", []):
-                row_load = r.get("load_average")
-                out.append(f"| {r['mdp']} | {f(r['n_states'])} | {r.get('solver')} | {f(r.get('occupancy_s'))} | {f(r.get('occupancy_cpu_s'))} | "
-                           f"{'—' if row_load is None else f(row_load[0], 2)} | {f(r.get('flow_residual'))} | {f(r.get('bicgstab_s'))} | {f(r.get('gmres_s'))} | "
-                           f"{f(r.get('power_iteration_s'))} | {f(r.get('power_vs_ours'), 2)} | {f(r.get('lu_s'))} |")
-        except Exception as e:
-            out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
+    out.extend(throughput_section({n: load(n) for n in THROUGHPUT_FILES.values()}))
+    out.extend(ot_section(load("bench_ot.json")))
+    out.extend(occupancy_section(load("occupancy.json")))
 
     out = pages["exact"]
     # ---------------------------------------------------------------- theorem 4.1

@@ -137,6 +137,55 @@ def test_ground_cost_with_absorbing_states():
     np.testing.assert_allclose(c.numpy(), [[5.0, 7.0], [7.0, 0.0]])
 
 
+@pytest.mark.parametrize("truncate", [False, True])
+def test_ground_cost_matmul_route_agrees_with_scipy_and_the_direct_route(truncate):
+    """``route="matmul"`` (|x|^2 + |y|^2 - 2 x.y) gives the distances of scipy's cdist, as the
+    direct route does, to 1e-10 at Humanoid's 365 features, absorbing rows and columns
+    included; the direct route is exact on coinciding points, the matmul route near it."""
+    rng = np.random.default_rng(0)
+    fx, fy = rng.normal(size=(40, 365)), rng.normal(size=(30, 365))
+    fy[0] = fx[0]  # one coinciding pair
+    ax, ay = rng.random(40) < 0.2, rng.random(30) < 0.2
+    ax[0] = ay[0] = False
+    x = OccupancySamples(torch.as_tensor(fx), torch.as_tensor(ax), torch.full((40,), 1 / 40.0))
+    y = OccupancySamples(torch.as_tensor(fy), torch.as_tensor(ay), torch.full((30,), 1 / 30.0))
+    c_abs = 20.0
+    want = np.minimum(cdist(fx, fy), 2 * c_abs) if truncate else cdist(fx, fy)
+    want[ax[:, None] ^ ay[None, :]] = c_abs
+    want[ax[:, None] & ay[None, :]] = 0.0
+    sc = FeatureScaler.identity(365)
+    direct = ground_cost(x, y, sc, c_abs, truncate, route="direct").numpy()
+    matmul = ground_cost(x, y, sc, c_abs, truncate, route="matmul").numpy()
+    np.testing.assert_allclose(direct, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(matmul, want, rtol=1e-10, atol=1e-6)
+    assert direct[0, 0] == 0.0 and matmul[0, 0] < 1e-6
+    with pytest.raises(ValueError, match="route must be one of direct, matmul; got 'mm'"):
+        ground_cost(x, y, sc, c_abs, route="mm")
+
+
+def test_cost_routes_of_the_config_are_the_ground_costs():
+    from continuous.config import COST_ROUTES
+    from continuous.rewards import _CDIST_MODES
+
+    assert tuple(_CDIST_MODES) == COST_ROUTES
+
+
+def test_wail_objective_with_a_precomputed_cost_is_the_same_number():
+    rng = np.random.default_rng(2)
+    x = OccupancySamples(torch.as_tensor(rng.normal(size=(20, 3))), torch.zeros(20, dtype=torch.bool),
+                         torch.full((20,), 1 / 20.0, dtype=torch.float64))
+    y = OccupancySamples(torch.as_tensor(rng.normal(size=(15, 3))), torch.zeros(15, dtype=torch.bool),
+                         torch.full((15,), 1 / 15.0, dtype=torch.float64))
+    net = torch.nn.Linear(4, 1).double()
+    sc = FeatureScaler.identity(3)
+    wrapped = lambda z: net(z.double()).squeeze(-1)  # noqa: E731
+    a = wail_dual_objective(wrapped, x, y, sc, 0.1)
+    b = wail_dual_objective(wrapped, x, y, sc, 0.1, cost=ground_cost(x, y, sc, 1.0))
+    assert float(a) == float(b)
+    with pytest.raises(ValueError, match=r"cost has shape \(15, 20\), expected \(20, 15\)"):
+        wail_dual_objective(wrapped, x, y, sc, 0.1, cost=torch.zeros(15, 20))
+
+
 def test_gail_loss_and_reward_closed_form():
     torch.manual_seed(0)
     feats = torch.randn(5, 3)

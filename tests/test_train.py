@@ -121,6 +121,7 @@ def test_absorbing_input_cost_is_saved_and_reloaded(tmp_path, demo_files):
     (dict(policy_init="xavier"), "policy_init must be one of torch, orthogonal; got 'xavier'"),
     (dict(policy_hidden="64,x"), "policy_hidden must be comma-separated positive layer widths"),
     (dict(policy_hidden="64,0"), "policy_hidden must be comma-separated positive layer widths"),
+    (dict(cost_route="mm"), "cost_route must be one of direct, matmul; got 'mm'"),
 ])
 def test_policy_network_validation(kw, msg):
     with pytest.raises(ValueError, match=msg):

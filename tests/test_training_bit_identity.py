@@ -74,3 +74,20 @@ if __name__ == "__main__":
     REFERENCE.parent.mkdir(exist_ok=True)
     REFERENCE.write_text(json.dumps(data, indent=1) + "\n")
     print(f"wrote {REFERENCE}", file=sys.stderr)
+
+
+def test_the_matmul_cost_route_changes_rounding_only(tmp_path):
+    """``cost_route="matmul"`` computes the same ground cost another way (to ~1e-12): the
+    3-iteration WAIL run it gives is not bit-identical to the reference but agrees with it in
+    every logged number to 1e-6 (relative), W1 and the dual objective included."""
+    ref = json.loads(REFERENCE.read_text())["wail"]
+    now = run_metrics("wail", tmp_path, cost_route="matmul")
+    assert len(now) == len(ref)
+    for i, (a, b) in enumerate(zip(now, ref, strict=True)):
+        a, b = a.get("final", a), b.get("final", b)
+        assert set(a) == set(b)
+        for k in a:
+            if isinstance(b[k], float):
+                assert a[k] == pytest.approx(b[k], rel=1e-6, abs=1e-9), f"line {i}: {k}"
+            else:
+                assert a[k] == b[k], f"line {i}: {k}"
