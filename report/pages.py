@@ -7,27 +7,26 @@
 
 from __future__ import annotations
 
-import json
-
-from report._format import f, load, machine, repo_path, todo
+from report._format import f, load, machine, todo
 from report._paths import FIGURES as FIG
 from report._paths import RESULTS as RES
 from report._paths import ROOT, find_result
 from report.results_bc import bc_generalisation_section
+from report.results_benchmarks import benchmarks_section, findings
 from report.results_budget import budget_section
 from report.results_calibration import calibration_section
 from report.results_cost_features import contact_forces_section, cost_features_section
 from report.results_drivers import (
-    _verdict,
     ablation_section,
     conclusion_section,
-    reacher_section,
     transfer_section,
 )
+from report.results_exact import exact_sections
 from report.results_experts import (
     refill_probe_section,
     replay_section,
     sac_resume_section,
+    shipped_experts_section,
 )
 from report.results_finite_mdp import section as finite_mdp_section
 from report.results_paper import SURFACE_FILES, bc_protocol_section, reward_surface_section
@@ -119,181 +118,8 @@ def build() -> dict[str, str]:
 
 
     out = pages["drivers"]
-    # ---------------------------------------------------------------- neural imitation
-    def imitation_section(name, title, intro):
-        d = load(f"{name}.json")
-        out.append(f"## {title}\n")
-        out.append(intro + f" File: `benchmarks/results/{name}.json`.\n")
-        if d is None:
-            out.append(todo(title, "python -m benchmarks.bench_continuous_imitation"))
-            return
-        try:
-            out.append(machine(d) + (f"; overrides of the defaults: `{json.dumps(d['overrides'])}`" if d.get("overrides") else "") + "\n")
-            ref = d.get("reference", {})
-            out.append(f"Normalised score = (return − random) / (expert − random) with expert {f(ref.get('expert'), 1)} and "
-                       f"random {f(ref.get('random'), 1)} (50-episode means from `{repo_path(ref.get('stats_file'))}`).\n")
-            out.append("| algo | seeds done | normalised score (mean ± std) | return (mean) | wall time per run (min) |")
-            out.append("|---|---|---|---|---|")
-            for algo, s in d.get("per_algo", {}).items():
-                out.append(f"| {algo.upper()} | {s.get('n_seeds')} | {f(s.get('normalized_mean'))} ± {f(s.get('normalized_std')) if s.get('n_seeds', 0) > 1 else '— (1 seed)'} | "
-                           f"{f(s.get('return_mean'), 1)} | {f(s.get('wall_minutes_mean'), 1)} |")
-            out.append("\nPer run (final evaluation: 50 deterministic episodes):\n")
-            out.append("| algo | seed | env steps | return | mean episode length | normalised |")
-            out.append("|---|---|---|---|---|---|")
-            for r in d.get("runs", []):
-                out.append(f"| {r['algo'].upper()} | {r['seed']} | {f(r.get('steps'))} | {f(r.get('eval_return_mean'), 1)} ± "
-                           f"{f(r.get('eval_return_std'), 1)} | {f(r.get('eval_length_mean'), 1)} | {f(r.get('normalized_score'))} |")
-            seeds_needed = len(d.get("seeds", [])) or 3
-            if any(s.get("n_seeds", 0) < seeds_needed for s in d.get("per_algo", {}).values()):
-                out.append(f"\n> **TODO** — the benchmark is still running: not every algorithm has its {seeds_needed} seeds yet. "
-                           "Re-generate this page when it finishes.")
-            if not ref.get("expert_training_finished", True):
-                out.append("\n> Note: the expert's training was stopped before its step budget (`training_finished: false` "
-                           "in `stats.json`); the shipped policy is whichever of its saved checkpoints returned most over 50 episodes, and a score above 1 means "
-                           "the imitator's 50 evaluation episodes returned more than the expert's 50.")
-            if find_result(f"{name}.png").exists():
-                out.append(f"\n![{title}: training curves](../benchmarks/results/{name}.png)\n")
-        except Exception as e:  # format changed
-            out.append(f"> **TODO** — `{name}.json` has an unexpected format ({e!r}); see the file.\n")
-
-
-    imitation_section(
-        "bench_continuous_imitation",
-        "Neural imitation on Hopper-v5: WAIL vs GAIL vs BC, 1 demonstration, 1M steps",
-        "Command: `OMP_NUM_THREADS=1 nohup nice python -m benchmarks.bench_continuous_imitation` "
-        "(each run is `python -m continuous.train --env hopper --algo ALGO --demos 1 --seed S` with "
-        "the defaults, whose WAIL and GAIL start from a BC-initialised policy θ⁽⁰⁾, 200 epochs). "
-        "Target: WAIL's normalised score ≥ 0.9 within 1M steps, mean over 3 seeds; 1M steps in ≤ 15 min. "
-        "Re-run on 2026-12-16 with the normaliser and feature-scaling fixes (code at commit 3b60bbc: function-preserving observation-statistics "
-        "updates, feature scale max(expert, random-action std), ground cost truncated at twice the absorbing cost); the "
-        "numbers before the fixes were WAIL 0.952 ± 0.052, GAIL 0.755 ± 0.206, BC 0.902 ± 0.044 (git history of this file).")
-    d = load("bench_continuous_imitation_repro.json")
-    if d is not None:
-        out.append("### Reproduction from the saved configuration\n")
-        out.append(f"Command: `python -m benchmarks.check_reproduction` (file `benchmarks/results/bench_continuous_imitation_repro.json`, "
-                   f"{machine(d)}). **This check is of the code before those fixes (commit 85afed7); the runs it compared "
-                   f"are no longer committed, and it has not been repeated for the re-run above.** Runs of that benchmark were started again from scratch with the same code and "
-                   f"seeds, on another day and under a different machine load, and their final evaluations compared with "
-                   f"the summary (dated {d.get('summary_date')}):\n")
-        out.append("| algo | seed | return (re-run) | return (summary) | normalised (re-run) | identical (return mean/std, length, score, steps) | wall time re-run / summary (s) |")
-        out.append("|---|---|---|---|---|---|---|")
-        for r in d.get("compared", []):
-            out.append(f"| {r['algo'].upper()} | {r['seed']} | {f(r['rerun']['eval_return_mean'], 4)} | {f(r['committed']['eval_return_mean'], 4)} | "
-                       f"{f(r['rerun']['normalized_score'], 4)} | {f(r['identical'])} | {f(r['rerun_wall_time_s'], 0)} / {f(r['committed_wall_time_s'], 0)} |")
-        out.append("\nThe small files (config, `metrics.jsonl`, `results.json`, `final_model.pt`) of the current benchmark runs are committed in "
-                   "`benchmarks/results/bench_continuous_imitation_runs/` (notebook 06 draws their curves and reward surfaces). "
-                   "Wall times differ with the load of the shared machine; the throughput section below measures speed.\n")
-
-    imitation_section(
-        "bench_continuous_imitation_nobcinit",
-        "Ablation: random initial policy (the paper's θ⁽⁰⁾)",
-        "Command: `python -m benchmarks.bench_continuous_imitation --algos wail gail --extra '{\"bc_init_epochs\": 0}' "
-        "--name bench_continuous_imitation_nobcinit --out runs/bench_nobcinit`: as above but WAIL and GAIL start "
-        "from a random policy, as in the paper's experiments.")
-
-    if load("bench_continuous_imitation_walker.json") is not None:
-        imitation_section(
-            "bench_continuous_imitation_walker",
-            "Neural imitation on Walker2d-v5: WAIL vs GAIL vs BC, 1 demonstration, 1M steps",
-            "Command: `OMP_NUM_THREADS=1 nohup nice python -m benchmarks.bench_continuous_imitation --env walker "
-            "--name bench_continuous_imitation_walker --out runs/bench_walker` (defaults as for Hopper). Re-run on "
-            "2026-12-16 with the same fixes (commit 3b60bbc), all three seeds with the same code; before the fixes: "
-            "WAIL 0.977 ± 0.015, GAIL 0.841 ± 0.175, BC 0.744 ± 0.139. Run files: "
-            "`benchmarks/results/bench_continuous_imitation_walker_runs/`.")
-
-    def findings():
-        """Headline change, late collapse (stability), CartPole study, Reacher / MountainCar."""
-        out.append("### What the fixes changed, and what the headline now says\n")
-        parts, names = [], set()
-        for name, task in (("bench_continuous_imitation", "Hopper"),
-                           ("bench_continuous_imitation_walker", "Walker2d")):
-            d = load(f"{name}.json")
-            if d is None:
-                continue
-            names |= {r["run_dir"].rsplit("/", 1)[-1] for r in d.get("runs", [])}
-            by = {}
-            for r in d.get("runs", []):
-                if r.get("normalized_score") is not None:
-                    by.setdefault(r["algo"], []).append(r["normalized_score"])
-            for other in ("gail", "bc"):
-                if by.get("wail") and by.get(other):
-                    parts.append(f"{task}, WAIL {f(sum(by['wail']) / len(by['wail']))} against "
-                                 f"{other.upper()} {f(sum(by[other]) / len(by[other]))}: "
-                                 + _verdict(by["wail"], by[other], "WAIL ahead", "WAIL behind",
-                                            "undecided") + f" ({len(by['wail'])} against "
-                                 f"{len(by[other])} seeds)")
-        # the benchmarks' runs (names) that found a policy and lost it (final below best
-        # monitored by > 0.1)
-        lost = "".join(
-            f" {r['env_id'].split('-')[0]} {r['algo'].upper()} seed {r['seed']} found a policy "
-            f"monitored at {f(r['best_monitored'])} ("
-            f"{'epoch chunk' if r['algo'] == 'bc' else 'iteration'} {r['best_iteration']}) and ended at "
-            f"{f(r['final'])} (stability below)."
-            for r in (load("stability.json") or {"runs": []})["runs"]
-            if r["run"] in names and r["final_minus_best"] < -0.1)
-        out.append("With the trust-region-safe normaliser and the metric-preserving feature scaling, on "
-                   "one demonstration's 1000 pairs at 1M steps (the benchmarks above; rule of "
-                   "[statistics](statistics.md)): " + "; ".join(parts) + "." + lost + " The 5-seed re-runs on today's "
-                   "policy step are `one_demo_five_seeds.json` ([the claims, decided](decisions.md)). "
-                   "What moves which number is attributed by the ablation grid below (absorbing cost, "
-                   "absorbing states off, BC init off, sampled-action demos) and its computed reading, "
-                   "\"What drives the result\".\n")
-        d = load("stability.json")
-        if d is not None:
-            out.append("### Stability: final score minus best monitored score\n")
-            out.append("Command: `python -m studies.stability` (file `studies/stability/stability.json`, "
-                       f"{machine(d)}). For every committed run with monitoring evaluations (5 deterministic episodes "
-                       "every 10 iterations; BC every chunk of epochs): the best monitored normalised score, the final "
-                       "50-episode score, and their difference. The best of ~20 noisy 5-episode evaluations is biased "
-                       "upwards, so differences down to about −0.1 are noise; below that a policy was found and lost.\n")
-            out.append("| task | algo | seed | best monitored (iteration) | final | final − best |")
-            out.append("|---|---|---|---|---|---|")
-            for r in sorted(d["runs"], key=lambda r: (r["env_id"], r["algo"], r["seed"])):
-                out.append(f"| {r['env_id']} | {r['algo'].upper()} | {r['seed']} | {f(r['best_monitored'])} ({r['best_iteration']}) | "
-                           f"{f(r['final'])} | {f(r['final_minus_best'])} |")
-            if find_result("stability.png").exists():
-                out.append("\n![final minus best monitored score](../studies/stability/stability.png)\n")
-        d = load("late_collapse.json")
-        if d is not None:
-            out.append("### Late collapse on CartPole: the reward's learning rate\n")
-            out.append("Command: `OMP_NUM_THREADS=1 nice python -m studies.late_collapse` (file "
-                       f"`studies/late_collapse/late_collapse.json`, {machine(d)}). WAIL, CartPole, 1 demo, 200k steps, "
-                       "shipped CartPole defaults of 2026-12-16 (reward lr 3e-4) and two remedies, one per suspected cause. "
-                       "'Lost' = final − best < −0.05; 'held' = fraction of monitoring evaluations at the maximum after the first one there.\n")
-            out.append("| config | overrides | seeds | final score (mean) | final − best (mean) | runs lost | held |")
-            out.append("|---|---|---|---|---|---|---|")
-            for name, c in d["configs"].items():
-                out.append(f"| {name} | `{json.dumps(c['overrides'])}` | {c['n']} | {f(c['final_mean'])} | "
-                           f"{f(c['final_minus_best_mean'])} | {c['n_lost']} | {f(c['held_mean'], 2)} |")
-            out.append("\nReading: once the policy matches the expert, the real-state part of the potential has nothing left "
-                       "to measure: `wail/w1_real` sits at its 512-sample noise floor (~1.0 on CartPole) and "
-                       "`wail/potential_gap_real` changes sign from one iteration to the next (−0.24 … 0.89 over iterations "
-                       "181–193 of seed 0), while the survival part (`wail/abs_potential_gap`) stays pinned near the absorbing "
-                       "cost (3.5–4.2 against c = 4.65). Each reward step re-fits that noise, and the policy follows it. A "
-                       "3× smaller reward learning rate follows it less and kept every seed; an entropy bonus did not "
-                       "remove the effect. The CartPole default is now reward lr 1e-4 (`TASK_DEFAULTS`). Walker2d WAIL "
-                       "seed 0 shows the same signature at the MuJoCo default (3e-4); the lower rate on MuJoCo is the "
-                       "ablation cell 'WAIL, reward lr 1e-4' below (its computed reading says what it changed).\n")
-            if find_result("late_collapse.png").exists():
-                out.append("![CartPole monitored returns per config](../studies/late_collapse/late_collapse.png)\n")
-        d = load("reacher_mountaincar.json")
-        if d is not None:
-            out.append("### Reacher-v5 and MountainCar-v0 after the scaling fix, 1 demonstration\n")
-            out.append("Command: `python -m continuous.sweep studies/reacher_one_demo/reacher_mountaincar.toml` (its "
-                       "`sweep_results.json` and figure copied to `studies/reacher_one_demo/reacher_mountaincar.*`). Budgets: the task defaults, MountainCar "
-                       "500k steps, Reacher 1M steps (the paper: 4M / 10M, 20000 and 50000 steps x 200 iterations, Table tbl:trpo_parameters). Before the fix neither task trained (a feature "
-                       "constant in the demos became a coordinate of size 1000).\n")
-            out.append("| task | algo | seed | steps | return | normalised | status |")
-            out.append("|---|---|---|---|---|---|---|")
-            for r in d["rows"]:
-                out.append(f"| {r['task']} | {r['algo'].upper()} | {r['seed']} | {f(r.get('steps'))} | "
-                           f"{f(r.get('return_mean'), 1)} | {f(r.get('normalized_score'))} | {r.get('status')} |")
-            if find_result("reacher_mountaincar.png").exists():
-                out.append("\n![Reacher and MountainCar, normalised score](../studies/reacher_one_demo/reacher_mountaincar.png)\n")
-            out.extend(reacher_section(load("reacher_one_demo.json"), f))
-
-
-    findings()
+    out.extend(benchmarks_section())
+    out.extend(findings())
 
     # ---------------------------------------------------------------- ablations, transfer
 
@@ -330,35 +156,7 @@ def build() -> dict[str, str]:
     out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 
     out = pages["experts"]
-    # ---------------------------------------------------------------- shipped experts
-    out.append("\n## Shipped experts and demonstrations\n")
-    out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped` "
-               "(with `--learner sac` for the SAC experts), "
-               "which also writes `expert_policy.pt` and `demos.npz`; Humanoid's demos ship as `demos.replay.npz`, below). Returns are over 50 episodes of the "
-               "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
-               "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
-               "(Fujimoto et al. 2018, 1000-step episodes, the horizon used here); finite-garnet's are over 1000 "
-               "episodes of its stochastic exact expert (its `stats.json` also has the exact returns).\n")
-    rows = []
-    for sp in sorted((ROOT / "continuous" / "data").glob("*/stats.json")):
-        st = json.loads(sp.read_text())
-        er, rr, pub = st.get("expert_return", {}), st.get("random_return", {}), st.get("published", {})
-        how = ("**scripted** controller, not trained (reason in `stats.json`)") if st.get("scripted") else (
-            "**exact** soft-optimal policy (`wail_ref.soft_value_iteration`), not trained") if st.get("exact") else (
-            f"{st.get('learner', 'TRPO')}, {f(st.get('training_steps_total'))} steps"
-            + (f" (policy after {f(st.get('policy_steps'))})" if st.get("policy_steps") not in (None, st.get("training_steps_total")) else "")
-            + ("" if st.get("training_finished", True) else ", stopped early"))
-        dm = st.get("demos", {})
-        rows.append(f"| {st.get('env_id')} | {f(er.get('mean'), 1)} ± {f(er.get('std'), 1)} | {f(er.get('mean_length'), 0)} | "
-                    f"{f(rr.get('mean'), 1)} ± {f(rr.get('std'), 1)} | {how} | {dm.get('n_trajectories', '—')} | "
-                    f"{f(pub.get('paper_expert'), 1)} / {f(pub.get('paper_random'), 1)} | {f(pub.get('td3_1M'), 1)} |")
-    if rows:
-        out.append("| task | expert return | mean episode length | random return | how | demos | paper expert / random | TD3 1M |")
-        out.append("|---|---|---|---|---|---|---|---|")
-        out.extend(rows)
-        out.append("")
-    else:
-        out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
+    out.extend(shipped_experts_section(f, todo))
 
     out.extend(sac_resume_section(load("sac_resume.json"), f, todo))
     out.extend(refill_probe_section(load("sac_refill_probe.json"), f, todo))
@@ -375,104 +173,7 @@ def build() -> dict[str, str]:
     out.extend(occupancy_section(load("occupancy.json")))
 
     out = pages["exact"]
-    # ---------------------------------------------------------------- theorem 4.1
-    d = load("thm41_schedules.json")
-    out.append("\n## Exact apprenticeship routes and Theorem 4.1 schedules\n")
-    out.append("Command: `nice python -m studies.thm41_schedules`. File: `studies/thm41_schedules/thm41_schedules.json`. "
-               "The interpretation is in [propositions.md](propositions.md).\n")
-    if d is None:
-        out.append(todo("Theorem 4.1", "python -m studies.thm41_schedules"))
-    else:
-        try:
-            out.append(machine(d) + "\n")
-            out.append("Three formulations of min −λH + W (primal exponential cone, reward player, RL∘IRL_ψ) on random MDPs:\n")
-            out.append("| S | A | n | primal s | adversarial − primal | IRL_ψ − primal | certified duality gap | policy error adversarial | policy error RL∘IRL |")
-            out.append("|---|---|---|---|---|---|---|---|---|")
-            for r in d.get("routes", []):
-                out.append(f"| {r['S']} | {r['A']} | {r['n']} | {f(r.get('primal_seconds'), 2)} | {f(r.get('objective_adversarial_minus_primal'))} | "
-                           f"{f(r.get('objective_irl_minus_primal'))} | {f(r.get('certified_duality_gap'))} | {f(r.get('policy_adversarial_error'))} | {f(r.get('policy_rl_irl_error'))} |")
-            out.append("\nTabular Algorithm 1 with exact measures under KL schedules δ_k (distance to the exact optimum in ℓ1; "
-                       "the a-priori ball radius Σ√(2δ_k)/(1−γ) bounds how far the iterates can move):\n")
-            out.append("| schedule | δ0 | Σ√δ_k < ∞ | iterations | ball radius | start distance | final distance | final W | paper-bound violations |")
-            out.append("|---|---|---|---|---|---|---|---|---|")
-            for r in d.get("schedules", []):
-                dist = r.get("distance_to_optimum_l1", {})
-                wd = r.get("wasserstein", {})
-                last = max(dist, key=int) if dist else None
-                out.append(f"| {r['schedule']}{'' if r.get('power') is None else ' p=' + f(r.get('power'), 1)} | {f(r.get('delta0'))} | {f(r.get('summable_sqrt'))} | "
-                           f"{f(r.get('iterations'))} | {f(r.get('ball_radius_l1'))} | {f(r.get('start_distance_l1'))} | "
-                           f"{f(dist.get(last)) if last else '—'} | {f(wd.get(last)) if last else '—'} | {f(r.get('paper_bound_violations'))} |")
-            out.append("\nExact GAIL vs WAIL optima (`expert_greedy` as recorded in the file):\n")
-            out.append("| expert greedy | λ | GAIL ‖ρ_G − ρ_E‖₁ | WAIL ‖ρ* − ρ_E‖₁ | GAIL cost spread on support | WAIL reward spread |")
-            out.append("|---|---|---|---|---|---|")
-            for r in d.get("gail_vs_wail", []):
-                out.append(f"| {f(r.get('expert_greedy'), 2)} | {f(r.get('lambda'))} | {f(r.get('gail_distance_l1'))} | {f(r.get('wail_distance_l1'))} | "
-                           f"{f(r.get('gail_cost_spread_on_support'))} | {f(r.get('wail_reward_spread'))} |")
-            out.append("\nBias of the ε-regularised fixed point (exact-mode Algorithm 1):\n")
-            out.append("| ε | reward steps | final ‖ρ − ρ*‖₁ | regularised optimum's distance to the exact one | final objective gap |")
-            out.append("|---|---|---|---|---|")
-            for r in d.get("epsilon_bias", []):
-                out.append(f"| {f(r.get('epsilon'))} | {r.get('reward_steps')} | {f(r.get('final_distance_l1'))} | "
-                           f"{f(r.get('regularized_optimum_distance_to_exact_l1'))} | {f(r.get('final_objective_gap'))} |")
-        except Exception as e:
-            out.append(f"> **TODO** — unexpected format ({e!r}); see the file.\n")
-
-    # ---------------------------------------------------------------- tabular experiments
-    d = load("tabular_scores.json")
-    out.append("\n## Tabular learners vs number of demonstrations (the Fig. 2 / Fig. 3 analogue)\n")
-    out.append("Command: `python -m studies.tabular_experiments --seeds 10`. File: `studies/tabular_experiments/tabular_scores.json`.\n")
-    if d is None:
-        part = find_result("tabular_scores.partial.json").exists()
-        out.append(todo("the tabular experiments" + (" (only the in-progress checkpoint `tabular_scores.partial.json` exists; it is not quoted)" if part else ""),
-                        "python -m studies.tabular_experiments --seeds 10"))
-    else:
-        try:
-            out.append(machine(d) + "\n")
-            tasks = d.get("scores") or d.get("tasks") or {}
-            if isinstance(tasks, dict) and tasks:
-                for task, rows in tasks.items():
-                    out.append(f"\n**{task}** (normalised score, mean ± std over seeds):\n")
-                    if isinstance(rows, dict):
-                        Ns = next(iter(rows.values()))["N"]
-                        out.append("| learner | " + " | ".join(f"N = {n}" for n in Ns) + " | wall time / fit (s) | env samples |")
-                        out.append("|---|" + "---|" * (len(Ns) + 2))
-                        for learner, v in rows.items():
-                            cells = [f"{f(m, 2)} ± {f(sd, 2)}" for m, sd in zip(v["mean"], v["std"], strict=True)]
-                            wt = f(float(sum(v["wall_time_s_mean"]) / len(v["wall_time_s_mean"])), 2)
-                            out.append(f"| {learner} | " + " | ".join(cells) + f" | {wt} | {f(v['env_samples'][0])} |")
-                out.append(f"\nSeeds: {len(d.get('seeds', []))}; whole script {f(d.get('total_wall_time_s'), 0)} s.\n")
-                tr = d.get("reward_transfer") or {}
-                if tr:
-                    cols = list(next(iter(tr.values())).keys())
-                    out.append("\n**Reward transfer** (re-plan with soft RL on each learned reward — or run the "
-                               "learned policy as is — under changed dynamics; true normalised score, mean ± std):\n")
-                    out.append("| setting | " + " | ".join(cols) + " |")
-                    out.append("|---|" + "---|" * len(cols))
-                    for key, row in tr.items():
-                        out.append(f"| {key.replace('|', ', ')} | " + " | ".join(
-                            f"{f(row[c]['mean'], 2)} ± {f(row[c]['std'], 2)}" for c in cols) + " |")
-                ex = d.get("exact_wail_vs_apprenticeship") or {}
-                if ex:
-                    out.append("\n**Exact-mode WAIL vs `wasserstein_apprenticeship`** (objective −λH + W):\n")
-                    out.append("| setting | WAIL objective | exact optimum | ‖ρ − ρ*‖₁ | WAIL score | optimum score |")
-                    out.append("|---|---|---|---|---|---|")
-                    for key, r in ex.items():
-                        out.append(f"| {key.replace('|', ', ')} | {f(r['wail_objective'], 4)} | {f(r['optimum_objective'], 4)} | "
-                                   f"{f(r['rho_l1_distance'], 3)} | {f(r['wail_score'], 3)} | {f(r['optimum_score'], 3)} |")
-                out.append(
-                    "\n*Finding.* In these tabular tasks sampled WAIL does **not** beat GAIL: it ties on the "
-                    "gridworlds and trails on the Garnet and recovery tasks, and its sampled reward transfers "
-                    "worse than GAIL's. The exact-mode WAIL reward and the exact W1 optimum do transfer "
-                    "well (rows `WAIL-exact-reward`, `W1-optimum-reward`). Exact-mode WAIL approaches the exact "
-                    "optimum as ε shrinks but does not land on it (the ε-regularised fixed point differs).\n")
-            else:
-                out.append("> The file's layout is not the one this page knows; read it directly.\n")
-        except Exception as e:
-            out.append(f"> **TODO** — unexpected format ({e!r}); read `tabular_scores.json` directly.\n")
-    for name, cap in (("tabular_scores.png", "normalised score vs N (Fig. 2 analogue)"),
-                      ("tabular_rewards.png", "WAIL potential vs GAIL −log D (Fig. 3 analogue)")):
-        if (FIG / name).exists():
-            out.append(f"\n![{cap}](figures/{name})\n")
+    out.extend(exact_sections())
 
     out = pages["halves_meet"]
     # ---------------------------------------------------------------- the finite-MDP checks

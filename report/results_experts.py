@@ -1,11 +1,15 @@
-"""The experts-and-data page's subsections "Resuming a SAC expert", from
+"""The experts-and-data page's sections: the shipped experts and demonstrations (their
+``continuous/data/{task}/stats.json``), "Resuming a SAC expert", from
 ``studies/sac_resume/sac_resume.json`` (``python -m studies.sac_resume``), and "Why a
 refilled resume collapses", from ``studies/sac_refill_probe/sac_refill_probe.json`` (``python -m
 studies.sac_refill_probe``)."""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
+
+from report._paths import ROOT
 
 TITLE = "Resuming a SAC expert"
 
@@ -242,4 +246,39 @@ def replay_section(d: dict | None, f: Callable, todo: Callable) -> list[str]:
                "humanoid --out demos.npz`). Only Humanoid ships a replay file (the others keep their full "
                "`demos.npz`), and the test extra allows the mujoco versions measured exact for it here.")
     out.append("")
+    return out
+
+
+def shipped_experts_section(f: Callable, todo: Callable) -> list[str]:
+    """The shipped experts and demonstrations: one row per ``continuous/data/{task}/stats.json``
+    (expert and random returns, how the expert was made, the demos, the published references)."""
+    out: list[str] = []
+    out.append("\n## Shipped experts and demonstrations\n")
+    out.append("Files: `continuous/data/{task}/stats.json` (written by `python -m continuous.expert --env TASK --replace-shipped` "
+               "(with `--learner sac` for the SAC experts), "
+               "which also writes `expert_policy.pt` and `demos.npz`; Humanoid's demos ship as `demos.replay.npz`, below). Returns are over 50 episodes of the "
+               "deterministic expert (the mean action) and of a uniform-random policy; the published references are "
+               "the paper's table (gym v2 tasks; its MuJoCo episodes last 2000 steps) and TD3 after 1M steps "
+               "(Fujimoto et al. 2018, 1000-step episodes, the horizon used here); finite-garnet's are over 1000 "
+               "episodes of its stochastic exact expert (its `stats.json` also has the exact returns).\n")
+    rows = []
+    for sp in sorted((ROOT / "continuous" / "data").glob("*/stats.json")):
+        st = json.loads(sp.read_text())
+        er, rr, pub = st.get("expert_return", {}), st.get("random_return", {}), st.get("published", {})
+        how = ("**scripted** controller, not trained (reason in `stats.json`)") if st.get("scripted") else (
+            "**exact** soft-optimal policy (`wail_ref.soft_value_iteration`), not trained") if st.get("exact") else (
+            f"{st.get('learner', 'TRPO')}, {f(st.get('training_steps_total'))} steps"
+            + (f" (policy after {f(st.get('policy_steps'))})" if st.get("policy_steps") not in (None, st.get("training_steps_total")) else "")
+            + ("" if st.get("training_finished", True) else ", stopped early"))
+        dm = st.get("demos", {})
+        rows.append(f"| {st.get('env_id')} | {f(er.get('mean'), 1)} ± {f(er.get('std'), 1)} | {f(er.get('mean_length'), 0)} | "
+                    f"{f(rr.get('mean'), 1)} ± {f(rr.get('std'), 1)} | {how} | {dm.get('n_trajectories', '—')} | "
+                    f"{f(pub.get('paper_expert'), 1)} / {f(pub.get('paper_random'), 1)} | {f(pub.get('td3_1M'), 1)} |")
+    if rows:
+        out.append("| task | expert return | mean episode length | random return | how | demos | paper expert / random | TD3 1M |")
+        out.append("|---|---|---|---|---|---|---|---|")
+        out.extend(rows)
+        out.append("")
+    else:
+        out.append(todo("the shipped experts", "python -m continuous.expert --env hopper --replace-shipped"))
     return out

@@ -57,7 +57,7 @@ def throughput_section(files: dict[str, dict | None]) -> list[str]:
             rnd_us = d.get("random_stepping_us_per_step_median")
             for algo, t in d.get("training", {}).items():
                 us = t.get("us_per_step_median")
-                if not us or not rnd_us or "[" in algo:
+                if not us or not rnd_us:
                     continue
                 b = step_budget(us, rnd_us)
                 summary.append((task, algo, t, us, rnd_us, b))
@@ -74,9 +74,22 @@ def throughput_section(files: dict[str, dict | None]) -> list[str]:
                    f"| ratio | ceiling | update allowed at {TARGET}× |")
         out.append("|---|---|---|---|---|---|---|---|---|---|---|")
         for task, algo, t, us, rnd_us, b in summary:
-            out.append(f"| {task.capitalize()} | {algo.upper()} | {f(rnd_us, 0)} | {f(us['sampling'], 0)} | "
+            name = algo.upper() if "[" not in algo else f"WAIL, `{algo[5:-1]}`"
+            out.append(f"| {task.capitalize()} | {name} | {f(rnd_us, 0)} | {f(us['sampling'], 0)} | "
                        f"{f(us.get('reward_step'), 0)} | {f(us.get('trpo_step'), 0)} | {f(us.get('fit_value'), 0)} | "
-                       f"{f(us.get('other'), 0)} | {f(b['ratio'], 2)} | {f(b['ceiling'], 2)} | {b['update_allowed_us']:.0f} |")
+                       f"{f(us.get('other'), 0)} | {f(b['ratio'], 2)} | {f(b['ceiling'], 2)} | {round(b['update_allowed_us'])} |")
+        out.append("\n(Where a file's load average was above its 2 cores, sampling can come out faster than random "
+                   "stepping and the ceiling above 1: the load's noise, not a gain.)\n")
+        base = {(task, algo): (t, us) for task, algo, t, us, _, _ in summary}
+        for task, algo, t, us, _, _ in summary:
+            if "[" not in algo or (task, "wail") not in base:
+                continue
+            t0, us0 = base[(task, "wail")]
+            out.append(f"* {task.capitalize()}, WAIL with `{algo[5:-1]}` (same rounds): reward step "
+                       f"{f(us0['reward_step'], 0)} → {f(us['reward_step'], 0)} µs per step "
+                       f"({f(us0['reward_step'] / us['reward_step'], 1)}× faster), ratio to random stepping "
+                       f"{f(t0['ratio_to_random_stepping_median'], 2)} → {f(t['ratio_to_random_stepping_median'], 2)} "
+                       f"(median of rounds).")
         hop = [s for s in summary if s[0] == "hopper" and s[1] == "wail"]
         if hop:
             _, _, t, us, rnd_us, b = hop[0]

@@ -42,3 +42,14 @@ def test_section_says_whether_hopper_meets_the_target():
     met = "\n".join(throughput_section({"bench_continuous.json": _file(100.0, 10.0)}))
     assert "**Hopper against the 0.85× target: met** (WAIL 0.91)" in met
     assert "free update" not in met
+
+
+def test_a_variant_is_read_against_the_default_of_the_same_rounds():
+    d = _file(110.0, 40.0)
+    v = _file(110.0, 20.0)["training"]["wail"]
+    v["us_per_step_median"]["reward_step"] = 5.0  # 20 -> 5 us: 4x faster
+    d["training"]["wail[cost_route=matmul]"] = v
+    text = "\n".join(throughput_section({"bench_continuous.json": d}))
+    assert ("Hopper, WAIL with `cost_route=matmul` (same rounds): reward step 20 → 5 µs per step "
+            "(4.0× faster), ratio to random stepping 0.67 → 0.77") in text
+    assert "| Hopper | WAIL, `cost_route=matmul` |" in text
