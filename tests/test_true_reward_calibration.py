@@ -61,6 +61,22 @@ def test_the_imitation_budget_caps_the_plateau_at_the_expert():
     assert not low["plateaued"] and not low["imitation_budget_settled"]
 
 
+def test_a_low_curve_still_rising_has_not_plateaued():
+    """Humanoid's case: a curve near 0.08 of the expert that rises by 0.01 over its last 10 %
+    has risen by an eighth of its level, not plateaued, though 0.01 is far below 0.05 of the
+    expert-random span; the same relative rise on a curve at 1 (0.125) is not a plateau either,
+    and a rise of 2 % of the level is one."""
+    steps = np.arange(1, 41) * 5e4  # 2M steps, the last 10 % = 200k < the window 500k
+    for level, slope in ((0.08, 0.01), (1.0, 0.125), (0.5, 0.01)):
+        # flat at `level` up to 1M, then a linear rise: over the last window against the one
+        # before, the mean rises by `slope`
+        score = level + slope * np.clip((steps - 1e6) / 5e5, 0, None)
+        cal = C.calibrate(steps, score, window=5e5)
+        assert cal["late_rise"] == pytest.approx(slope, rel=0.05)
+        assert cal["plateaued"] == (slope <= 0.05 * cal["plateau"])
+    assert not C.calibrate(steps, 0.08 + 0.01 * np.clip((steps - 1e6) / 5e5, 0, None))["plateaued"]
+
+
 def test_smoothing_is_a_trailing_mean():
     steps = np.array([1.0, 2.0, 3.0, 4.0])
     assert C.smooth(steps, np.array([0.0, 2.0, 4.0, 6.0]), 2.0).tolist() == [0.0, 1.0, 3.0, 5.0]
