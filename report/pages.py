@@ -33,6 +33,7 @@ from report.results_paper import SURFACE_FILES, bc_protocol_section, reward_surf
 from report.results_paper import collect as collect_cells
 from report.results_paper import section as paper_section
 from report.results_speed import THROUGHPUT_FILES, occupancy_section, ot_section, throughput_section
+from report.results_trap import five_seed_section
 from report.results_trap import section as trap_section
 
 #: The pages this module writes: file stem -> (title, what it answers).
@@ -152,6 +153,7 @@ def build() -> dict[str, str]:
 
     out = pages["survival_trap"]
     out.extend(trap_section(RES, f))
+    out.extend(five_seed_section(f))
     out = pages["reward_surfaces"]
     out.extend(reward_surface_section([(n, load(n)) for n in SURFACE_FILES], ROOT, f, todo))
 

@@ -15,8 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from continuous._io import read_metrics
+from report._format import load
 from report._paths import locate
 from report.results_drivers import _verdict
+from report.statistics import against, interval_estimate
 
 #: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
 #: default arm is reduced.toml's 1-demo WAIL cell of the task
@@ -221,4 +223,108 @@ def section(res_dir: Path, f) -> list[str]:
         out.append("Normalised scores, mean ± std over the finished seeds (a difference is called one "
                    "only when the bootstrap interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "
                    "test rejects at 5 %, docs/results/statistics.md): " + "; ".join(verdicts) + ".\n")
+    return out
+
+
+#: the five-seed grid of the absorbing input at cost c (its sweep table, committed beside it)
+FIVE_SEEDS = "absorbing_input_five_seeds.json"
+#: task -> the table of the default-input cells of the same protocol and seeds (the comparison)
+FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds.json"}
+#: what a row must share with its pair besides task, algo and seed
+PROTOCOL = ("steps", "demos", "demo_subsample")
+
+
+def _table_rows(doc: dict | None, task: str, algo: str) -> dict[int, list[dict]]:
+    """seed -> the finished rows of ``task`` / ``algo`` of a sweep table (a grid may hold
+    several protocols per seed, e.g. k = 1 and k = 20)."""
+    out: dict[int, list[dict]] = {}
+    for r in (doc or {}).get("rows", []):
+        if (r.get("task") == task and r.get("algo") == algo and r.get("status", "ok") == "ok"
+                and r.get("normalized_score") is not None):
+            out.setdefault(int(r["seed"]), []).append(r)
+    return out
+
+
+def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
+                    ) -> dict[str, list[tuple[int, float, float]]]:
+    """Per task, ``(seed, score with the indicator, score at cost c)`` of the seeds run both ways
+    with the same budget, demonstrations and subsampling (only the absorbing input differs)."""
+    out: dict[str, list[tuple[int, float, float]]] = {}
+    for task, flag_doc in flags.items():
+        c, fl = _table_rows(cost, task, algo), _table_rows(flag_doc, task, algo)
+        for seed, rs in sorted(c.items()):
+            for r in rs:
+                d = next((d for d in fl.get(seed, [])
+                          if all(_same_budget(d, r, k) for k in PROTOCOL)), None)
+                if d is not None:
+                    out.setdefault(task, []).append((seed, float(d["normalized_score"]),
+                                                     float(r["normalized_score"])))
+    return out
+
+
+def _same_budget(a: dict, b: dict, key: str) -> bool:
+    """Two rows' ``key`` agree (steps: within one iteration's 2,048 steps of each other)."""
+    if key == "steps":
+        return abs(int(a[key]) - int(b[key])) <= 2048
+    return a.get(key) == b.get(key)
+
+
+def five_seed_section(f) -> list[str]:
+    """Markdown lines: the absorbing input at cost c against the indicator on Hopper and
+    Walker2d, WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
+    means and the mean paired difference with their bootstrap intervals and the exact sign
+    test of the differences (:func:`report.statistics.against` at 0), and the reading."""
+    out = ["### The absorbing input at five seeds: Hopper and Walker2d\n"]
+    cost = load(FIVE_SEEDS)
+    cmd = ("python -m continuous.sweep studies/survival_trap/absorbing_input_five_seeds.toml "
+           "--max-workers 1")
+    flags = {t: load(n) for t, n in FLAG_TABLES.items()}
+    pairs = {algo: absorbing_pairs(cost, flags, algo) for algo in ("wail", "gail")}
+    if not any(pairs.values()):
+        return [*out, f"> **TODO** — no seed is finished at cost c yet: run `{cmd}`.\n"]
+    out.append(
+        f"Command: `{cmd}` (file `studies/survival_trap/{FIVE_SEEDS}`, runs in "
+        "`studies/survival_trap/absorbing_input_five_seeds_runs/`), against the same seeds with the "
+        "indicator in " + ", ".join(f"`{n}` ({t})" for t, n in FLAG_TABLES.items())
+        + ": 1 demonstration, every 20th pair, 1M steps, today's policy step; only "
+        "`absorbing_input` differs. A difference is (at cost c) − (indicator) per seed; it is called "
+        "only when the bootstrap interval of the mean difference excludes 0 **and** the exact sign "
+        "test of the differences rejects at 5 % (so 5 seeds, all on one side).\n")
+    out.append("| task | learner | seeds | indicator: mean [95 % CI] | at cost c: mean [95 % CI] | "
+               "difference: mean [95 % CI] | sign test p (cost c higher / lower) | verdict |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    reading = []
+    for algo, by_task in pairs.items():
+        for task, ps in by_task.items():
+            a, b = [x for _, x, _ in ps], [y for _, _, y in ps]
+            d = [y - x for _, x, y in ps]
+            ia, ib = interval_estimate("mean", a), interval_estimate("mean", b)
+            v = against(d, 0.0)
+            m = v["mean"]
+            verdict = {"above": "cost c higher", "below": "cost c lower",
+                       "undecided": "undecided"}[v["verdict"]]
+            n = len(ps)
+            out.append(f"| {task.capitalize()} | {algo.upper()} | {n} | "
+                       f"{f(ia.estimate)} [{f(ia.low)}, {f(ia.high)}] | "
+                       f"{f(ib.estimate)} [{f(ib.low)}, {f(ib.high)}] | "
+                       f"{f(m['estimate'])} [{f(m['low'])}, {f(m['high'])}] | "
+                       f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
+            reading.append((task, algo, n, verdict))
+    done = [r for r in reading if r[2] >= 5]
+    out.append("")
+    if len(done) < len(FLAG_TABLES) * 2:
+        out.append(f"**Default:** not decided yet ({len(done)} of {len(FLAG_TABLES) * 2} cells at 5 "
+                   "seeds); the indicator stays the default meanwhile.\n")
+    else:
+        higher = [r for r in done if r[3] == "cost c higher"]
+        lower = [r for r in done if r[3] == "cost c lower"]
+        out.append("**Default:** " + (
+            "the input at cost c is ahead in every cell: it is the evidence for changing the default."
+            if len(higher) == len(done) else
+            "the indicator is ahead in " + ", ".join(f"{t} {a.upper()}" for t, a, _, _ in lower)
+            + "; it stays the default." if lower else
+            "no cell separates the two inputs at 5 seeds (" + ", ".join(
+                f"{t} {a.upper()}: {v}" for t, a, _, v in done)
+            + "): the evidence does not move the default, so the indicator (DAC's, every committed "
+            "run's) stays.") + "\n")
     return out

@@ -54,3 +54,43 @@ def test_identical_quantities(tmp_path):
     cmp = identical_quantities(tmp_path / "a", tmp_path / "b")
     assert cmp["iterations"] == 2 and cmp["steps"] == 20
     assert cmp["same"] == ["gap", "steps"] and cmp["differ"] == ["wail/w1_real"]
+
+
+def _row(task, algo, seed, score, steps=1_001_472, k=20):
+    return {"task": task, "algo": algo, "seed": seed, "normalized_score": score, "steps": steps,
+            "demos": 1, "demo_subsample": k, "status": "ok"}
+
+
+def test_absorbing_pairs_pair_seeds_of_the_same_protocol_only():
+    from report.results_trap import absorbing_pairs
+
+    cost = {"rows": [_row("hopper", "wail", s, 0.9 + 0.01 * s) for s in range(5)]
+            + [_row("walker", "wail", 0, 0.5)]}
+    flag = {"hopper": {"rows": [_row("hopper", "wail", s, 0.8) for s in range(4)]
+                       + [_row("hopper", "wail", 4, 0.8, k=1),         # another protocol: no pair
+                          _row("hopper", "wail", 3, 0.1, k=1)]},       # beside seed 3's k = 20 row
+            "walker": {"rows": [_row("walker", "wail", 0, 0.7, steps=1_003_520),  # one iteration off
+                                _row("walker", "gail", 0, 0.1)]}}
+    got = absorbing_pairs(cost, flag, "wail")
+    assert got == {"hopper": [(s, 0.8, 0.9 + 0.01 * s) for s in range(4)],
+                   "walker": [(0, 0.7, 0.5)]}
+    assert absorbing_pairs(cost, flag, "gail") == {}
+
+
+def test_five_seed_section_decides_only_at_five_seeds_all_on_one_side(monkeypatch):
+    from report import results_trap as T
+
+    def fake(name, higher):
+        rows = [_row(t, a, s, (0.9 if higher else 0.5) + 0.01 * s)
+                for t in T.FLAG_TABLES for a in ("wail", "gail") for s in range(5)]
+        return {"rows": rows}
+
+    for higher, verdict, default in ((True, "cost c higher", "ahead in every cell"),
+                                     (False, "cost c lower", "it stays the default")):
+        docs = {T.FIVE_SEEDS: fake(T.FIVE_SEEDS, higher)}
+        docs.update({n: {"rows": [_row(t, a, s, 0.7 + 0.001 * s) for a in ("wail", "gail")
+                                  for s in range(5)]} for t, n in T.FLAG_TABLES.items()})
+        monkeypatch.setattr(T, "load", docs.get)
+        text = "\n".join(T.five_seed_section(lambda x, nd=3: f"{x:.{nd}f}"))
+        assert text.count(f"| {verdict} |") == 4, text
+        assert default in text
