@@ -112,7 +112,9 @@ class TrainConfig:
     (:func:`continuous.rewards.ground_cost`): 'direct' (differences, then the norm: exact
     zeros and symmetry; every committed run) or 'matmul' (:math:`|x|^2 + |y|^2 - 2 x^\top y`
     through BLAS: the same distances to about 1e-12, several times faster at Humanoid's 365
-    features, docs/results/speed.md; other rounding, so another run than 'direct')."""
+    features, docs/results/speed.md; other rounding: in the 3-iteration Hopper reference run
+    every training number came out bit-identical and only the W1 monitor moved, by 1e-16, but
+    a long run may round one step differently and then become another run than 'direct')."""
     reward_lr: float | None = None
     """Adam learning rate of the reward / discriminator (paper: 0.01, too large for Adam on
     our batch sizes; CartPole 1e-4: at 3e-4 the potential re-fits minibatch noise once the

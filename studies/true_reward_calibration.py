@@ -20,10 +20,10 @@ raising it). The run has *plateaued* if the mean of the evaluations in the last 
 mean over as many steps before that by at most ``rise`` (default 0.05) *times the plateau*;
 otherwise the plateau is only a lower bound. The rise is relative because a fixed 0.05 of the
 expert–random span says nothing about a curve that is itself near 0: until 2026-12-24 the rule
-used that absolute threshold, and it called Humanoid plateaued at 0.078 after 2M steps, a rise of
-0.010 (13 % of its level) over the last 10 %; the run went on, and its smoothed curve stood at 0.089 by 2.7M. The
-other tasks' verdicts are the same under both thresholds (their late rises are 1-3 % of their
-plateaus). The *budget* is the smallest step count at which
+used that absolute threshold, and it called Humanoid plateaued at 0.078 after 2M steps, a rise
+of 0.010 (13 % of its level) over the last 10 %; the run went on, and its smoothed curve stood
+at 0.089 by 2.7M. The other tasks' verdicts are the same under both thresholds (their late
+rises are 1-3 % of their plateaus). The *budget* is the smallest step count at which
 the smoothed curve reaches :math:`0.9\,P` (within 10 % of the plateau):
 
 .. math::
@@ -83,9 +83,10 @@ def calibrate(steps: np.ndarray, score: np.ndarray, window: float = 5e5, level: 
               rise: float = 0.05, finished: bool = False) -> dict:
     """The rule of the module docstring on one normalised curve: ``plateau``, ``plateaued``,
     ``late_rise`` (the mean over the last 10 % of the steps, at least ``window``, minus the mean
-    over as many steps before; plateaued if at most ``rise`` times the plateau), ``budget`` (steps), ``imitation_budget`` (the plateau capped at
-    the expert's 1) with ``imitation_budget_settled`` (``finished``: the run reached its
-    budget) and the smoothed curve. ``steps`` increasing, one score per step count."""
+    over as many steps before; plateaued if at most ``rise`` times the plateau), ``budget``
+    (steps), ``imitation_budget`` (the plateau capped at the expert's 1) with
+    ``imitation_budget_settled`` (``finished``: the run reached its budget) and the smoothed
+    curve. ``steps`` increasing, one score per step count."""
     steps, score = np.asarray(steps, float), np.asarray(score, float)
     if steps.size < 2 or steps.shape != score.shape:
         raise ValueError(f"steps and score must be 1-d of the same length >= 2, got "
