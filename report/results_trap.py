@@ -269,6 +269,11 @@ def _same_budget(a: dict, b: dict, key: str) -> bool:
     return a.get(key) == b.get(key)
 
 
+def _ci(f, n: int, estimate: float, low: float, high: float) -> str:
+    """``mean [low, high]``; ``mean [—]`` for one seed (no interval)."""
+    return f"{f(estimate)} [—]" if n < 2 else f"{f(estimate)} [{f(low)}, {f(high)}]"
+
+
 def five_seed_section(f) -> list[str]:
     """Markdown lines: the absorbing input at cost c against the indicator on Hopper and
     Walker2d, WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
@@ -305,9 +310,9 @@ def five_seed_section(f) -> list[str]:
                        "undecided": "undecided"}[v["verdict"]]
             n = len(ps)
             out.append(f"| {task.capitalize()} | {algo.upper()} | {n} | "
-                       f"{f(ia.estimate)} [{f(ia.low)}, {f(ia.high)}] | "
-                       f"{f(ib.estimate)} [{f(ib.low)}, {f(ib.high)}] | "
-                       f"{f(m['estimate'])} [{f(m['low'])}, {f(m['high'])}] | "
+                       f"{_ci(f, n, ia.estimate, ia.low, ia.high)} | "
+                       f"{_ci(f, n, ib.estimate, ib.low, ib.high)} | "
+                       f"{_ci(f, n, m['estimate'], m['low'], m['high'])} | "
                        f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
             reading.append((task, algo, n, verdict))
     done = [r for r in reading if r[2] >= 5]
