@@ -14,8 +14,6 @@ THROUGHPUT_FILES = {"hopper": "bench_continuous.json", "ant": "bench_continuous_
                     "humanoid": "bench_continuous_humanoid.json"}
 #: Target ratio of training to random stepping on Hopper (the policy-step work's target).
 TARGET = 0.85
-#: The parts of an update timed per environment step, in the order they are shown.
-PARTS = ("sampling", "reward_step", "trpo_step", "fit_value", "other")
 
 
 def step_budget(us: dict, random_us: float, target: float = TARGET) -> dict:
@@ -27,7 +25,8 @@ def step_budget(us: dict, random_us: float, target: float = TARGET) -> dict:
     the *ceiling* :math:`t_r / t_s`, and the target ratio :math:`q` leaves
     :math:`t_r / q - t_s` per step for the update (negative: out of reach at this sampling cost).
 
-    us : microseconds per environment step of each part (``PARTS``); random_us : :math:`t_r`.
+    us : microseconds per environment step of each part (``sampling``, ``reward_step``,
+    ``trpo_step``, ``fit_value``, ``other``); random_us : :math:`t_r`.
     """
     sampling = us["sampling"]
     update = sum(v for k, v in us.items() if k != "sampling")
@@ -100,11 +99,17 @@ def throughput_section(files: dict[str, dict | None]) -> list[str]:
                 + ("" if met else
                    f"Sampling with the policy alone costs {f(us['sampling'] / rnd_us, 2)}× random stepping (the policy's "
                    f"forward pass, the observation normaliser and the rollout buffer on top of the simulator), so even a "
-                   f"free update would reach only {f(b['ceiling'], 2)}×; the target leaves "
-                   f"{b['update_allowed_us']:.0f} µs per step for an update that costs {f(b['update_us'], 0)} µs "
-                   "(one reward step, one TRPO step, the value fit, GAE). Within one single-threaded process that "
-                   "steps the simulator and updates in turn, no change that keeps the numbers closes that gap: the "
-                   "update would have to run beside the sampling (another core), which the one-run-per-core "
+                   f"free update would reach only {f(b['ceiling'], 2)}×; "
+                   + (f"the target leaves {b['update_allowed_us']:.0f} µs per step" if b["update_allowed_us"] > 0
+                      else "the target leaves nothing per step (sampling alone is below it)")
+                   + f" for an update that costs {f(b['update_us'], 0)} µs "
+                   "(one reward step, one TRPO step, the value fit, GAE)"
+                   + (f", so the update would have to be {b['update_us'] / b['update_allowed_us']:.1f}× cheaper"
+                      if b["update_allowed_us"] > 0 else "")
+                   + ". Its parts are the algorithm's own work (the value fit's Adam steps, the conjugate-gradient "
+                   "solve, the reward's Adam steps), not overhead that a faster loop removes at the same numbers; "
+                   "within one single-threaded process that steps the simulator and updates in turn, the target "
+                   "needs the update to run beside the sampling (another core), which the one-run-per-core "
                    "campaign does not have to spare. What the update costs per sample is the knob (fewer value epochs, "
                    "larger batches per update), and those change the numbers, so they go through the policy step's "
                    "score check first ([policy step](policy_step.md)).")
