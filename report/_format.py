@@ -60,5 +60,13 @@ def machine(d):
             f"POT {v.get('pot', '?')}; run {m.get('date', '?')}")
 
 
+def ci_text(ci: dict, n: int, nd: int = 3) -> str:
+    """``mean [low, high]`` of an interval dict (``estimate``, ``low``, ``high``); ``mean [—]``
+    when it rests on one seed (no interval)."""
+    if n < 2:
+        return f"{f(ci['estimate'], nd)} [—]"
+    return f"{f(ci['estimate'], nd)} [{f(ci['low'], nd)}, {f(ci['high'], nd)}]"
+
+
 def todo(what, cmd):
     return f"> **TODO** — no result file yet for {what}. Produce it with `{cmd}`; this section will then quote it.\n"

@@ -6,10 +6,10 @@ with the contact forces left out of the cost beside the same seeds with every fe
 
 from __future__ import annotations
 
-from report._format import load
+from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
 from report.results_paper import RISING, late_trend
-from report.statistics import against, interval_estimate
+from report.statistics import paired_difference
 
 TITLE = "What the ground cost sees: each feature group's share of the cost"
 
@@ -121,11 +121,6 @@ HISTORY = (
     "here, compute them (78 of Ant's 105 coordinates).\n")
 
 
-def _ci(f, estimate: float, low: float, high: float, n: int) -> str:
-    """``mean [low, high]``; ``mean [—]`` for one seed (no interval)."""
-    return f"{f(estimate)} [—]" if n < 2 else f"{f(estimate)} [{f(low)}, {f(high)}]"
-
-
 def contact_forces_section(f) -> list[str]:
     """Markdown lines: Ant's WAIL and GAIL with the contact forces left out of what the cost
     and the reward net see (``studies/cost_feature_groups/contact_forces_left_out.toml``)
@@ -177,22 +172,16 @@ def contact_forces_section(f) -> list[str]:
     out.append("|---|---|---|---|---|---|---|")
     reading = []
     for algo, ps in pairs.items():
-        a = [x for _, x, _ in ps]
-        b = [y for _, _, y in ps]
-        d = [y - x for _, x, y in ps]
-        ia, ib = interval_estimate("mean", a), interval_estimate("mean", b)
-        v = against(d, 0.0)
-        m = v["mean"]
+        p = paired_difference([(x, y) for _, x, y in ps])
+        v, n = p["difference"], p["n"]
         verdict = {"above": "left out higher", "below": "left out lower",
                    "undecided": "undecided"}[v["verdict"]]
-        out.append(f"| {algo.upper()} | {len(ps)} | {_ci(f, ia.estimate, ia.low, ia.high, len(ps))} | "
-                   f"{_ci(f, ib.estimate, ib.low, ib.high, len(ps))} | "
-                   f"{_ci(f, m['estimate'], m['low'], m['high'], len(ps))} | "
-                   f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
+        out.append(f"| {algo.upper()} | {n} | {ci_text(p['x'], n)} | {ci_text(p['y'], n)} | "
+                   f"{ci_text(v['mean'], n)} | {f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
         reading.append(
             f"* **{algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): leaving the "
             f"contact forces out of the cost moves the score by "
-            f"{_ci(f, m['estimate'], m['low'], m['high'], len(ps))} on average; "
+            f"{ci_text(v['mean'], n)} on average; "
             + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
                if len(ps) < 5 and v["verdict"] == "undecided" else
                f"verdict: {verdict}") + ".")

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 
 from continuous._io import read_metrics
-from report._format import load
+from report._format import ci_text, load
 from report._paths import locate
 from report.results_drivers import _verdict
-from report.statistics import against, interval_estimate
+from report.statistics import paired_difference
 
 #: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
 #: default arm is reduced.toml's 1-demo WAIL cell of the task
@@ -269,11 +269,6 @@ def _same_budget(a: dict, b: dict, key: str) -> bool:
     return a.get(key) == b.get(key)
 
 
-def _ci(f, n: int, estimate: float, low: float, high: float) -> str:
-    """``mean [low, high]``; ``mean [—]`` for one seed (no interval)."""
-    return f"{f(estimate)} [—]" if n < 2 else f"{f(estimate)} [{f(low)}, {f(high)}]"
-
-
 def five_seed_section(f) -> list[str]:
     """Markdown lines: the absorbing input at cost c against the indicator on Hopper and
     Walker2d, WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
@@ -301,18 +296,12 @@ def five_seed_section(f) -> list[str]:
     reading = []
     for algo, by_task in pairs.items():
         for task, ps in by_task.items():
-            a, b = [x for _, x, _ in ps], [y for _, _, y in ps]
-            d = [y - x for _, x, y in ps]
-            ia, ib = interval_estimate("mean", a), interval_estimate("mean", b)
-            v = against(d, 0.0)
-            m = v["mean"]
+            p = paired_difference([(x, y) for _, x, y in ps])
+            v, n = p["difference"], p["n"]
             verdict = {"above": "cost c higher", "below": "cost c lower",
                        "undecided": "undecided"}[v["verdict"]]
-            n = len(ps)
-            out.append(f"| {task.capitalize()} | {algo.upper()} | {n} | "
-                       f"{_ci(f, n, ia.estimate, ia.low, ia.high)} | "
-                       f"{_ci(f, n, ib.estimate, ib.low, ib.high)} | "
-                       f"{_ci(f, n, m['estimate'], m['low'], m['high'])} | "
+            out.append(f"| {task.capitalize()} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
+                       f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
                        f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
             reading.append((task, algo, n, verdict))
     done = [r for r in reading if r[2] >= 5]

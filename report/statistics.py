@@ -304,3 +304,18 @@ def against(x: Sequence[float], threshold: float, confidence: float = 0.95,
                "below" if ci.high < threshold and p_below < alpha else "undecided")
     return {"threshold": threshold, "mean": ci.as_dict(), "p_above": p_above,
             "p_below": p_below, "verdict": verdict}
+
+
+def paired_difference(pairs: Sequence[tuple[float, float]], confidence: float = 0.95,
+                      seed: int = 0) -> dict:
+    r"""Two arms run on the same seeds, ``pairs`` = :math:`(x_i, y_i)` per seed: each arm's mean
+    with its bootstrap interval (``x``, ``y``: :meth:`Interval.as_dict`) and :func:`against` at 0
+    of the differences :math:`d_i = y_i - x_i` (``difference``: its mean with the interval, the
+    exact sign tests and the verdict ``above`` (y higher), ``below`` or ``undecided``)."""
+    x = [float(a) for a, _ in pairs]
+    y = [float(b) for _, b in pairs]
+    return {"n": len(x),
+            "x": interval_estimate("mean", x, confidence=confidence, seed=seed).as_dict(),
+            "y": interval_estimate("mean", y, confidence=confidence, seed=seed).as_dict(),
+            "difference": against([b - a for a, b in zip(x, y, strict=True)], 0.0,
+                                  confidence=confidence, seed=seed)}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import report.results_cost_features as R
-from report._format import f
+from report._format import ci_text, f
 
 
 def _row(algo, seed, score, steps=2_000_896, k=20, task="ant"):
@@ -56,7 +56,9 @@ def test_no_pair_is_a_todo(monkeypatch):
 
 @pytest.mark.parametrize("n", [1, 2])
 def test_interval_text(n):
-    assert R._ci(f, 0.5, 0.1, 0.9, n) == ("0.500 [—]" if n == 1 else "0.500 [0.100, 0.900]")
+    """The pages' interval text (report._format.ci_text, shared with the survival-trap page)."""
+    got = ci_text({"estimate": 0.5, "low": 0.1, "high": 0.9}, n)
+    assert got == ("0.500 [—]" if n == 1 else "0.500 [0.100, 0.900]")
 
 
 def test_late_trend_of_the_committed_runs(monkeypatch, tmp_path):

@@ -234,3 +234,18 @@ def test_against_needs_five_runs_on_one_side():
     r = S.against(five, 0.75)
     assert r["mean"]["estimate"] == pytest.approx(np.mean(five))
     assert r["p_above"] == pytest.approx(1 / 32) and r["p_below"] == pytest.approx(1.0)
+
+
+def test_paired_difference_by_hand():
+    """Five seeds, y above x in every one: the differences' mean is their average, the sign
+    test's p is 1/32 (all 5 on one side) and the verdict 'above'; each arm's mean is its own."""
+    pairs = [(0.1, 0.5), (0.2, 0.3), (0.0, 0.6), (0.3, 0.4), (0.1, 0.9)]
+    got = S.paired_difference(pairs)
+    assert got["n"] == 5
+    assert got["x"]["estimate"] == pytest.approx(0.14)
+    assert got["y"]["estimate"] == pytest.approx(0.54)
+    d = got["difference"]
+    assert d["mean"]["estimate"] == pytest.approx(0.4)
+    assert d["p_above"] == pytest.approx(1 / 32) and d["p_below"] == pytest.approx(1.0)
+    assert d["verdict"] == "above"
+    assert S.paired_difference(pairs[:3])["difference"]["verdict"] == "undecided"  # 1/8 > 5 %
