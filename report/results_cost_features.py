@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
+from report.paired_rows import seed_pairs
 from report.results_paper import RISING, late_trend
 from report.statistics import paired_difference
 
@@ -62,15 +63,6 @@ LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
 DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
 
 
-def _rows(doc: dict | None, task: str) -> dict[tuple[str, int], dict]:
-    """A sweep table's finished rows of ``task`` keyed by (algo, seed)."""
-    if doc is None:
-        return {}
-    return {(r["algo"], int(r["seed"])): r for r in doc.get("rows", [])
-            if r.get("task") == task and r.get("status", "ok") == "ok"
-            and r.get("normalized_score") is not None}
-
-
 def _trend(row: dict, runs) -> float | None:
     """:func:`report.results_paper.late_trend` of a table row's committed run (``None``: not
     committed or too short)."""
@@ -82,16 +74,9 @@ def _trend(row: dict, runs) -> float | None:
 def _paired_rows(left_out: dict | None, default: dict | None, task: str
                  ) -> dict[str, list[tuple[int, dict, dict]]]:
     """Per learner, ``(seed, default row, left-out row)`` of the seeds run both ways at the same
-    budget and protocol (same algo, seed, steps, demos and demo subsampling)."""
-    lo, de = _rows(left_out, task), _rows(default, task)
-    out: dict[str, list[tuple[int, dict, dict]]] = {}
-    for (algo, seed), r in sorted(lo.items()):
-        d = de.get((algo, seed))
-        if algo not in LEARNERS or d is None or any(
-                d.get(k) != r.get(k) for k in ("steps", "demos", "demo_subsample")):
-            continue
-        out.setdefault(algo, []).append((seed, d, r))
-    return out
+    budget and protocol (:func:`report.paired_rows.seed_pairs`)."""
+    out = {algo: seed_pairs(left_out, default, task, algo) for algo in LEARNERS}
+    return {algo: ps for algo, ps in out.items() if ps}
 
 
 def _scores(paired: dict[str, list[tuple[int, dict, dict]]]

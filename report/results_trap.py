@@ -17,6 +17,7 @@ import numpy as np
 from continuous._io import read_metrics
 from report._format import ci_text, load
 from report._paths import locate
+from report.paired_rows import seed_pairs
 from report.results_drivers import _verdict
 from report.statistics import paired_difference
 
@@ -230,43 +231,17 @@ def section(res_dir: Path, f) -> list[str]:
 FIVE_SEEDS = "absorbing_input_five_seeds.json"
 #: task -> the table of the default-input cells of the same protocol and seeds (the comparison)
 FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds.json"}
-#: what a row must share with its pair besides task, algo and seed
-PROTOCOL = ("steps", "demos", "demo_subsample")
-
-
-def _table_rows(doc: dict | None, task: str, algo: str) -> dict[int, list[dict]]:
-    """seed -> the finished rows of ``task`` / ``algo`` of a sweep table (a grid may hold
-    several protocols per seed, e.g. k = 1 and k = 20)."""
-    out: dict[int, list[dict]] = {}
-    for r in (doc or {}).get("rows", []):
-        if (r.get("task") == task and r.get("algo") == algo and r.get("status", "ok") == "ok"
-                and r.get("normalized_score") is not None):
-            out.setdefault(int(r["seed"]), []).append(r)
-    return out
-
-
 def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
                     ) -> dict[str, list[tuple[int, float, float]]]:
     """Per task, ``(seed, score with the indicator, score at cost c)`` of the seeds run both ways
-    with the same budget, demonstrations and subsampling (only the absorbing input differs)."""
+    with the same budget, demonstrations and subsampling (only the absorbing input differs;
+    :func:`report.paired_rows.seed_pairs`)."""
     out: dict[str, list[tuple[int, float, float]]] = {}
     for task, flag_doc in flags.items():
-        c, fl = _table_rows(cost, task, algo), _table_rows(flag_doc, task, algo)
-        for seed, rs in sorted(c.items()):
-            for r in rs:
-                d = next((d for d in fl.get(seed, [])
-                          if all(_same_budget(d, r, k) for k in PROTOCOL)), None)
-                if d is not None:
-                    out.setdefault(task, []).append((seed, float(d["normalized_score"]),
-                                                     float(r["normalized_score"])))
+        for seed, d, r in seed_pairs(cost, flag_doc, task, algo):
+            out.setdefault(task, []).append((seed, float(d["normalized_score"]),
+                                             float(r["normalized_score"])))
     return out
-
-
-def _same_budget(a: dict, b: dict, key: str) -> bool:
-    """Two rows' ``key`` agree (steps: within one iteration's 2,048 steps of each other)."""
-    if key == "steps":
-        return abs(int(a[key]) - int(b[key])) <= 2048
-    return a.get(key) == b.get(key)
 
 
 def five_seed_section(f) -> list[str]:
