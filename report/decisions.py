@@ -280,7 +280,17 @@ def to_decide(cells: list[dict], verdict: str, n: int) -> str:
             return "runs at the budget TRPO's true-reward calibration will set (not started)"
         b = budgets[task]
         if b is None:
-            return "runs at the budget TRPO's true-reward calibration will set (running)"
+            run_at = grid_budgets().get(task)
+            if run_at is None or steps < 0.99 * run_at:
+                return "runs at the budget TRPO's true-reward calibration will set (running)"
+            # the calibration has not plateaued, and the grid runs the task at the largest
+            # budget that fits: more seeds there, and a longer budget only as far as TRPO rises
+            more = max(MIN_SEEDS - n, 0)
+            return ((f"{more} more seed{'s' if more > 1 else ''} per learner at "
+                     f"{run_at / 1e6:.1f}M" + _cpu_hours(cells, run_at, more) + "; " if more else "")
+                    + f"{run_at / 1e6:.1f}M is the largest budget that fits "
+                    f"(`{CALIBRATED_GRID.name}`); TRPO's true-reward curve had not plateaued when "
+                    "its calibration stopped, so a longer budget may decide more")
         if steps < 0.99 * b:
             run_at = grid_budgets().get(task, b)
             if run_at < 0.99 * b:

@@ -206,6 +206,23 @@ def test_to_decide_quotes_the_budget_the_grid_runs(monkeypatch, tmp_path):
                                                       "budget 0.6M, a few CPU-minutes")
 
 
+def test_to_decide_at_the_largest_budget_that_fits(monkeypatch, tmp_path):
+    # a calibration that has not plateaued (budget None) and a grid that runs the task anyway
+    grid = tmp_path / "calibrated_budget.toml"
+    grid.write_text('tasks = ["humanoid"]\n[per_task.humanoid]\nsteps = 3_000_000\n')
+    monkeypatch.setattr(D, "CALIBRATED_GRID", grid)
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"humanoid": None})
+    hum = _cell("humanoid", "wail", [0.1] * 3, steps=3e6) | {"wall_s": [2400.0] * 3}
+    # 2 more runs of 3M at 2400 s per run: 1.3 CPU-h
+    got = D.to_decide([hum], "undecided", 3)
+    assert got.startswith("2 more seeds per learner at 3.0M, ~1.3 CPU-h; 3.0M is the largest")
+    five = _cell("humanoid", "wail", [0.1] * 5, steps=3e6) | {"wall_s": [2400.0] * 5}
+    assert D.to_decide([five], "undecided", 5).startswith("3.0M is the largest budget that fits")
+    # cells below the grid's budget (an older, shorter grid) wait for the calibration
+    short = _cell("humanoid", "wail", [0.1] * 3, steps=2e6)
+    assert "running" in D.to_decide([short], "undecided", 3)
+
+
 def test_a_grid_that_copies_another_grids_runs_is_listed_once():
     five = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3], grid="calibrated_budget.json")
     ten = _cell("reacher", "wail", [0.1, 0.9, 0.2, 0.8, 0.3, 0.5, 0.6, 0.7, 0.4, 0.0],
