@@ -33,7 +33,7 @@ import numpy as np
 from continuous.config import TrainConfig
 from report import statistics as S
 from report._format import f, load
-from report._paths import RESULTS, ROOT
+from report._paths import RESULTS, ROOT, STUDIES
 from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import paper_budget, paper_normalized
 from report.results_paper import METHOD_NAMES as NAMES
@@ -62,6 +62,14 @@ GRID_TEXT = {
     "reduced.json": "every task at 1M steps (Humanoid 2M; classic control 0.2-0.5M), the earlier "
                     "MuJoCo policy step, 3 seeds",
 }
+
+#: Grids that change what the ground cost and the reward net see (the feature study,
+#: ``studies/cost_feature_groups``): ``(summary, run folder, task, label)``. Their WAIL and GAIL
+#: cells get rows of their own beside the task's default-feature rows; BC sees no cost, so the
+#: comparison with BC takes the task's own BC cell.
+FEATURE_GRIDS = (("contact_forces_left_out.json",
+                  STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs", "ant",
+                  "contact forces left out of the cost"),)
 
 #: Grids that re-ran another grid's runs with later code (same settings and seeds, so the same
 #: run names): ``(re-run, original)``; the page says how many final scores came out identical.
@@ -474,23 +482,46 @@ CLAIMS = {
 }
 
 
-def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] = ()
-                  ) -> list[dict]:
+def feature_cells() -> list[tuple[str, str, list[dict]]]:
+    """``(task, label, cells)`` of every grid of :data:`FEATURE_GRIDS` that has finished runs
+    of its task (:func:`grid_cells` of that grid alone)."""
+    out = []
+    for name, folder, task, label in FEATURE_GRIDS:
+        cells = [c for c in grid_cells(((name, folder),)) if c["task"] == task]
+        if cells:
+            out.append((task, label, cells))
+    return out
+
+
+def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] = (),
+                  variants: list[tuple[str, str, list[dict]]] = ()) -> list[dict]:
     """Every row of the decision table, claim by claim (``refs``, ``curves``: the TRPO
-    references of :func:`rl_references` and :func:`calibration_curves`)."""
+    references of :func:`rl_references` and :func:`calibration_curves`; ``variants``: the
+    cells of :func:`feature_cells`, whose WAIL rows follow their task's, labelled)."""
     rows = []
     wail = {t: one_cell(cells, t, "wail") for t in TASK_ORDER}
     ref = {t: rl_reference_for(c, list(refs), list(curves)) if c else None
            for t, c in wail.items()}
+    alt = [(t, f"{TASK_NAMES[t]}, {label}", vc, one_cell(vc, t, "wail")) for t, label, vc in variants]
+    alt_ref = [rl_reference_for(w, list(refs), list(curves)) if w else None for *_, w in alt]
     for t in TASK_ORDER:
         rows.append(threshold_row(CLAIMS["one_demo"], wail[t], TASK_NAMES[t], "wail", "above",
                                   ref[t]))
+        rows += [threshold_row(CLAIMS["one_demo"], w, name, "wail", "above", r)
+                 for (vt, name, _, w), r in zip(alt, alt_ref, strict=True) if vt == t and w]
     for t in MUJOCO:
         rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t]))
+        rows += [relative_row(CLAIMS["one_demo_trpo"], w, r, name)
+                 for (vt, name, _, w), r in zip(alt, alt_ref, strict=True) if vt == t and w]
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
         for t in TASK_ORDER:
             x, y = cell_pair(cells, t, "wail", other)
             rows.append(compare_row(CLAIMS[key], x, y, TASK_NAMES[t]))
+            for vt, name, vc, w in alt:
+                # BC sees no cost: its cell is the task's own
+                y = one_cell(cells, t, "bc") if other == "bc" else one_cell(vc, t, other)
+                if vt == t and w and y:
+                    rows.append(compare_row(CLAIMS[key], w, y, name))
     for t in CLASSIC:
         for a in ("gail", "bc"):
             rows.append(threshold_row(CLAIMS["classic"], one_cell(cells, t, a), TASK_NAMES[t],
@@ -620,7 +651,8 @@ def build_page() -> str:
     """docs/results/decisions.md."""
     cells = grid_cells()
     refs, curves = rl_references(), calibration_curves()
-    rows = decision_rows(cells, refs, curves)
+    variants = feature_cells()
+    rows = decision_rows(cells, refs, curves, variants)
     out = ["# The paper's claims, decided\n", "[← results](index.md)\n",
            "Each claim of the paper's Sec. 5 (and two of its conclusion), per task: **confirmed**, "
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
@@ -628,7 +660,11 @@ def build_page() -> str:
            "reproduction grids in `benchmarks/results/` ("
            + "; ".join(f"`{name}`: {GRID_TEXT[name]}" for name, _ in GRIDS if load(name))
            + "; a cell is read from the grid with the most seeds, a comparison from one grid), "
-           "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
+           + "".join(f"`studies/cost_feature_groups/{name}` (the {TASK_NAMES[t]} cells with the "
+                     f"{label}: rows of their own, labelled; BC sees no cost, so WAIL with the "
+                     f"{label} is compared with the task's own BC cell), "
+                     for name, _, t, label in FEATURE_GRIDS if load(name))
+           + "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
            "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "
@@ -663,7 +699,7 @@ def build_page() -> str:
                "`benchmarks/results/trpo_vs_sb3_runs/`, and `reduced_true_reward.json`; — where no "
                "such run exists yet; where TRPO passes the expert the ratio is to the expert's 1, as in the decision table; WAIL and GAIL start from a BC-initialised policy, TRPO from a random one, so a ratio above 1 is possible). The paper's column is its one-demonstration score on its own "
                "scale (`report/paper_values.py`).\n")
-    out.extend(two_scales(cells, refs, curves))
+    out.extend(two_scales(cells + [c for *_, vc in variants for c in vc], refs, curves))
     out.append("\n## Over tasks\n")
     out.extend(aggregates(cells))
     again = rerun_lines()

@@ -242,3 +242,30 @@ def test_a_threshold_out_of_trpos_reach_is_said_beside_the_verdict():
     assert row["verdict"] == "refuted" and "reaches only 0.495" in row["evidence"]
     high = D.threshold_row("c", c, "HalfCheetah", "wail", "above", {"runs": [0.9, 1.0]})
     assert "reaches only" not in high["evidence"] and high["verdict"] == "refuted"
+
+
+def test_a_feature_variant_gets_rows_of_its_own_and_the_tasks_bc(monkeypatch):
+    monkeypatch.setattr(D, "surface_rows", lambda claim: [])
+    monkeypatch.setattr(D, "transfer_rows", lambda claim: [])
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {})
+    g = "calibrated_budget.json"
+    cells = [_cell("ant", "wail", [0.0, 0.1, -0.1, 0.05, 0.0], grid=g),
+             _cell("ant", "gail", [0.0] * 5, grid=g),
+             _cell("ant", "bc", [-0.1, -0.08, -0.09, -0.11, -0.1], grid=g)]
+    left_out = [_cell("ant", "wail", [0.5, 0.6, 0.4, 0.55, 0.45], grid="left_out.json"),
+                _cell("ant", "gail", [0.0, 0.01], grid="left_out.json")]
+    base = D.decision_rows(cells)
+    rows = D.decision_rows(cells, variants=[("ant", "features dropped", left_out)])
+    mine = [r for r in rows if r["task"] == "Ant, features dropped"]
+    # one row per WAIL claim: threshold, TRPO scale, against GAIL, against BC
+    assert len(rows) == len(base) + 4 and len(mine) == 4
+    claims = [r["claim"] for r in mine]
+    assert claims == [D.CLAIMS[k] for k in ("one_demo", "one_demo_trpo", "wail_gail", "wail_bc")]
+    vs_bc = mine[3]
+    # BC from the task's own grid (5 seeds), WAIL from the variant's: 5 against 5, all higher
+    assert vs_bc["source"] == "`left_out.json`, seeds 0, 1, 2, 3, 4 / 5 seeds"
+    assert vs_bc["verdict"] == "confirmed"
+    assert mine[2]["n"] == 2 and mine[2]["verdict"] == "undecided"
+    # the variant's rows follow the task's own row of the same claim
+    i = rows.index(mine[0])
+    assert rows[i - 1]["task"] == "Ant" and rows[i - 1]["claim"] == mine[0]["claim"]
