@@ -171,4 +171,35 @@ def contact_forces_section(f) -> list[str]:
                if len(ps) < 5 and v["verdict"] == "undecided" else
                f"verdict: {verdict}") + ".")
     out.append("\n" + "\n".join(reading) + "\n")
+    out.append(default_reading(pairs))
     return out
+
+
+#: the cost's input for Ant that leaves the contact forces out (the study's grid)
+LEFT_OUT_GROUPS = "qpos,qvel"
+
+
+def default_reading(pairs: dict[str, list[tuple[int, float, float]]]) -> str:
+    """The **Default** paragraph: what the paired verdicts say about the cost's input on Ant.
+    WAIL's verdict decides it (the cost is WAIL's; GAIL's discriminator input follows the same
+    option and is reported beside it)."""
+    w = pairs.get("wail", [])
+    if len(w) < 5:
+        return (f"**Default:** not decided yet (WAIL has {len(w)} of the 5 paired seeds the sign "
+                "test needs); every committed run keeps every feature in the cost.\n")
+    v = paired_difference([(x, y) for _, x, y in w])["difference"]["verdict"]
+    if v == "above":
+        return ("**Default:** on Ant, WAIL is better with the contact forces left out of the cost "
+                f"in every paired seed, and the bootstrap interval and the sign test agree: the "
+                f"evidence chooses `cost_obs_groups = \"{LEFT_OUT_GROUPS}\"` (`--cost-obs-groups "
+                f"{LEFT_OUT_GROUPS}`) for Ant, and `continuous/sweeps/paper.toml` sets it. "
+                "`TrainConfig` keeps every feature as its library default: a per-task default "
+                "would change the stored configuration of every committed Ant run, which the "
+                "sweeps would then re-run instead of resuming or skipping. The decision table "
+                "(decisions.md) reads Ant both ways.\n")
+    if v == "below":
+        return ("**Default:** on Ant, WAIL is worse with the contact forces left out of the cost "
+                "(interval and sign test agree): every feature stays in the cost.\n")
+    return ("**Default:** at 5 paired seeds the two inputs do not separate for WAIL on Ant: the "
+            "feature choice does not matter at this budget, and every feature stays in the "
+            "cost.\n")

@@ -230,7 +230,10 @@ def section(res_dir: Path, f) -> list[str]:
 #: the five-seed grid of the absorbing input at cost c (its sweep table, committed beside it)
 FIVE_SEEDS = "absorbing_input_five_seeds.json"
 #: task -> the table of the default-input cells of the same protocol and seeds (the comparison)
-FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds.json"}
+FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds.json",
+               "humanoid": "calibrated_budget.json"}
+#: the tasks whose 5 seeds decide the default (Humanoid's 3 seeds at 3M are reported beside)
+DECIDING = ("hopper", "walker")
 def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
                     ) -> dict[str, list[tuple[int, float, float]]]:
     """Per task, ``(seed, score with the indicator, score at cost c)`` of the seeds run both ways
@@ -246,10 +249,10 @@ def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
 
 def five_seed_section(f) -> list[str]:
     """Markdown lines: the absorbing input at cost c against the indicator on Hopper and
-    Walker2d, WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
+    Walker2d (and Humanoid, 3 seeds at its grid budget), WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
     means and the mean paired difference with their bootstrap intervals and the exact sign
     test of the differences (:func:`report.statistics.against` at 0), and the reading."""
-    out = ["### The absorbing input at five seeds: Hopper and Walker2d\n"]
+    out = ["### The absorbing input at five seeds: Hopper and Walker2d (and Humanoid at 3)\n"]
     cost = load(FIVE_SEEDS)
     cmd = ("python -m continuous.sweep studies/survival_trap/absorbing_input_five_seeds.toml "
            "--max-workers 1")
@@ -261,7 +264,8 @@ def five_seed_section(f) -> list[str]:
         f"Command: `{cmd}` (file `studies/survival_trap/{FIVE_SEEDS}`, runs in "
         "`studies/survival_trap/absorbing_input_five_seeds_runs/`), against the same seeds with the "
         "indicator in " + ", ".join(f"`{n}` ({t})" for t, n in FLAG_TABLES.items())
-        + ": 1 demonstration, every 20th pair, 1M steps, today's policy step; only "
+        + ": 1 demonstration, every 20th pair, 1M steps (Humanoid: 3 seeds at 3M, the budget "
+        "of its calibrated_budget.toml cells), today's policy step; only "
         "`absorbing_input` differs. A difference is (at cost c) − (indicator) per seed; it is called "
         "only when the bootstrap interval of the mean difference excludes 0 **and** the exact sign "
         "test of the differences rejects at 5 % (so 5 seeds, all on one side).\n")
@@ -279,11 +283,11 @@ def five_seed_section(f) -> list[str]:
                        f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
                        f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
             reading.append((task, algo, n, verdict))
-    done = [r for r in reading if r[2] >= 5]
+    done = [r for r in reading if r[0] in DECIDING and r[2] >= 5]
     out.append("")
-    if len(done) < len(FLAG_TABLES) * 2:
-        out.append(f"**Default:** not decided yet ({len(done)} of {len(FLAG_TABLES) * 2} cells at 5 "
-                   "seeds); the indicator stays the default meanwhile.\n")
+    if len(done) < len(DECIDING) * 2:
+        out.append(f"**Default:** not decided yet ({len(done)} of the {len(DECIDING) * 2} Hopper "
+                   "and Walker2d cells at 5 seeds); the indicator stays the default meanwhile.\n")
     else:
         higher = [r for r in done if r[3] == "cost c higher"]
         lower = [r for r in done if r[3] == "cost c lower"]

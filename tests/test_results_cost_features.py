@@ -37,6 +37,18 @@ def test_section_differences_and_verdict(monkeypatch):
     assert f"{f(mean_gain)} [" in text
     assert "left out higher" in text
     assert f"{f(1 / 32)} / {f(1.0)}" in text
+    assert "the evidence chooses `cost_obs_groups = \"qpos,qvel\"`" in text
+
+
+def test_the_default_waits_for_five_wail_pairs_and_follows_their_verdict():
+    up = [(s, 0.0, 0.5) for s in range(5)]
+    assert "not decided yet (WAIL has 4 of the 5" in R.default_reading({"wail": up[:4]})
+    assert "not decided yet (WAIL has 0" in R.default_reading({"gail": up})
+    assert "the evidence chooses" in R.default_reading({"wail": up})
+    down = [(s, 0.5, 0.0) for s in range(5)]
+    assert "every feature stays in the cost" in R.default_reading({"wail": down})
+    mixed = [(0, 0.0, 0.5), (1, 0.5, 0.0), (2, 0.0, 0.5), (3, 0.5, 0.0), (4, 0.0, 0.5)]
+    assert "do not separate" in R.default_reading({"wail": mixed})
 
 
 def test_one_seed_is_undecided_without_an_interval(monkeypatch):

@@ -92,5 +92,6 @@ def test_five_seed_section_decides_only_at_five_seeds_all_on_one_side(monkeypatc
                                   for s in range(5)]} for t, n in T.FLAG_TABLES.items()})
         monkeypatch.setattr(T, "load", docs.get)
         text = "\n".join(T.five_seed_section(lambda x, nd=3: f"{x:.{nd}f}"))
-        assert text.count(f"| {verdict} |") == 4, text
+        # Humanoid's cells too are decided at 5 seeds here; the default reads Hopper and Walker2d
+        assert text.count(f"| {verdict} |") == 2 * len(T.FLAG_TABLES), text
         assert default in text
