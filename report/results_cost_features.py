@@ -192,11 +192,12 @@ def default_reading(pairs: dict[str, list[tuple[int, float, float]]]) -> str:
         return ("**Default:** on Ant, WAIL is better with the contact forces left out of the cost "
                 f"in every paired seed, and the bootstrap interval and the sign test agree: the "
                 f"evidence chooses `cost_obs_groups = \"{LEFT_OUT_GROUPS}\"` (`--cost-obs-groups "
-                f"{LEFT_OUT_GROUPS}`) for Ant, and `continuous/sweeps/paper.toml` sets it. "
+                f"{LEFT_OUT_GROUPS}`) for Ant's WAIL (GAIL's discriminator takes the same option). "
                 "`TrainConfig` keeps every feature as its library default: a per-task default "
                 "would change the stored configuration of every committed Ant run, which the "
-                "sweeps would then re-run instead of resuming or skipping. The decision table "
-                "(decisions.md) reads Ant both ways.\n")
+                "sweeps would then re-run instead of resuming or skipping "
+                "(`continuous/sweeps/paper.toml` says how to run its Ant cells the evidence's "
+                "way). The decision table (decisions.md) reads Ant both ways.\n")
     if v == "below":
         return ("**Default:** on Ant, WAIL is worse with the contact forces left out of the cost "
                 "(interval and sign test agree): every feature stays in the cost.\n")

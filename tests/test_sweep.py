@@ -481,3 +481,18 @@ def test_every_shipped_sweep_expands_to_valid_configs(toml):
         cfg = check_config(pt.config())
         if cfg.demo_file:
             assert demo_path(cfg).is_file(), f"{toml.name}: {cfg.demo_file} is not there"
+
+
+def test_every_shipped_grid_point_is_a_valid_run():
+    # a grid whose point fails check_config would only fail when that run starts, maybe hours in
+    from continuous.config import check_config
+
+    root = SWEEPS.parent.parent
+    grids = sorted(SWEEPS.glob("*.toml")) + sorted((root / "studies").glob("*/*.toml"))
+    assert len(grids) > 10
+    for path in grids:
+        for p in load_sweep(path).points:
+            try:
+                check_config(p.config())
+            except ValueError as e:
+                raise AssertionError(f"{path.relative_to(root)}: {p.name}: {e}") from e
