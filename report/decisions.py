@@ -69,7 +69,10 @@ GRID_TEXT = {
 #: comparison with BC takes the task's own BC cell.
 FEATURE_GRIDS = (("contact_forces_left_out.json",
                   STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs", "ant",
-                  "contact forces left out of the cost"),)
+                  "contact forces left out of the cost"),
+                 ("contact_forces_left_out.json",
+                  STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs", "humanoid",
+                  "only qpos and qvel in the cost"))
 
 #: Grids that re-ran another grid's runs with later code (same settings and seeds, so the same
 #: run names): ``(re-run, original)``; the page says how many final scores came out identical.
@@ -660,10 +663,10 @@ def build_page() -> str:
            "reproduction grids in `benchmarks/results/` ("
            + "; ".join(f"`{name}`: {GRID_TEXT[name]}" for name, _ in GRIDS if load(name))
            + "; a cell is read from the grid with the most seeds, a comparison from one grid), "
-           + "".join(f"`studies/cost_feature_groups/{name}` (the {TASK_NAMES[t]} cells with the "
-                     f"{label}: rows of their own, labelled; BC sees no cost, so WAIL with the "
-                     f"{label} is compared with the task's own BC cell), "
-                     for name, _, t, label in FEATURE_GRIDS if load(name))
+           + "".join(f"`studies/cost_feature_groups/{vc[0]['grid']}` (the {TASK_NAMES[t]} cells "
+                     f"with {label}: rows of their own, labelled; BC sees no cost, so WAIL there "
+                     f"is compared with the task's own BC cell), "
+                     for t, label, vc in variants)
            + "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
