@@ -249,7 +249,8 @@ def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
 
 def five_seed_section(f) -> list[str]:
     """Markdown lines: the absorbing input at cost c against the indicator on Hopper and
-    Walker2d (and Humanoid, 3 seeds at its grid budget), WAIL and GAIL, paired seed by seed (:func:`absorbing_pairs`): per cell the two
+    Walker2d (and Humanoid, 3 seeds at its grid budget), WAIL and GAIL, paired seed by seed
+    (:func:`absorbing_pairs`): per cell the two
     means and the mean paired difference with their bootstrap intervals and the exact sign
     test of the differences (:func:`report.statistics.against` at 0), and the reading."""
     out = ["### The absorbing input at five seeds: Hopper and Walker2d (and Humanoid at 3)\n"]
