@@ -488,9 +488,10 @@ CLAIMS = {
 def feature_cells() -> list[tuple[str, str, list[dict]]]:
     """``(task, label, cells)`` of every grid of :data:`FEATURE_GRIDS` that has finished runs
     of its task (:func:`grid_cells` of that grid alone)."""
+    grids = {(name, folder): grid_cells(((name, folder),)) for name, folder, _, _ in FEATURE_GRIDS}
     out = []
     for name, folder, task, label in FEATURE_GRIDS:
-        cells = [c for c in grid_cells(((name, folder),)) if c["task"] == task]
+        cells = [c for c in grids[name, folder] if c["task"] == task]
         if cells:
             out.append((task, label, cells))
     return out
@@ -505,25 +506,26 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
     wail = {t: one_cell(cells, t, "wail") for t in TASK_ORDER}
     ref = {t: rl_reference_for(c, list(refs), list(curves)) if c else None
            for t, c in wail.items()}
-    alt = [(t, f"{TASK_NAMES[t]}, {label}", vc, one_cell(vc, t, "wail")) for t, label, vc in variants]
-    alt_ref = [rl_reference_for(w, list(refs), list(curves)) if w else None for *_, w in alt]
+    # (task, row label, cells, WAIL cell, its TRPO reference) of each variant with a WAIL cell
+    alt = [(t, f"{TASK_NAMES[t]}, {label}", vc, w, rl_reference_for(w, list(refs), list(curves)))
+           for t, label, vc in variants if (w := one_cell(vc, t, "wail"))]
     for t in TASK_ORDER:
         rows.append(threshold_row(CLAIMS["one_demo"], wail[t], TASK_NAMES[t], "wail", "above",
                                   ref[t]))
         rows += [threshold_row(CLAIMS["one_demo"], w, name, "wail", "above", r)
-                 for (vt, name, _, w), r in zip(alt, alt_ref, strict=True) if vt == t and w]
+                 for vt, name, _, w, r in alt if vt == t]
     for t in MUJOCO:
         rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t]))
         rows += [relative_row(CLAIMS["one_demo_trpo"], w, r, name)
-                 for (vt, name, _, w), r in zip(alt, alt_ref, strict=True) if vt == t and w]
+                 for vt, name, _, w, r in alt if vt == t]
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
         for t in TASK_ORDER:
             x, y = cell_pair(cells, t, "wail", other)
             rows.append(compare_row(CLAIMS[key], x, y, TASK_NAMES[t]))
-            for vt, name, vc, w in alt:
+            for vt, name, vc, w, _ in alt:
                 # BC sees no cost: its cell is the task's own
                 y = one_cell(cells, t, "bc") if other == "bc" else one_cell(vc, t, other)
-                if vt == t and w and y:
+                if vt == t and y:
                     rows.append(compare_row(CLAIMS[key], w, y, name))
     for t in CLASSIC:
         for a in ("gail", "bc"):

@@ -40,3 +40,10 @@ def seed_pairs(treated: dict | None, baseline: dict | None, task: str, algo: str
             if d is not None:
                 out.append((seed, d, r))
     return out
+
+
+def scores(pairs: list[tuple[int, dict, dict]]) -> list[tuple[int, float, float]]:
+    """``(seed, baseline score, treated score)`` of :func:`seed_pairs`' rows (their
+    ``normalized_score``)."""
+    return [(seed, float(d["normalized_score"]), float(r["normalized_score"]))
+            for seed, d, r in pairs]

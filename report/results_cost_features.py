@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
-from report.paired_rows import seed_pairs
+from report.paired_rows import scores, seed_pairs
 from report.results_paper import RISING, late_trend
 from report.statistics import paired_difference
 
@@ -79,19 +79,13 @@ def _paired_rows(left_out: dict | None, default: dict | None, task: str
     return {algo: ps for algo, ps in out.items() if ps}
 
 
-def _scores(paired: dict[str, list[tuple[int, dict, dict]]]
-            ) -> dict[str, list[tuple[int, float, float]]]:
-    return {algo: [(seed, float(d["normalized_score"]), float(r["normalized_score"]))
-                   for seed, d, r in ps] for algo, ps in paired.items()}
-
-
 def contact_force_pairs(left_out: dict | None, default: dict | None, task: str = "ant"
                         ) -> dict[str, list[tuple[int, float, float]]]:
     """Per learner, the seeds run both ways at the same budget and protocol:
     ``(seed, score with every feature in the cost, score with the contact forces left out)``.
     A default-grid row pairs only with a left-out row of the same algo, seed, steps, demos and
     demo subsampling."""
-    return _scores(_paired_rows(left_out, default, task))
+    return {algo: scores(ps) for algo, ps in _paired_rows(left_out, default, task).items()}
 
 
 #: why the paper's Ant and Humanoid costs may not have seen contact forces at all
@@ -116,7 +110,7 @@ def contact_forces_section(f) -> list[str]:
     out = [f"### {LEFT_OUT_TITLE}\n"]
     left_out, default = load(LEFT_OUT_FILE), load(DEFAULT_FILE)
     paired = _paired_rows(left_out, default, "ant")
-    pairs = _scores(paired)
+    pairs = {algo: scores(ps) for algo, ps in paired.items()}
     cmd = ("python -m continuous.sweep studies/cost_feature_groups/contact_forces_left_out.toml "
            "--max-workers 1")
     if not pairs:

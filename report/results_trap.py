@@ -17,7 +17,7 @@ import numpy as np
 from continuous._io import read_metrics
 from report._format import ci_text, load
 from report._paths import locate
-from report.paired_rows import seed_pairs
+from report.paired_rows import scores, seed_pairs
 from report.results_drivers import _verdict
 from report.statistics import paired_difference
 
@@ -234,17 +234,15 @@ FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds
                "humanoid": "calibrated_budget.json"}
 #: the tasks whose 5 seeds decide the default (Humanoid's 3 seeds at 3M are reported beside)
 DECIDING = ("hopper", "walker")
+
+
 def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
                     ) -> dict[str, list[tuple[int, float, float]]]:
     """Per task, ``(seed, score with the indicator, score at cost c)`` of the seeds run both ways
     with the same budget, demonstrations and subsampling (only the absorbing input differs;
     :func:`report.paired_rows.seed_pairs`)."""
-    out: dict[str, list[tuple[int, float, float]]] = {}
-    for task, flag_doc in flags.items():
-        for seed, d, r in seed_pairs(cost, flag_doc, task, algo):
-            out.setdefault(task, []).append((seed, float(d["normalized_score"]),
-                                             float(r["normalized_score"])))
-    return out
+    out = {task: scores(seed_pairs(cost, flag_doc, task, algo)) for task, flag_doc in flags.items()}
+    return {task: ps for task, ps in out.items() if ps}
 
 
 def five_seed_section(f) -> list[str]:
