@@ -766,7 +766,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     ray = None
 
     def table() -> list[dict]:
-        return [result_row(p, records.get(i) or _not_run(runs / p.name), out)
+        return [result_row(p, records.get(i) or not_run_record(runs / p.name), out)
                 for i, p in enumerate(points)]
 
     try:
@@ -810,7 +810,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     return rows
 
 
-def _not_run(run_dir: Path) -> dict:
+def not_run_record(run_dir: Path) -> dict:
     """The record of a point not run in this invocation: ``failed`` (with the error of its
     ``error.txt``) if an earlier attempt failed, else ``pending``."""
     err = run_dir / "error.txt"

@@ -28,6 +28,21 @@ table and run folder in ``studies/{study}/`` (``NAME.json``, ``NAME_runs/``), a 
 ``continuous/sweeps/`` in ``benchmarks/results/``. Interrupted runs are carried in
 ``benchmarks/results/in_progress/NAME/`` either way.
 
+A grid whose ``out`` lies in ``benchmarks/results/in_progress/`` and that names a ``finished``
+folder (``calibrated_budget.toml``, ``contact_forces_left_out.toml``) is carried by the
+repository itself; ``settle`` brings it up to date after (or during) a session::
+
+    python -m studies.sweep_store settle continuous/sweeps/calibrated_budget.toml
+
+``settle GRID.toml`` copies the small files of each of the grid's finished runs into its
+``finished`` folder and removes the run's directory from ``out`` (its checkpoint is no longer
+needed), and writes the table of the *whole* grid beside that folder (``X_runs/`` → ``X.json``,
+``X.csv``), from the grid file itself. That matters when the grid is run in pieces (one seed,
+one learner, ``--only-tasks``) from narrowed copies of the file: each piece rewrites
+``{out}/sweep_results.json`` with only its own points. ``--dest ROOT`` writes into another
+checkout (runs made in a scratch worktree, committed from the main one): there the interrupted
+runs' checkpoints are copied into ``out`` as well.
+
 Names that would overwrite another result file (``NAME.json`` exists and is not a sweep table)
 or whose grid lies in ``studies/ablation/`` (that study collects its sweeps itself, ``python -m
 studies.ablation --collect``) are refused.
@@ -37,7 +52,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
+import tempfile
 from pathlib import Path
 
 from benchmarks._machine import RESULTS_DIR
@@ -103,6 +120,77 @@ def restore(sweep_runs: Path, *sources: Path) -> list[Path]:
     return out
 
 
+def _same_files(a: Path, b: Path, names: tuple[str, ...]) -> bool:
+    return all((a / fn).exists() and (b / fn).exists()
+               and (a / fn).read_bytes() == (b / fn).read_bytes() for fn in names)
+
+
+def settle(grid: str | os.PathLike, out: str | os.PathLike | None = None,
+           dest: str | os.PathLike | None = None) -> dict[str, int]:
+    """Bring the committed state of grid ``grid`` up to date with its runs under ``out``
+    (default: the grid's own, :func:`continuous.sweep.default_out`), writing into the checkout
+    ``dest`` (default: this one). Each finished run's :data:`KEEP` files go to the grid's first
+    ``finished`` folder and its directory under ``dest/out`` is removed; when ``out`` lies in
+    :data:`IN_PROGRESS` and ``dest`` is another checkout, each interrupted run's :data:`CARRY`
+    files go to ``dest/out/runs/{run}``; the table of every grid point (finished here or in the
+    ``finished`` folder; the others ``pending`` or ``failed``) is written as ``X.json`` and
+    ``X.csv`` beside the ``finished`` folder ``X_runs``. Returns counts: ``copied`` (finished
+    runs new in ``finished``), ``carried``, ``removed``, ``ok`` (finished points in the table)
+    and ``points``. Paths in the grid file are relative to the current directory."""
+    # the sweep module is only needed here (collect/restore work on bare folders)
+    from continuous import sweep as sw
+
+    sweep = sw.load_sweep(grid)
+    if not sweep.finished:
+        raise ValueError(f"grid: {grid} names no `finished` folder; settle needs one (or use "
+                         "`collect NAME` for a grid under runs/sweeps/)")
+    finished = Path(sweep.finished[0])
+    if finished.is_absolute() or not finished.name.endswith("_runs"):
+        raise ValueError(f"grid: its finished folder {finished} is not a relative X_runs "
+                         "folder (the table is written beside it as X.json)")
+    out = Path(out) if out is not None else sw.default_out(grid, sweep)
+    if out.is_absolute():
+        out = out.relative_to(Path.cwd())
+    dest = Path(dest) if dest is not None else Path(".")
+    elsewhere = dest.resolve() != Path.cwd().resolve()
+    carried_in_repo = out.parts[:3] == IN_PROGRESS.relative_to(RESULTS_DIR.parent.parent).parts
+    counts = dict(copied=0, carried=0, removed=0, ok=0, points=len(sweep.points))
+    rows = []
+    for p in sweep.points:
+        src, kept, here = out / "runs" / p.name, dest / finished / p.name, dest / out / "runs" / p.name
+        status = sw.point_status(p, src)
+        if status == "done":
+            if not _same_files(src, kept, ("config.json", "results.json")):
+                kept.mkdir(parents=True, exist_ok=True)
+                for fn in KEEP:
+                    if (src / fn).exists():
+                        shutil.copy2(src / fn, kept / fn)
+                counts["copied"] += 1
+        elif status == "resume" and carried_in_repo and elsewhere:
+            here.mkdir(parents=True, exist_ok=True)
+            for fn in CARRY:
+                if (src / fn).exists():
+                    shutil.copy2(src / fn, here / fn)
+            counts["carried"] += 1
+        if sw.point_status(p, kept) == "done":
+            if carried_in_repo and here.exists():
+                shutil.rmtree(here)
+                counts["removed"] += 1
+            record = {"status": "ok", "results": json.loads((kept / "results.json").read_text())}
+            counts["ok"] += 1
+        else:
+            record = sw.not_run_record(src)
+        rows.append(sw.result_row(p, record, out))
+    stem = finished.name.removesuffix("_runs")
+    with tempfile.TemporaryDirectory(dir=dest / finished.parent) as tmp:
+        for written, ext in zip(sw.write_table(rows, sweep.axes, Path(tmp), sweep.source),
+                                (".json", ".csv"), strict=True):
+            os.replace(written, dest / finished.parent / f"{stem}{ext}")
+    if carried_in_repo and (dest / out / "runs").is_dir() and not any((dest / out / "runs").iterdir()):
+        (dest / out / "runs").rmdir()
+    return counts
+
+
 def home(name: str) -> Path:
     """Where the committed files of grid ``name`` go: the folder of its TOML if a study holds
     it (``studies/{study}/{name}.toml``), else ``benchmarks/results/``."""
@@ -113,11 +201,30 @@ def home(name: str) -> Path:
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m studies.sweep_store", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("action", choices=("collect", "restore"))
-    p.add_argument("name", help="the sweep's name (its TOML stem, e.g. reduced)")
+    p.add_argument("action", choices=("collect", "restore", "settle"))
+    p.add_argument("name", help="collect / restore: the sweep's name (its TOML stem, e.g. "
+                                "reduced); settle: the grid file (GRID.toml)")
     p.add_argument("--sweeps-dir", type=Path, default=SWEEPS_DIR,
-                   help="where the sweeps write (default: runs/sweeps)")
+                   help="collect / restore: where the sweeps write (default: runs/sweeps)")
+    p.add_argument("--out", default=None,
+                   help="settle: the grid's output directory (default: its 'out', else "
+                        "runs/sweeps/STEM)")
+    p.add_argument("--dest", default=None,
+                   help="settle: the checkout to write into (default: this one)")
     a = p.parse_args(argv)
+    if a.action == "settle":
+        if a.dest is not None and not Path(a.dest).is_dir():
+            p.error(f"--dest: {a.dest} is not a directory")
+        try:
+            c = settle(a.name, out=a.out, dest=a.dest)
+        except FileNotFoundError as e:
+            p.error(f"name: {e}")
+        except ValueError as e:  # the message names the argument
+            p.error(str(e))
+        print(f"{c['ok']} of {c['points']} points finished; {c['copied']} runs newly copied to "
+              f"the finished folder, {c['removed']} finished run directories removed from out, "
+              f"{c['carried']} interrupted runs carried")
+        return
     if not a.name or "/" in a.name or a.name.startswith("."):
         p.error(f"name: {a.name!r} is not a sweep name (a TOML stem such as 'reduced')")
     dst = home(a.name)
