@@ -6,9 +6,11 @@ with the contact forces left out of the cost beside the same seeds with every fe
 
 from __future__ import annotations
 
+from continuous.obs_groups import OBS_GROUPS
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
 from report.paired_rows import scores, seed_pairs
+from report.paper_values import OUR_ENV_IDS
 from report.results_paper import RISING, late_trend
 from report.statistics import paired_difference
 
@@ -53,11 +55,14 @@ def cost_features_section(f) -> list[str]:
     return out
 
 
+#: each task's name on the page (its gymnasium id without the version)
+TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
+
 LEFT_OUT_FILE = "contact_forces_left_out.json"
 DEFAULT_FILE = "calibrated_budget.json"
 #: the learners that have a cost (BC sees none)
 LEARNERS = ("wail", "gail")
-LEFT_OUT_TITLE = "Contact forces left out of the cost: Ant, paired seed by seed"
+LEFT_OUT_TITLE = "Contact forces left out of the cost: Ant and Humanoid, paired seed by seed"
 #: where each table's finished run directories are committed
 LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
 DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
@@ -100,101 +105,124 @@ HISTORY = (
     "here, compute them (78 of Ant's 105 coordinates).\n")
 
 
+def what_the_cost_sees(task: str, groups: str) -> str:
+    """In words, the observation groups ``groups`` (comma-separated) of ``task`` that the cost
+    sees and the ones it does not, with their sizes (:data:`continuous.obs_groups.OBS_GROUPS`)."""
+    layout = dict(OBS_GROUPS[OUR_ENV_IDS[task]])
+    kept = [g.strip() for g in groups.split(",")]
+    n_kept, n_all = sum(layout[g] for g in kept), sum(layout.values())
+    dropped = ", ".join(f"{g} ({n})" for g, n in layout.items() if g not in kept)
+    return (f"{TASK_NAMES.get(task, task)}'s {' and '.join(kept)} ({n_kept} of its {n_all} "
+            f"observation coordinates) and the actions, not {dropped}")
+
+
 def contact_forces_section(f) -> list[str]:
-    """Markdown lines: Ant's WAIL and GAIL with the contact forces left out of what the cost
-    and the reward net see (``studies/cost_feature_groups/contact_forces_left_out.toml``)
-    against the same seeds with every feature (``calibrated_budget.toml``'s Ant cells): per
-    seed, and per learner the two means and the mean paired difference with their bootstrap
-    intervals and the exact sign test of the differences (:func:`report.statistics.against`
-    at 0)."""
+    """Markdown lines: per task of the grid (Ant, Humanoid), WAIL and GAIL with the cost and
+    the reward net seeing only the joint state (``studies/cost_feature_groups/
+    contact_forces_left_out.toml``) against the same seeds with every feature
+    (``calibrated_budget.toml``'s cells): per seed, and per learner the two means and the mean
+    paired difference with their bootstrap intervals and the exact sign test of the
+    differences (:func:`report.statistics.against` at 0)."""
     out = [f"### {LEFT_OUT_TITLE}\n"]
     left_out, default = load(LEFT_OUT_FILE), load(DEFAULT_FILE)
-    paired = _paired_rows(left_out, default, "ant")
-    pairs = {algo: scores(ps) for algo, ps in paired.items()}
+    paired = {task: ps for task in TASKS if (ps := _paired_rows(left_out, default, task))}
     cmd = ("python -m continuous.sweep studies/cost_feature_groups/contact_forces_left_out.toml "
            "--max-workers 1")
-    if not pairs:
-        out.append("> **TODO** — no seed is finished both ways yet: run `" + cmd + "` and Ant's "
-                   "cells of `continuous/sweeps/calibrated_budget.toml`.\n")
+    if not paired:
+        out.append("> **TODO** — no seed is finished both ways yet: run `" + cmd + "` and the "
+                   "Ant and Humanoid cells of `continuous/sweeps/calibrated_budget.toml`.\n")
         return out
+    sees = "; on ".join(what_the_cost_sees(t, LEFT_OUT_GROUPS).replace("'s ", ": ", 1)
+                        for t in TASKS)
     out.append(
         f"Command: `{cmd}` (file `studies/cost_feature_groups/{LEFT_OUT_FILE}`), against the "
-        f"Ant cells of `continuous/sweeps/calibrated_budget.toml` (file "
-        f"`benchmarks/results/{DEFAULT_FILE}`) of the same seeds: the only difference is "
-        "`cost_obs_groups = \"qpos,qvel\"`, so the ground cost and the reward net see Ant's "
-        "positions, velocities and the actions but not its 78 external contact-force "
-        "coordinates (the policy still sees the whole observation; the demonstrations are the "
-        "shipped ones). 1 demonstration, every 20th pair, the calibrated budget. A difference is "
-        "(left out) − (everything), per seed; its verdict needs the bootstrap interval of the "
-        "mean difference to exclude 0 **and** the exact sign test of the differences to reject "
-        "at 5 % (so at least 5 seeds, all on one side).\n")
+        f"cells of `continuous/sweeps/calibrated_budget.toml` (file "
+        f"`benchmarks/results/{DEFAULT_FILE}`) of the same task and seeds: the only difference "
+        f"is `cost_obs_groups = \"{LEFT_OUT_GROUPS}\"`, so the ground cost and the reward net "
+        f"see on {sees} (the policy still sees the whole observation; the demonstrations are "
+        "the shipped ones). 1 demonstration, every 20th pair, each task's calibrated budget "
+        "(Humanoid: the largest that fits, 3M). A difference is (left out) − (everything), per "
+        "seed; its verdict needs the bootstrap interval of the mean difference to exclude 0 "
+        "**and** the exact sign test of the differences to reject at 5 % (so at least 5 seeds, "
+        "all on one side).\n")
     out.append(HISTORY)
-    out.append("| learner | seed | steps | cost sees everything | contact forces left out | "
+    out.append("| task | learner | seed | steps | cost sees everything | only qpos, qvel | "
                "difference | late trend: everything / left out |")
-    out.append("|---|---|---|---|---|---|---|")
-    rising = 0
-    n_pairs = sum(len(ps) for ps in pairs.values())
-    for algo, ps in paired.items():
-        for seed, d, r in ps:
-            a, b = float(d["normalized_score"]), float(r["normalized_score"])
-            ta, tb = _trend(d, DEFAULT_RUNS), _trend(r, LEFT_OUT_RUNS)
-            rising += tb is not None and tb > RISING
-            out.append(f"| {algo.upper()} | {seed} | {f(r.get('steps'))} | "
-                       f"{f(a)} | {f(b)} | {f(b - a)} | {f(ta)} / {f(tb)} |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    rising = n_pairs = 0
+    for task, by_algo in paired.items():
+        for algo, ps in by_algo.items():
+            for seed, d, r in ps:
+                a, b = float(d["normalized_score"]), float(r["normalized_score"])
+                ta, tb = _trend(d, DEFAULT_RUNS), _trend(r, LEFT_OUT_RUNS)
+                rising += tb is not None and tb > RISING
+                n_pairs += 1
+                out.append(f"| {TASK_NAMES.get(task, task)} | {algo.upper()} | {seed} | "
+                           f"{f(r.get('steps'))} | {f(a)} | {f(b)} | {f(b - a)} | "
+                           f"{f(ta)} / {f(tb)} |")
     out.append(f"\nThe late trend is the relative change of the mean training return from the "
                f"second-to-last to the last tenth of a run (`report.results_paper.late_trend`); "
                f"above {RISING:g} the run was still rising when its budget ended: "
                f"{rising} of the {n_pairs} left-out runs "
                f"{'was' if rising == 1 else 'were'}.\n")
-    out.append("| learner | seeds | everything: mean [95 % CI] | left out: mean [95 % CI] | "
-               "difference: mean [95 % CI] | sign test p (left out higher / lower) | verdict |")
-    out.append("|---|---|---|---|---|---|---|")
-    reading = []
-    for algo, ps in pairs.items():
-        p = paired_difference([(x, y) for _, x, y in ps])
-        v, n = p["difference"], p["n"]
-        verdict = {"above": "left out higher", "below": "left out lower",
-                   "undecided": "undecided"}[v["verdict"]]
-        out.append(f"| {algo.upper()} | {n} | {ci_text(p['x'], n)} | {ci_text(p['y'], n)} | "
-                   f"{ci_text(v['mean'], n)} | {f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
-        reading.append(
-            f"* **{algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): leaving the "
-            f"contact forces out of the cost moves the score by "
-            f"{ci_text(v['mean'], n)} on average; "
-            + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
-               if len(ps) < 5 and v["verdict"] == "undecided" else
-               f"verdict: {verdict}") + ".")
+    out.append("| task | learner | seeds | everything: mean [95 % CI] | left out: mean [95 % CI] "
+               "| difference: mean [95 % CI] | sign test p (left out higher / lower) | verdict |")
+    out.append("|---|---|---|---|---|---|---|---|")
+    reading, defaults = [], []
+    for task, by_algo in paired.items():
+        name = TASK_NAMES.get(task, task)
+        pairs = {algo: scores(ps) for algo, ps in by_algo.items()}
+        for algo, ps in pairs.items():
+            p = paired_difference([(x, y) for _, x, y in ps])
+            v, n = p["difference"], p["n"]
+            verdict = {"above": "left out higher", "below": "left out lower",
+                       "undecided": "undecided"}[v["verdict"]]
+            out.append(f"| {name} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
+                       f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
+                       f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
+            reading.append(
+                f"* **{name}, {algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): "
+                f"leaving all but qpos and qvel out of the cost moves the score by "
+                f"{ci_text(v['mean'], n)} on average; "
+                + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
+                   if len(ps) < 5 and v["verdict"] == "undecided" else
+                   f"verdict: {verdict}") + ".")
+        defaults.append(default_reading(pairs, task))
     out.append("\n" + "\n".join(reading) + "\n")
-    out.append(default_reading(pairs))
+    out.extend(defaults)
     return out
 
 
-#: the cost's input for Ant that leaves the contact forces out (the study's grid)
+#: the cost's input of the study's grid, on every task of it: the joint state only
 LEFT_OUT_GROUPS = "qpos,qvel"
+#: the tasks of the study's grid, in page order
+TASKS = ("ant", "humanoid")
 
 
-def default_reading(pairs: dict[str, list[tuple[int, float, float]]]) -> str:
-    """The **Default** paragraph: what the paired verdicts say about the cost's input on Ant.
-    WAIL's verdict decides it (the cost is WAIL's; GAIL's discriminator input follows the same
-    option and is reported beside it)."""
+def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str = "ant"
+                    ) -> str:
+    """The **Default** paragraph of ``task``: what its paired verdicts say about the cost's
+    input. WAIL's verdict decides it (the cost is WAIL's; GAIL's discriminator input follows
+    the same option and is reported beside it)."""
+    name = TASK_NAMES.get(task, task)
     w = pairs.get("wail", [])
     if len(w) < 5:
-        return (f"**Default:** not decided yet (WAIL has {len(w)} of the 5 paired seeds the sign "
-                "test needs); every committed run keeps every feature in the cost.\n")
+        return (f"**Default on {name}:** not decided yet (WAIL has {len(w)} of the 5 paired seeds "
+                "the sign test needs); every committed run keeps every feature in the cost.\n")
     v = paired_difference([(x, y) for _, x, y in w])["difference"]["verdict"]
     if v == "above":
-        return ("**Default:** on Ant, WAIL is better with the contact forces left out of the cost "
-                f"in every paired seed, and the bootstrap interval and the sign test agree: the "
+        return (f"**Default on {name}:** WAIL is better with only qpos and qvel in the cost in "
+                f"every paired seed, and the bootstrap interval and the sign test agree: the "
                 f"evidence chooses `cost_obs_groups = \"{LEFT_OUT_GROUPS}\"` (`--cost-obs-groups "
-                f"{LEFT_OUT_GROUPS}`) for Ant's WAIL (GAIL's discriminator takes the same option). "
-                "`TrainConfig` keeps every feature as its library default: a per-task default "
-                "would change the stored configuration of every committed Ant run, which the "
-                "sweeps would then re-run instead of resuming or skipping "
-                "(`continuous/sweeps/paper.toml` says how to run its Ant cells the evidence's "
-                "way). The decision table (decisions.md) reads Ant both ways.\n")
+                f"{LEFT_OUT_GROUPS}`) for {name}'s WAIL (GAIL's discriminator takes the same "
+                "option). `TrainConfig` keeps every feature as its library default: a per-task "
+                "default would change the stored configuration of every committed run of the "
+                "task, which the sweeps would then re-run instead of resuming or skipping "
+                "(`continuous/sweeps/paper.toml` says how to run its cells the evidence's way). "
+                f"The decision table (decisions.md) reads {name} both ways.\n")
     if v == "below":
-        return ("**Default:** on Ant, WAIL is worse with the contact forces left out of the cost "
+        return (f"**Default on {name}:** WAIL is worse with only qpos and qvel in the cost "
                 "(interval and sign test agree): every feature stays in the cost.\n")
-    return ("**Default:** at 5 paired seeds the two inputs do not separate for WAIL on Ant: the "
-            "feature choice does not matter at this budget, and every feature stays in the "
+    return (f"**Default on {name}:** at 5 paired seeds the two inputs do not separate for WAIL: "
+            "the feature choice does not matter at this budget, and every feature stays in the "
             "cost.\n")

@@ -89,3 +89,38 @@ def test_late_trend_of_the_committed_runs(monkeypatch, tmp_path):
     assert f"| {f(0.0)} / {f(0.1)} |" in text
     assert "1 of the 1 left-out runs was" in text
     assert R._trend({"run_dir": "runs/missing"}, tmp_path) is None
+
+
+def test_each_task_is_paired_and_defaulted_on_its_own(monkeypatch):
+    # Ant: five seeds all higher (decided); Humanoid: one seed of each learner (not decided)
+    default = {"rows": [_row("wail", s, 0.0) for s in range(5)]
+               + [_row("wail", 0, 0.10, steps=3_000_000, task="humanoid"),
+                  _row("gail", 0, 0.05, steps=3_000_000, task="humanoid")]}
+    left_out = {"rows": [_row("wail", s, 0.5) for s in range(5)]
+                + [_row("wail", 0, 0.30, steps=3_000_000, task="humanoid"),
+                   _row("gail", 0, 0.01, steps=3_000_000, task="humanoid"),
+                   _row("wail", 1, 0.9, steps=3_000_000, task="humanoid")]}  # no default seed 1
+    monkeypatch.setattr(R, "load", lambda n: left_out if n == R.LEFT_OUT_FILE else default)
+    text = "\n".join(R.contact_forces_section(f))
+    assert f"| Humanoid | WAIL | 0 | {f(3_000_000)} | {f(0.10)} | {f(0.30)} | {f(0.20)} |" in text
+    assert f"| Humanoid | GAIL | 1 | {f(0.05)} [—] | {f(0.01)} [—] | {f(-0.04)} [—] |" in text
+    per_seed = text.split("| task | learner | seeds |")[0]
+    assert "| Humanoid | WAIL | 1 |" not in per_seed  # seed 1 has no default run to pair with
+    assert "**Default on Ant:** WAIL is better" in text
+    assert "**Default on Humanoid:** not decided yet (WAIL has 1 of the 5" in text
+    assert "0 of the 7 left-out runs were" in text  # the pairs, not the left-out rows (8)
+
+
+def test_the_groups_left_out_add_up_to_the_observation():
+    # each task's named groups cover its observation: the sizes the page quotes are the real ones
+    import gymnasium as gym
+
+    from continuous.obs_groups import OBS_GROUPS
+
+    for task, env_id in (("ant", "Ant-v5"), ("humanoid", "Humanoid-v5")):
+        env = gym.make(env_id)
+        n = env.observation_space.shape[0]
+        env.close()
+        assert sum(k for _, k in OBS_GROUPS[env_id]) == n
+        text = R.what_the_cost_sees(task, "qpos,qvel")
+        assert f"of its {n} observation coordinates" in text and "cfrc_ext (78)" in text
