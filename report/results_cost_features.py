@@ -6,6 +6,8 @@ with the contact forces left out of the cost beside the same seeds with every fe
 
 from __future__ import annotations
 
+import tomllib
+
 from continuous.obs_groups import OBS_GROUPS
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
@@ -58,11 +60,19 @@ def cost_features_section(f) -> list[str]:
 #: each task's name on the page (its gymnasium id without the version)
 TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
 
+#: the study's grid: its cost input (the joint state only) and its tasks, in page order, read
+#: from the grid file so that the page cannot describe another grid than the one that ran
+LEFT_OUT_GRID = STUDIES / "cost_feature_groups" / "contact_forces_left_out.toml"
+_GRID = tomllib.loads(LEFT_OUT_GRID.read_text())
+LEFT_OUT_GROUPS: str = _GRID["cost_obs_groups"]
+TASKS: tuple[str, ...] = tuple(_GRID["tasks"])
+KEPT = " and ".join(LEFT_OUT_GROUPS.split(","))
 LEFT_OUT_FILE = "contact_forces_left_out.json"
 DEFAULT_FILE = "calibrated_budget.json"
 #: the learners that have a cost (BC sees none)
 LEARNERS = ("wail", "gail")
-LEFT_OUT_TITLE = "Contact forces left out of the cost: Ant and Humanoid, paired seed by seed"
+LEFT_OUT_TITLE = (f"Contact forces left out of the cost: "
+                  f"{' and '.join(TASK_NAMES[t] for t in TASKS)}, paired seed by seed")
 #: where each table's finished run directories are committed
 LEFT_OUT_RUNS = STUDIES / "cost_feature_groups" / "contact_forces_left_out_runs"
 DEFAULT_RUNS = RESULTS / "calibrated_budget_runs"
@@ -146,7 +156,7 @@ def contact_forces_section(f) -> list[str]:
         "**and** the exact sign test of the differences to reject at 5 % (so at least 5 seeds, "
         "all on one side).\n")
     out.append(HISTORY)
-    out.append("| task | learner | seed | steps | cost sees everything | only qpos, qvel | "
+    out.append(f"| task | learner | seed | steps | cost sees everything | only {KEPT} | "
                "difference | late trend: everything / left out |")
     out.append("|---|---|---|---|---|---|---|---|")
     rising = n_pairs = 0
@@ -182,7 +192,7 @@ def contact_forces_section(f) -> list[str]:
                        f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
             reading.append(
                 f"* **{name}, {algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): "
-                f"leaving all but qpos and qvel out of the cost moves the score by "
+                f"leaving all but {KEPT} out of the cost moves the score by "
                 f"{ci_text(v['mean'], n)} on average; "
                 + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
                    if len(ps) < 5 and v["verdict"] == "undecided" else
@@ -191,12 +201,6 @@ def contact_forces_section(f) -> list[str]:
     out.append("\n" + "\n".join(reading) + "\n")
     out.extend(defaults)
     return out
-
-
-#: the cost's input of the study's grid, on every task of it: the joint state only
-LEFT_OUT_GROUPS = "qpos,qvel"
-#: the tasks of the study's grid, in page order
-TASKS = ("ant", "humanoid")
 
 
 def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str = "ant"
@@ -211,7 +215,7 @@ def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str 
                 "the sign test needs); every committed run keeps every feature in the cost.\n")
     v = paired_difference([(x, y) for _, x, y in w])["difference"]["verdict"]
     if v == "above":
-        return (f"**Default on {name}:** WAIL is better with only qpos and qvel in the cost in "
+        return (f"**Default on {name}:** WAIL is better with only {KEPT} in the cost in "
                 f"every paired seed, and the bootstrap interval and the sign test agree: the "
                 f"evidence chooses `cost_obs_groups = \"{LEFT_OUT_GROUPS}\"` (`--cost-obs-groups "
                 f"{LEFT_OUT_GROUPS}`) for {name}'s WAIL (GAIL's discriminator takes the same "
@@ -221,7 +225,7 @@ def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str 
                 "(`continuous/sweeps/paper.toml` says how to run its cells the evidence's way). "
                 f"The decision table (decisions.md) reads {name} both ways.\n")
     if v == "below":
-        return (f"**Default on {name}:** WAIL is worse with only qpos and qvel in the cost "
+        return (f"**Default on {name}:** WAIL is worse with only {KEPT} in the cost "
                 "(interval and sign test agree): every feature stays in the cost.\n")
     return (f"**Default on {name}:** at 5 paired seeds the two inputs do not separate for WAIL: "
             "the feature choice does not matter at this budget, and every feature stays in the "
