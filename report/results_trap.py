@@ -16,8 +16,10 @@ import numpy as np
 
 from continuous._io import read_metrics
 from report._format import ci_text, load
+from report._format import f as fmt
 from report._paths import locate
 from report.paired_rows import scores, seed_pairs
+from report.paper_values import OUR_ENV_IDS
 from report.results_drivers import _verdict
 from report.statistics import paired_difference
 
@@ -234,6 +236,8 @@ FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds
                "humanoid": "calibrated_budget.json"}
 #: the tasks whose 5 seeds decide the default (Humanoid's 3 seeds at 3M are reported beside)
 DECIDING = ("hopper", "walker")
+#: each task's name on the page (its gymnasium id without the version)
+TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
 
 
 def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
@@ -278,25 +282,44 @@ def five_seed_section(f) -> list[str]:
             v, n = p["difference"], p["n"]
             verdict = {"above": "cost c higher", "below": "cost c lower",
                        "undecided": "undecided"}[v["verdict"]]
-            out.append(f"| {task.capitalize()} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
+            out.append(f"| {TASK_NAMES[task]} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
                        f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
                        f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
-            reading.append((task, algo, n, verdict))
-    done = [r for r in reading if r[0] in DECIDING and r[2] >= 5]
+            reading.append((task, algo, n, verdict, v))
     out.append("")
-    if len(done) < len(DECIDING) * 2:
-        out.append(f"**Default:** not decided yet ({len(done)} of the {len(DECIDING) * 2} Hopper "
-                   "and Walker2d cells at 5 seeds); the indicator stays the default meanwhile.\n")
-    else:
-        higher = [r for r in done if r[3] == "cost c higher"]
-        lower = [r for r in done if r[3] == "cost c lower"]
-        out.append("**Default:** " + (
-            "the input at cost c is ahead in every cell: it is the evidence for changing the default."
-            if len(higher) == len(done) else
-            "the indicator is ahead in " + ", ".join(f"{t} {a.upper()}" for t, a, _, _ in lower)
-            + "; it stays the default." if lower else
-            "no cell separates the two inputs at 5 seeds (" + ", ".join(
-                f"{t} {a.upper()}: {v}" for t, a, _, v in done)
-            + "): the evidence does not move the default, so the indicator (DAC's, every committed "
-            "run's) stays.") + "\n")
+    out.append(default_reading(reading))
     return out
+
+
+def default_reading(cells: list[tuple[str, str, int, str, dict]]) -> str:
+    """The **Default** paragraph from the paired cells ``(task, learner, seeds, verdict,
+    difference)``: decided once every :data:`DECIDING` task has both learners at 5 seeds; the
+    indicator stays unless cost c is ahead in every deciding cell."""
+    done = [c for c in cells if c[0] in DECIDING and c[2] >= 5]
+    if len(done) < len(DECIDING) * 2:
+        return (f"**Default:** not decided yet ({len(done)} of the {len(DECIDING) * 2} Hopper "
+                "and Walker2d cells at 5 seeds); the indicator stays the default meanwhile.\n")
+
+    def cell(c) -> str:
+        task, algo, n, _, v = c
+        return (f"{TASK_NAMES[task]} {algo.upper()} ({ci_text(v['mean'], n)}, sign test p = "
+                f"{fmt(min(v['p_above'], v['p_below']))})")
+
+    higher = [c for c in done if c[3] == "cost c higher"]
+    lower = [c for c in done if c[3] == "cost c lower"]
+    rest = [c for c in done if c[3] == "undecided"]
+    if len(higher) == len(done):
+        return ("**Default:** the input at cost c is ahead in every cell (" +
+                "; ".join(map(cell, higher)) + "): it is the evidence for changing the default.\n")
+    if lower:
+        return ("**Default: the indicator stays** (DAC's, every committed run's). At 5 paired "
+                "seeds the input at cost c is lower in " + "; ".join(map(cell, lower))
+                + (", and does not separate in " + "; ".join(map(cell, rest)) if rest else "")
+                + (", and is higher in " + "; ".join(map(cell, higher)) if higher else "")
+                + "." + ("" if higher else " Cost c keeps the potential gap from going negative "
+                         "(above), but it does not make a better learner: where it separates at "
+                         "all, it is worse.") + "\n")
+    return ("**Default:** no cell separates the two inputs at 5 seeds (" + "; ".join(map(cell, done))
+            + "): the evidence does not move the default, so the indicator (DAC's, every committed "
+            "run's) stays.\n")
+

@@ -86,7 +86,7 @@ def test_five_seed_section_decides_only_at_five_seeds_all_on_one_side(monkeypatc
         return {"rows": rows}
 
     for higher, verdict, default in ((True, "cost c higher", "ahead in every cell"),
-                                     (False, "cost c lower", "it stays the default")):
+                                     (False, "cost c lower", "the indicator stays")):
         docs = {T.FIVE_SEEDS: fake(T.FIVE_SEEDS, higher)}
         docs.update({n: {"rows": [_row(t, a, s, 0.7 + 0.001 * s) for a in ("wail", "gail")
                                   for s in range(5)]} for t, n in T.FLAG_TABLES.items()})
@@ -95,3 +95,27 @@ def test_five_seed_section_decides_only_at_five_seeds_all_on_one_side(monkeypatc
         # Humanoid's cells too are decided at 5 seeds here; the default reads Hopper and Walker2d
         assert text.count(f"| {verdict} |") == 2 * len(T.FLAG_TABLES), text
         assert default in text
+
+
+def test_the_default_names_each_deciding_cell_and_its_verdict():
+    from report.results_trap import default_reading
+
+    v = {"mean": {"estimate": -0.3, "low": -0.5, "high": -0.1}, "p_above": 1.0, "p_below": 1 / 32}
+    u = {"mean": {"estimate": 0.02, "low": -0.05, "high": 0.1}, "p_above": 0.5, "p_below": 0.8}
+    up = {"mean": {"estimate": 0.2, "low": 0.1, "high": 0.3}, "p_above": 1 / 32, "p_below": 1.0}
+    cells = [("hopper", "wail", 5, "undecided", u), ("walker", "wail", 5, "cost c lower", v),
+             ("hopper", "gail", 5, "undecided", u), ("walker", "gail", 4, "undecided", u)]
+    assert "not decided yet (3 of the 4" in default_reading(cells)
+    cells[3] = ("walker", "gail", 5, "undecided", u)
+    text = default_reading([*cells, ("humanoid", "wail", 3, "cost c higher", up)])
+    assert text.startswith("**Default: the indicator stays**")
+    assert "lower in Walker2d WAIL (-0.300 [-0.500, -0.100], sign test p = 0.031)" in text
+    assert "does not separate in Hopper WAIL" in text and "Humanoid" not in text  # 3 seeds
+    assert "where it separates at all, it is worse" in text
+    cells[0] = ("hopper", "wail", 5, "cost c higher", up)
+    mixed = default_reading(cells)
+    assert "is higher in Hopper WAIL" in mixed and "it is worse" not in mixed
+    assert "ahead in every cell" in default_reading(
+        [(t, a, 5, "cost c higher", up) for t in ("hopper", "walker") for a in ("wail", "gail")])
+    assert "no cell separates" in default_reading(
+        [(t, a, 5, "undecided", u) for t in ("hopper", "walker") for a in ("wail", "gail")])
