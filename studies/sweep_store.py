@@ -58,6 +58,7 @@ import tempfile
 from pathlib import Path
 
 from benchmarks._machine import RESULTS_DIR
+from continuous import sweep as sw
 
 STUDIES_DIR = Path(__file__).resolve().parent
 SELF_COLLECTING = STUDIES_DIR / "ablation"  # its grids' runs are collected by studies.ablation
@@ -137,9 +138,6 @@ def settle(grid: str | os.PathLike, out: str | os.PathLike | None = None,
     ``X.csv`` beside the ``finished`` folder ``X_runs``. Returns counts: ``copied`` (finished
     runs new in ``finished``), ``carried``, ``removed``, ``ok`` (finished points in the table)
     and ``points``. Paths in the grid file are relative to the current directory."""
-    # the sweep module is only needed here (collect/restore work on bare folders)
-    from continuous import sweep as sw
-
     sweep = sw.load_sweep(grid)
     if not sweep.finished:
         raise ValueError(f"grid: {grid} names no `finished` folder; settle needs one (or use "
