@@ -35,13 +35,13 @@ repository itself; ``settle`` brings it up to date after (or during) a session::
     python -m studies.sweep_store settle continuous/sweeps/calibrated_budget.toml
 
 ``settle GRID.toml`` copies the small files of each of the grid's finished runs into its
-``finished`` folder and removes the run's directory from ``out`` (its checkpoint is no longer
-needed), and writes the table of the *whole* grid beside that folder (``X_runs/`` → ``X.json``,
-``X.csv``), from the grid file itself. That matters when the grid is run in pieces (one seed,
-one learner, ``--only-tasks``) from narrowed copies of the file: each piece rewrites
-``{out}/sweep_results.json`` with only its own points. ``--dest ROOT`` writes into another
-checkout (runs made in a scratch worktree, committed from the main one): there the interrupted
-runs' checkpoints are copied into ``out`` as well.
+``finished`` folder and removes the run's directory from the committed ``out`` (its checkpoint
+is no longer needed), and writes the table of the *whole* grid beside that folder
+(``X_runs/`` → ``X.json``, ``X.csv``), from the grid file itself. That matters when the grid is
+run in pieces from narrowed copies of the file (one seed, one learner): each piece rewrites
+``{out}/sweep_results.json`` with only its own points, under the copy's name. ``--dest ROOT``
+writes into another checkout (runs made in a scratch worktree, committed from the main one):
+there the interrupted runs' checkpoints are copied into ``out`` as well.
 
 Names that would overwrite another result file (``NAME.json`` exists and is not a sweep table)
 or whose grid lies in ``studies/ablation/`` (that study collects its sweeps itself, ``python -m
