@@ -35,7 +35,7 @@ from report import statistics as S
 from report._format import f, load
 from report._paths import RESULTS, ROOT, STUDIES
 from report.paper_values import OUR_ENV_IDS as ENV_IDS
-from report.paper_values import paper_budget, paper_normalized
+from report.paper_values import TASK_NAMES, paper_budget, paper_normalized
 from report.results_paper import METHOD_NAMES as NAMES
 from report.results_paper import SURFACE_FILES, surface_pairs
 from report.results_paper import without_copies as copies_removed
@@ -107,8 +107,6 @@ POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damp
 RL_RUNS = "trpo_vs_sb3_runs"
 RL_GRIDS = (("reduced_true_reward.json", "reduced_true_reward_runs"),)
 
-#: The task as the pages name it: its gymnasium id without the version ("Walker2d").
-TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in ENV_IDS.items()}
 
 
 # ------------------------------------------------------------------------------------- data

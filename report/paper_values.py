@@ -122,6 +122,9 @@ OUR_ENV_IDS = {
     "ant": "Ant-v5", "humanoid": "Humanoid-v5", "reacher": "Reacher-v5",
 }
 
+#: The task as the pages name it: its gymnasium id without the version ("Walker2d").
+TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
+
 #: Ours: the TimeLimit of each gymnasium id (``gymnasium.spec(id).max_episode_steps``).
 OUR_MAX_EPISODE_STEPS = {
     "cartpole": 500, "acrobot": 500, "mountaincar": 200, "hopper": 1000, "walker": 1000,

@@ -12,7 +12,7 @@ from continuous.obs_groups import OBS_GROUPS
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
 from report.paired_rows import scores, seed_pairs
-from report.paper_values import OUR_ENV_IDS
+from report.paper_values import OUR_ENV_IDS, TASK_NAMES
 from report.results_paper import RISING, late_trend
 from report.statistics import paired_difference
 
@@ -56,9 +56,6 @@ def cost_features_section(f) -> list[str]:
                "(../studies/cost_feature_groups/cost_feature_groups.png)\n")
     return out
 
-
-#: each task's name on the page (its gymnasium id without the version)
-TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
 
 #: the study's grid: its cost input (the joint state only) and its tasks, in page order, read
 #: from the grid file so that the page cannot describe another grid than the one that ran

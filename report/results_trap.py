@@ -19,7 +19,7 @@ from report._format import ci_text, load
 from report._format import f as fmt
 from report._paths import locate
 from report.paired_rows import scores, seed_pairs
-from report.paper_values import OUR_ENV_IDS
+from report.paper_values import TASK_NAMES
 from report.results_drivers import _verdict
 from report.statistics import paired_difference
 
@@ -236,8 +236,6 @@ FLAG_TABLES = {"hopper": "one_demo_five_seeds.json", "walker": "walker_ten_seeds
                "humanoid": "calibrated_budget.json"}
 #: the tasks whose 5 seeds decide the default (Humanoid's 3 seeds at 3M are reported beside)
 DECIDING = ("hopper", "walker")
-#: each task's name on the page (its gymnasium id without the version)
-TASK_NAMES = {t: env_id.split("-")[0] for t, env_id in OUR_ENV_IDS.items()}
 
 
 def absorbing_pairs(cost: dict | None, flags: dict[str, dict | None], algo: str
