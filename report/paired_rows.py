@@ -4,6 +4,11 @@ differ in (the absorbing input, the features the cost sees, ...)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+from report._format import ci_text
+from report.statistics import paired_difference
+
 #: what a row must share with its pair besides task, algo and seed
 PROTOCOL = ("steps", "demos", "demo_subsample")
 #: the steps of one TRPO iteration (2,048): two runs of one budget may stop an iteration apart
@@ -47,3 +52,17 @@ def scores(pairs: list[tuple[int, dict, dict]]) -> list[tuple[int, float, float]
     ``normalized_score``)."""
     return [(seed, float(d["normalized_score"]), float(r["normalized_score"]))
             for seed, d, r in pairs]
+
+
+def paired_cells(ps: list[tuple[int, float, float]], words: tuple[str, str],
+                 f: Callable[[float], str]) -> tuple[str, dict, str]:
+    """The paired comparison of :func:`scores`' ``ps`` as the end of a table row, ``seeds |
+    baseline mean [CI] | treated mean [CI] | difference [CI] | sign test p higher / lower |
+    verdict |`` (:func:`report.statistics.paired_difference`), the verdict in ``words``
+    (treated higher, treated lower) or ``undecided``; returns ``(cells, difference,
+    verdict)``."""
+    p = paired_difference([(x, y) for _, x, y in ps])
+    v, n = p["difference"], p["n"]
+    verdict = {"above": words[0], "below": words[1], "undecided": "undecided"}[v["verdict"]]
+    return (f"{n} | {ci_text(p['x'], n)} | {ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
+            f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |", v, verdict)

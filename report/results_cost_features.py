@@ -11,7 +11,7 @@ import tomllib
 from continuous.obs_groups import OBS_GROUPS
 from report._format import ci_text, load
 from report._paths import RESULTS, STUDIES
-from report.paired_rows import scores, seed_pairs
+from report.paired_rows import paired_cells, scores, seed_pairs
 from report.paper_values import OUR_ENV_IDS, TASK_NAMES
 from report.results_paper import RISING, late_trend
 from report.statistics import paired_difference
@@ -180,13 +180,9 @@ def contact_forces_section(f) -> list[str]:
         name = TASK_NAMES.get(task, task)
         pairs = {algo: scores(ps) for algo, ps in by_algo.items()}
         for algo, ps in pairs.items():
-            p = paired_difference([(x, y) for _, x, y in ps])
-            v, n = p["difference"], p["n"]
-            verdict = {"above": "left out higher", "below": "left out lower",
-                       "undecided": "undecided"}[v["verdict"]]
-            out.append(f"| {name} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
-                       f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
-                       f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
+            cells, v, verdict = paired_cells(ps, ("left out higher", "left out lower"), f)
+            n = len(ps)
+            out.append(f"| {name} | {algo.upper()} | {cells}")
             reading.append(
                 f"* **{name}, {algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): "
                 f"leaving all but {KEPT} out of the cost moves the score by "

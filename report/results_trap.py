@@ -18,10 +18,9 @@ from continuous._io import read_metrics
 from report._format import ci_text, load
 from report._format import f as fmt
 from report._paths import locate
-from report.paired_rows import scores, seed_pairs
+from report.paired_rows import paired_cells, scores, seed_pairs
 from report.paper_values import TASK_NAMES
 from report.results_drivers import _verdict
-from report.statistics import paired_difference
 
 #: task -> arms (label, sweep whose ``NAME_runs/`` hold the runs, absorbing_input); the
 #: default arm is reduced.toml's 1-demo WAIL cell of the task
@@ -276,14 +275,9 @@ def five_seed_section(f) -> list[str]:
     reading = []
     for algo, by_task in pairs.items():
         for task, ps in by_task.items():
-            p = paired_difference([(x, y) for _, x, y in ps])
-            v, n = p["difference"], p["n"]
-            verdict = {"above": "cost c higher", "below": "cost c lower",
-                       "undecided": "undecided"}[v["verdict"]]
-            out.append(f"| {TASK_NAMES[task]} | {algo.upper()} | {n} | {ci_text(p['x'], n)} | "
-                       f"{ci_text(p['y'], n)} | {ci_text(v['mean'], n)} | "
-                       f"{f(v['p_above'])} / {f(v['p_below'])} | {verdict} |")
-            reading.append((task, algo, n, verdict, v))
+            cells, v, verdict = paired_cells(ps, ("cost c higher", "cost c lower"), f)
+            out.append(f"| {TASK_NAMES[task]} | {algo.upper()} | {cells}")
+            reading.append((task, algo, len(ps), verdict, v))
     out.append("")
     out.append(default_reading(reading))
     return out
