@@ -70,6 +70,20 @@ TABLE = {"sweep_results.json": ".json", "sweep_results.csv": ".csv",
          "sweep_normalized_score.png": ".png"}
 
 
+def _same_files(a: Path, b: Path, names: tuple[str, ...]) -> bool:
+    """Whether ``a`` and ``b`` both hold each of ``names``, byte for byte the same."""
+    return all((a / fn).exists() and (b / fn).exists()
+               and (a / fn).read_bytes() == (b / fn).read_bytes() for fn in names)
+
+
+def _copy_files(src: Path, dst: Path, names: tuple[str, ...]) -> None:
+    """Copy those of ``names`` that ``src`` holds into ``dst`` (made if missing)."""
+    dst.mkdir(parents=True, exist_ok=True)
+    for fn in names:
+        if (src / fn).exists():
+            shutil.copy2(src / fn, dst / fn)
+
+
 def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]:
     """Copy the small files of the finished runs of ``sweep_runs`` to ``finished_dst/{run}``
     and the resumable state of the interrupted ones to ``carry_dst/{run}``; returns the newly
@@ -86,21 +100,14 @@ def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]
                     shutil.rmtree(carry)
                 continue
             if (rd / "checkpoint.pt").exists():
-                carry.mkdir(parents=True, exist_ok=True)
-                for fn in CARRY:
-                    if (rd / fn).exists():
-                        shutil.copy2(rd / fn, carry / fn)
+                _copy_files(rd, carry, CARRY)
             continue
         if carry.exists():
             shutil.rmtree(carry)
         dst = finished_dst / rd.name
-        if all((dst / fn).exists() and (dst / fn).read_bytes() == (rd / fn).read_bytes()
-               for fn in ("config.json", "results.json")):
+        if _same_files(dst, rd, ("config.json", "results.json")):
             continue  # already committed (a run re-made since, e.g. stale, is copied again)
-        dst.mkdir(parents=True, exist_ok=True)
-        for fn in KEEP:
-            if (rd / fn).exists():
-                shutil.copy2(rd / fn, dst / fn)
+        _copy_files(rd, dst, KEEP)
         new.append(dst)
     if carry_dst.exists() and not any(carry_dst.iterdir()):
         carry_dst.rmdir()
@@ -119,11 +126,6 @@ def restore(sweep_runs: Path, *sources: Path) -> list[Path]:
                 shutil.copytree(rd, dst)
                 out.append(dst)
     return out
-
-
-def _same_files(a: Path, b: Path, names: tuple[str, ...]) -> bool:
-    return all((a / fn).exists() and (b / fn).exists()
-               and (a / fn).read_bytes() == (b / fn).read_bytes() for fn in names)
 
 
 def settle(grid: str | os.PathLike, out: str | os.PathLike | None = None,
@@ -159,18 +161,13 @@ def settle(grid: str | os.PathLike, out: str | os.PathLike | None = None,
         status = sw.point_status(p, src)
         if status == "done":
             if not _same_files(src, kept, ("config.json", "results.json")):
-                kept.mkdir(parents=True, exist_ok=True)
-                for fn in KEEP:
-                    if (src / fn).exists():
-                        shutil.copy2(src / fn, kept / fn)
+                _copy_files(src, kept, KEEP)
                 counts["copied"] += 1
         elif status == "resume" and carried_in_repo and elsewhere:
-            here.mkdir(parents=True, exist_ok=True)
-            for fn in CARRY:
-                if (src / fn).exists():
-                    shutil.copy2(src / fn, here / fn)
+            _copy_files(src, here, CARRY)
             counts["carried"] += 1
-        if sw.point_status(p, kept) == "done":
+        # a run finished here is now in `kept` as well (its status there need not be re-read)
+        if status == "done" or sw.point_status(p, kept) == "done":
             if carried_in_repo and here.exists():
                 shutil.rmtree(here)
                 counts["removed"] += 1
