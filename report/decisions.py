@@ -423,25 +423,43 @@ def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
                         f"{f(c['mannwhitney_p'][0])}; difference of means {_interval(diff.as_dict())}"}
 
 
+def _surface_budget(runs: list[dict], env: str, folder: str) -> str:
+    """The training budget of a reward-surface group, read from its runs' ``results.json``
+    (``steps``); "the runs' budget" where a run folder is not in this checkout, and each
+    budget named where the group's runs differ."""
+    steps = set()
+    for r in runs:
+        path = ROOT / r.get("run_dir", "") / "results.json"
+        if r["env_id"] == env and Path(r.get("run_dir", "")).parent.name == folder:
+            if not path.is_file():
+                return "the runs' budget"
+            steps.add(json.loads(path.read_text())["steps"])
+    return ", ".join(f"{s / 1e6:.1f}M" for s in sorted(steps)) or "the runs' budget"
+
+
 def surface_rows(claim: str) -> list[dict]:
     """WAIL's reward surface smoother than GAIL's: per (task, N, grid), the paired per-seed
     differences GAIL p95 − WAIL p95 on the picture's [0, 1] scale, against 0."""
     runs = [r for name in SURFACE_FILES for r in (load(name) or {}).get("runs", [])]
+    own = surface_pairs(runs, "lipschitz")  # the rewards' own scales, for the evidence
     rows = []
     for (env, n, k, pca, folder), pairs in surface_pairs(runs).items():
         if pca != "raw":  # another plane: another [0, 1] scale of the same runs
             continue
+        lower = sum(w < g for _, w, g in own[(env, n, k, pca, folder)])
         d = [g - w for _, w, g in pairs]
         r = S.against(d, 0.0)
         verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
         p = r["p_above"] if r["verdict"] != "below" else r["p_below"]
         rows.append({"claim": claim, "task": env.split("-")[0],
                      "what": f"N = {n}, every {k}th pair" if k > 1 else f"N = {n}, all pairs",
-                     "verdict": verdict, "n": len(pairs), "budget": "the runs' budget",
+                     "verdict": verdict, "n": len(pairs),
+                     "budget": _surface_budget(runs, env, folder),
                      "source": f"runs of `{folder}`, seeds {', '.join(str(s) for s, _, _ in pairs)}",
                      "evidence": f"GAIL − WAIL Lipschitz p95 {_interval(r['mean'])}; WAIL's the "
                                  f"smoother in {sum(x > 0 for x in d)} of {len(d)} seeds, sign "
-                                 f"test p = {f(p)}"})
+                                 f"test p = {f(p)} (on the rewards' own scales, which do not "
+                                 f"compare, WAIL's p95 is the lower in {lower} of {len(d)})"})
     return rows
 
 

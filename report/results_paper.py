@@ -496,7 +496,9 @@ SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.jso
                  "reward_surface_hopper_k20_five_seeds.json",
                  "reward_surface_hopper_all_pairs_five_seeds.json",
                  "reward_surface_walker_k20_ten_seeds.json",
-                 "reward_surface_reacher_all_pairs_ten_seeds.json")
+                 "reward_surface_reacher_all_pairs_ten_seeds.json",
+                 "reward_surface_ant_k20_five_seeds.json",
+                 "reward_surface_humanoid_k20_five_seeds.json")
 
 
 def _surface_heading(d: dict) -> str:
@@ -510,17 +512,19 @@ def _surface_heading(d: dict) -> str:
             + ", ".join(map(str, seeds)) + "".join(f", {p} PCA plane" for p in planes))
 
 
-def surface_pairs(runs: list[dict]) -> dict[tuple, list[tuple[int, float, float]]]:
+def surface_pairs(runs: list[dict], scale: str = "lipschitz_scaled"
+                  ) -> dict[tuple, list[tuple[int, float, float]]]:
     """The reward-surface runs paired by seed: ``{(env_id, N, k, PCA plane, run folder):
-    [(seed, WAIL p95, GAIL p95), ...]}``, Lipschitz p95 on the picture's [0, 1] scale, seeds in
-    order; a seed with only one of the two methods, and a group with no pair, are left out. The
-    run folder is the grid the runs came from (another grid: another policy step)."""
+    [(seed, WAIL p95, GAIL p95), ...]}``, Lipschitz p95 on the picture's [0, 1] scale (``scale
+    = "lipschitz"``: on the reward's own scale), seeds in order; a seed with only one of the two
+    methods, and a group with no pair, are left out. The run folder is the grid the runs came
+    from (another grid: another policy step)."""
     groups: dict[tuple, dict[int, dict[str, float]]] = {}
     for r in runs:
         key = (r["env_id"], r["demos"], r.get("demo_subsample", 1), r.get("pca", "raw"),
                Path(r.get("run_dir", "")).parent.name)
         groups.setdefault(key, {}).setdefault(r.get("seed", 0), {})[r["algo"]] = \
-            r["lipschitz_scaled"]["p95"]
+            r[scale]["p95"]
     out = {}
     for key, by_seed in sorted(groups.items()):
         pairs = [(s, by["wail"], by["gail"]) for s, by in sorted(by_seed.items())
@@ -559,6 +563,38 @@ def surface_comparison(runs: list[dict], f) -> list[str]:
                    f"{f(statistics.fmean(gs))} ({', '.join(f(g) for g in gs)}); WAIL's surface is "
                    f"the smoother in {wins} of {len(pairs)} seeds")
     return out
+
+
+def surface_scale_check(runs: list[dict]) -> str | None:
+    """Whether WAIL's surface is the smoother on the rewards' own scales too: over the seed
+    pairs of :func:`surface_pairs` on the raw PCA plane (the unscaled Lipschitz numbers do not
+    depend on the plane), in how many WAIL's unscaled p95 is the lower, per task, and in how many
+    its reward range on the board is the wider. ``None`` without pairs."""
+    raw = [r for r in runs if r.get("pca", "raw") == "raw"]
+    own = surface_pairs(raw, "lipschitz")
+    if not own:
+        return None
+    span = {(r["env_id"], r["demos"], r.get("demo_subsample", 1),
+             Path(r.get("run_dir", "")).parent.name, r.get("seed", 0), r["algo"]):
+            r["board_reward_max"] - r["board_reward_min"] for r in raw}
+    per_task: dict[str, list[int]] = {}
+    wider = total = 0
+    for (env, n, k, _, folder), pairs in own.items():
+        c = per_task.setdefault(env.split("-")[0], [0, 0])
+        for s, w, g in pairs:
+            c[0] += w < g
+            c[1] += 1
+            total += 1
+            wider += span[(env, n, k, folder, s, "wail")] > span[(env, n, k, folder, s, "gail")]
+    lower = sum(c[0] for c in per_task.values())
+    return (f"**On the rewards' own scales** (the Lipschitz p95 before the [0, 1] rescaling, the "
+            f"same seed pairs): WAIL's is the lower in {lower} of {total} pairs ("
+            + ", ".join(f"{t} {c[0]} of {c[1]}" for t, c in sorted(per_task.items()))
+            + f"), and WAIL's reward range on the board is the wider in {wider} of {total}. "
+            "These two scales do not compare (GAIL's −log D is in nats, WAIL's potential in units "
+            "of the ground cost), so the claim is read on the picture's [0, 1] scale, as the "
+            "paper draws it; where the two orders differ, WAIL's surface looks the smoother "
+            "because its range is the wider, not because its slopes are smaller.\n")
 
 
 def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
@@ -617,6 +653,9 @@ def reward_surface_section(docs: list[tuple[str, dict | None]], root: Path, f,
         out.append("**Smoothness, computed** (the Lipschitz p95 of each WAIL / GAIL pair of the "
                    "same task, N, pairs and seed, over every board above): " + "; ".join(comp)
                    + ".\n")
+    scale = surface_scale_check(runs)
+    if scale:
+        out.append(scale)
     # one entry per run: the Lipschitz numbers do not depend on the board's PCA plane
     wail = list({r["run_dir"]: r for r in runs if r["algo"] == "wail"}.values())
     over = [r for r in wail if r["lipschitz"]["max"] > 1.0]

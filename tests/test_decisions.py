@@ -4,6 +4,8 @@ config is read with later fields at their defaults, and the page's table counts 
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -269,3 +271,20 @@ def test_a_feature_variant_gets_rows_of_its_own_and_the_tasks_bc(monkeypatch):
     # the variant's rows follow the task's own row of the same claim
     i = rows.index(mine[0])
     assert rows[i - 1]["task"] == "Ant" and rows[i - 1]["claim"] == mine[0]["claim"]
+
+
+def test_surface_budget_reads_the_runs_steps(monkeypatch, tmp_path):
+    """Two runs of one group trained for 1,001,472 steps: one budget; a third of another
+    length is named beside it; a run folder not in the checkout gives no number."""
+    monkeypatch.setattr(D, "ROOT", tmp_path)
+    runs = []
+    for i, steps in enumerate((1_001_472, 1_001_472, 2_000_896)):
+        d = tmp_path / "grid_runs" / f"run{i}"
+        d.mkdir(parents=True)
+        (d / "results.json").write_text(json.dumps({"steps": steps}))
+        runs.append({"env_id": "Hopper-v5", "run_dir": f"grid_runs/run{i}"})
+    assert D._surface_budget(runs[:2], "Hopper-v5", "grid_runs") == "1.0M"
+    assert D._surface_budget(runs, "Hopper-v5", "grid_runs") == "1.0M, 2.0M"
+    missing = [*runs, {"env_id": "Hopper-v5", "run_dir": "grid_runs/gone"}]
+    assert D._surface_budget(missing, "Hopper-v5", "grid_runs") == "the runs' budget"
+    assert D._surface_budget(runs, "Walker2d-v5", "grid_runs") == "the runs' budget"

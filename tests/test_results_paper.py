@@ -450,3 +450,22 @@ def test_surface_comparison_keeps_the_grids_apart():
     assert len(lines) == 2
     assert "runs of `a_runs`" in lines[0] and "WAIL's surface is the smoother" in lines[0]
     assert "runs of `b_runs`" in lines[1] and "GAIL's surface is the smoother" in lines[1]
+
+
+def test_surface_scale_check_counts_the_pairs_on_the_rewards_own_scales():
+    """Seed 0: WAIL smaller slopes (1 < 3) on a narrower range; seed 1: larger slopes (4 > 2) on
+    a wider range (its [0, 1] number may still be the lower); the standardised plane repeats
+    seed 0 and is not counted twice; a Walker2d pair counts under its own task."""
+    def run(algo, seed, p95, lo, hi, env="Humanoid-v5", pca="raw"):
+        return {"algo": algo, "demos": 1, "env_id": env, "demo_subsample": 20, "seed": seed,
+                "pca": pca, "run_dir": f"g_runs/{env}_{algo}_{seed}",
+                "lipschitz": {"p95": p95}, "lipschitz_scaled": {"p95": p95 / (hi - lo)},
+                "board_reward_min": lo, "board_reward_max": hi}
+    runs = [run("wail", 0, 1.0, 0, 5), run("gail", 0, 3.0, 0, 10),
+            run("wail", 1, 4.0, -10, 10), run("gail", 1, 2.0, 0, 5),
+            run("wail", 0, 1.0, 0, 5, pca="standardised"), run("gail", 0, 3.0, 0, 10, pca="standardised"),
+            run("wail", 0, 1.0, 0, 1, env="Walker2d-v5"), run("gail", 0, 2.0, 0, 1, env="Walker2d-v5")]
+    text = rp.surface_scale_check(runs)
+    assert "WAIL's is the lower in 2 of 3 pairs (Humanoid 1 of 2, Walker2d 1 of 1)" in text
+    assert "wider in 1 of 3" in text
+    assert rp.surface_scale_check([run("wail", 0, 1.0, 0, 1)]) is None
