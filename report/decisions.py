@@ -36,6 +36,7 @@ from report._format import f, load
 from report._paths import RESULTS, ROOT, STUDIES
 from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import TASK_NAMES, paper_budget, paper_normalized
+from report.results_drivers import TRANSFER_FILES
 from report.results_paper import METHOD_NAMES as NAMES
 from report.results_paper import SURFACE_FILES, surface_pairs
 from report.results_paper import without_copies as copies_removed
@@ -465,26 +466,32 @@ def surface_rows(claim: str) -> list[dict]:
 
 def transfer_rows(claim: str) -> list[dict]:
     """A fresh policy trained on WAIL's frozen reward beats one trained on the survival
-    reward alone (the part of the reward that is not the gait)."""
-    d = load("reward_transfer.json")
-    if d is None:
-        return []
-    cells = {(c["task"], c["reward"]): [r["final"] for r in c["runs"]] for c in d["cells"]}
+    reward alone (the part of the reward that is not the gait), per task and source set."""
     rows = []
-    for task in sorted({t for t, _ in cells}):
-        w, s = cells.get((task, "wail")), cells.get((task, "survival"))
-        if not w or not s:
+    for name, _, _, label in TRANSFER_FILES:
+        d = load(name)
+        if d is None:
             continue
-        c = S.compare(w, s)
-        verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
-        rows.append({"claim": claim, "task": TASK_NAMES.get(task, task),
-                     "what": f"frozen WAIL {f(float(np.mean(w)))} against survival only "
-                             f"{f(float(np.mean(s)))}",
-                     "verdict": verdict, "n": min(len(w), len(s)),
-                     "budget": f"{d.get('steps', 0) / 1e6:.1f}M",
-                     "source": "`studies/reward_transfer/reward_transfer.json`",
-                     "evidence": f"P(frozen WAIL > survival) {_interval(c['p_improvement'])}, "
-                                 f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
+        cells = {(c["task"], c["reward"]): [r["final"] for r in c["runs"]] for c in d["cells"]}
+        for task in sorted({t for t, _ in cells}):
+            w, s = cells.get((task, "wail")), cells.get((task, "survival"))
+            if not w or not s:
+                continue
+            c = S.compare(w, s)
+            verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
+            rows.append({"claim": claim, "task": TASK_NAMES.get(task, task),
+                         "what": f"frozen WAIL {f(float(np.mean(w)))} against survival only "
+                                 f"{f(float(np.mean(s)))} ({label})",
+                         "verdict": verdict, "n": min(len(w), len(s)),
+                         "budget": f"{d.get('steps', 0) / 1e6:.1f}M",
+                         "source": f"`studies/reward_transfer/{name}`",
+                         "evidence": f"P(frozen WAIL > survival) {_interval(c['p_improvement'])}, "
+                                     f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
+            if name == "reward_transfer.json" and verdict == "undecided":
+                # its source benchmarks ran seeds 0-2 only: more seeds come from the other set
+                rows[-1]["decide"] = ("its source runs have 3 seeds; 5: the rewards of today's "
+                                      "policy step (`python -m studies.reward_transfer --sources "
+                                      "paper_protocol`)")
     return rows
 
 
@@ -687,7 +694,7 @@ def build_page() -> str:
                      f"with {label}: rows of their own, labelled; BC sees no cost, so WAIL there "
                      f"is compared with the task's own BC cell), "
                      for t, label, vc in variants)
-           + "the reward-surface files and `studies/reward_transfer/reward_transfer.json`.\n",
+           + "the reward-surface files and the reward-transfer files in `studies/reward_transfer/`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
            "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "

@@ -17,6 +17,7 @@ from report.results_budget import budget_section
 from report.results_calibration import calibration_section
 from report.results_cost_features import contact_forces_section, cost_features_section
 from report.results_drivers import (
+    TRANSFER_FILES,
     ablation_section,
     conclusion_section,
     transfer_section,
@@ -128,9 +129,13 @@ def build() -> dict[str, str]:
     if find_result("ablation.png").exists():
         out.append("![ablation cells, final normalised score](../studies/ablation/ablation.png)\n")
     out = pages["reward_transfer"]
-    out.extend(transfer_section(load("reward_transfer.json"), f, machine))
-    if find_result("reward_transfer.png").exists():
-        out.append("![TRPO from scratch on frozen rewards](../studies/reward_transfer/reward_transfer.png)\n")
+    for name, sources, what, _ in TRANSFER_FILES:
+        if name != "reward_transfer.json" and load(name) is None:
+            continue  # a source set not run yet: no section (the first one says TODO)
+        out.extend(transfer_section(load(name), f, machine, name, sources, what))
+        png = name.replace(".json", ".png")
+        if find_result(png).exists():
+            out.append(f"![TRPO from scratch on frozen rewards](../studies/reward_transfer/{png})\n")
     out = pages["drivers"]
     out.extend(conclusion_section(load("ablation.json"), load("reward_transfer.json"), f))
 

@@ -95,13 +95,31 @@ def ablation_section(d: dict | None, f, machine) -> list[str]:
     return out
 
 
-def transfer_section(d: dict | None, f, machine) -> list[str]:
-    out = ["### The paper's \"proper reward\" claim in continuous control: reward transfer\n"]
+#: The reward-transfer results (``python -m studies.reward_transfer --sources NAME``), in page
+#: order: ``(file, source set, what the source runs are, the same in a few words)``.
+TRANSFER_FILES = (
+    ("reward_transfer.json", "first_policy_step",
+     "1-demo runs on every pair of the first MuJoCo policy step (`bench_continuous_imitation*.json`), "
+     "re-trained with the policy settings of that time", "first policy step, every pair"),
+    ("reward_transfer_paper_protocol.json", "paper_protocol",
+     "1-demo runs on every 20th pair (the paper's protocol) of today's policy step "
+     "(`one_demo_five_seeds.json` for Hopper, `walker_ten_seeds.json` for Walker2d), re-trained "
+     "with today's settings", "today's policy step, every 20th pair"),
+)
+
+
+def transfer_section(d: dict | None, f, machine, name: str = "reward_transfer.json",
+                     sources: str = "first_policy_step", what: str = "") -> list[str]:
+    """The reward-transfer table of one source set (:data:`TRANSFER_FILES`) and its computed
+    comparisons against the survival-only reward."""
+    flag = "" if sources == "first_policy_step" else f" --sources {sources}"
+    out = [f"### The paper's \"proper reward\" claim in continuous control: reward transfer ({what})\n"
+           if what else "### The paper's \"proper reward\" claim in continuous control: reward transfer\n"]
     if d is None:
-        return [*out, "> **TODO** — no `reward_transfer.json` yet: `python -m studies.reward_transfer`.\n"]
+        return [*out, f"> **TODO** — no `{name}` yet: `python -m studies.reward_transfer{flag}`.\n"]
     out.append(
-        "Command: `OMP_NUM_THREADS=1 nice python -m studies.reward_transfer` (file "
-        f"`studies/reward_transfer/reward_transfer.json`, {machine(d)}). A fresh policy ({d['policy_init']}) "
+        f"Command: `OMP_NUM_THREADS=1 nice python -m studies.reward_transfer{flag}` (file "
+        f"`studies/reward_transfer/{name}`, {machine(d)}). A fresh policy ({d['policy_init']}) "
         f"trained by TRPO for {f(d['steps'])} steps on a *frozen* reward, no demonstrations: the final potential "
         "of a committed 1-demo WAIL run, the final −log D of a GAIL run (seed s re-trains on the reward of the "
         "imitation run of seed s), or the survival-only reward (1 per live step, 0 once absorbed). The source "

@@ -10,21 +10,34 @@ of either learned reward is survival. Seed s re-trains on the reward of the imit
 seed s; 1M steps, the imitation runs' policy settings (``TASK_DEFAULTS``), monitoring every 10
 iterations (5 deterministic episodes).
 
-Run from the repository root (about 14 CPU-minutes per MuJoCo run; resumable: finished runs
+Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own results:
+
+* ``first_policy_step`` (default): the 1-demo, all-pairs runs of the first MuJoCo policy step
+  (``bench_continuous_imitation*.json``, seeds 0-2), re-trained with the policy settings of that
+  time; ``reward_transfer.json``, ``reward_transfer_runs/``.
+* ``paper_protocol``: the 1-demo, every-20th-pair runs of today's policy step (Hopper from
+  ``one_demo_five_seeds.json``, Walker2d from ``walker_ten_seeds.json``), seeds 0-4, re-trained
+  with today's settings; ``reward_transfer_paper_protocol.json``,
+  ``reward_transfer_paper_protocol_runs/``.
+
+Run from the repository root (about 6-14 CPU-minutes per MuJoCo run; resumable: finished runs
 are read back, interrupted ones resume from their checkpoint)::
 
     OMP_NUM_THREADS=1 nohup nice python -m studies.reward_transfer > scratch/rt.log 2>&1 &
+    python -m studies.reward_transfer --sources paper_protocol --tasks hopper \
+        --rewards wail survival
     python -m studies.reward_transfer --no-run        # only summarise what has finished
 
-Writes ``studies/reward_transfer/reward_transfer.json`` (each run: its final 50-episode score, the
-source run's own score, the monitored curve) and ``reward_transfer.png``; the run directories go
-to ``studies/reward_transfer/reward_transfer_runs/`` (``--out``), whose small files are committed.
+Writes ``studies/reward_transfer/{name}.json`` (each run: its final 50-episode score, the
+source run's own score, the monitored curve) and ``{name}.png``; the run directories go
+to ``studies/reward_transfer/{name}_runs/`` (``--out``), whose small files are committed.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -35,31 +48,56 @@ from studies.stability import monitored_returns
 
 HERE = Path(__file__).resolve().parent / "reward_transfer"  # this study's grids and results
 
-#: Committed imitation benchmarks whose run directories hold the rewards to transfer.
-SOURCES = {"hopper": "bench_continuous_imitation", "walker": "bench_continuous_imitation_walker"}
+@dataclass(frozen=True)
+class SourceSet:
+    """Where the rewards to transfer come from: per task, a committed result in
+    ``benchmarks/results/`` (a benchmark's ``runs`` or a sweep table's ``rows``) whose run
+    directories are in ``{name}_runs/``, the demonstration subsampling ``k`` of the runs taken
+    (``None``: the file has one), the results' name in this study's folder, and the seeds."""
+
+    files: dict[str, str]
+    k: int | None
+    name: str
+    seeds: tuple[int, ...]
+
+
+#: The committed imitation runs whose rewards are transferred (module docstring).
+SOURCE_SETS = {
+    "first_policy_step": SourceSet({"hopper": "bench_continuous_imitation",
+                                    "walker": "bench_continuous_imitation_walker"},
+                                   None, "reward_transfer", (0, 1, 2)),
+    "paper_protocol": SourceSet({"hopper": "one_demo_five_seeds", "walker": "walker_ten_seeds"},
+                                20, "reward_transfer_paper_protocol", (0, 1, 2, 3, 4)),
+}
 REWARDS = ("wail", "gail", "survival")
 
 
-def source_run(task: str, algo: str, seed: int) -> tuple[Path, float]:
-    """The committed imitation run of ``task``/``algo``/``seed`` (repo-relative directory) and
-    its own final normalised score."""
-    name = SOURCES[task]
+def source_run(task: str, algo: str, seed: int,
+               sources: SourceSet = SOURCE_SETS["first_policy_step"]) -> tuple[Path, float]:
+    """The committed imitation run of ``task``/``algo``/``seed`` in ``sources`` (repo-relative
+    directory) and its own final normalised score."""
+    name = sources.files[task]
     data = json.loads((RESULTS_DIR / f"{name}.json").read_text())
-    for r in data["runs"]:
-        if r["algo"] == algo and r["seed"] == seed:
-            d = RESULTS_DIR / f"{name}_runs" / Path(r["run_dir"]).name
-            if not (d / "final_model.pt").exists():
-                raise FileNotFoundError(f"{d}: no final_model.pt (the source run's reward)")
-            # repo-relative (as the run is started from the root), so config.json is portable
-            return Path(package_relative(d)), r["normalized_score"]
-    raise KeyError(f"{name}.json has no {algo} run of seed {seed}")
+    for r in data.get("runs", data.get("rows", [])):
+        if r["algo"] != algo or r["seed"] != seed or r.get("status", "ok") != "ok":
+            continue
+        if sources.k is not None and r.get("demo_subsample", 1) != sources.k:
+            continue
+        d = RESULTS_DIR / f"{name}_runs" / Path(r["run_dir"]).name
+        if not (d / "final_model.pt").exists():
+            raise FileNotFoundError(f"{d}: no final_model.pt (the source run's reward)")
+        # repo-relative (as the run is started from the root), so config.json is portable
+        return Path(package_relative(d)), r["normalized_score"]
+    raise KeyError(f"{name}.json has no finished {algo} run of seed {seed}"
+                   + (f" with every {sources.k}th pair" if sources.k else ""))
 
 
-def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bool) -> dict | None:
+def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bool,
+            sources: SourceSet = SOURCE_SETS["first_policy_step"]) -> dict | None:
     """Train (or resume, or read back) one transfer run; ``None`` if not finished."""
     rd = out / f"{task}__rl__{reward}__s{seed}"
     src, src_score = (Path("survival"), None) if reward == "survival" else \
-        source_run(task, reward, seed)
+        source_run(task, reward, seed, sources)
     if not (rd / "results.json").exists():
         if not do_run:
             return None
@@ -80,21 +118,27 @@ def run_one(out: Path, task: str, reward: str, seed: int, steps: int, do_run: bo
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(prog="python -m studies.reward_transfer", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--tasks", nargs="+", default=list(SOURCES), choices=list(SOURCES))
+    p.add_argument("--sources", default="first_policy_step", choices=list(SOURCE_SETS),
+                   help="which committed imitation runs give the rewards (module docstring)")
+    p.add_argument("--tasks", nargs="+", default=["hopper", "walker"], choices=["hopper", "walker"])
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), choices=list(REWARDS))
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    p.add_argument("--seeds", type=int, nargs="+", default=None,
+                   help="default: the source set's seeds")
     p.add_argument("--steps", type=int, default=1_000_000)
-    p.add_argument("--out", type=Path, default=HERE / "reward_transfer_runs",
-                   help="run directories (default: committed beside the JSON)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="run directories (default: {name}_runs/, committed beside the JSON)")
     p.add_argument("--no-run", action="store_true", help="only summarise finished runs")
     a = p.parse_args(argv)
-    path = HERE / "reward_transfer.json"
+    sources = SOURCE_SETS[a.sources]
+    seeds = list(sources.seeds) if a.seeds is None else a.seeds
+    out = HERE / f"{sources.name}_runs" if a.out is None else a.out
+    path = HERE / f"{sources.name}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     cells = {(c["task"], c["reward"]): c for c in old.get("cells", [])}
     for task in a.tasks:
         for reward in a.rewards:
-            rows = [r for s in a.seeds
-                    if (r := run_one(a.out, task, reward, s, a.steps, not a.no_run))]
+            rows = [r for s in seeds
+                    if (r := run_one(out, task, reward, s, a.steps, not a.no_run, sources))]
             if not rows:
                 continue
             fin = [r["final"] for r in rows]
@@ -103,12 +147,13 @@ def main(argv=None) -> None:
                 "task": task, "reward": reward, "n": len(rows), "runs": rows,
                 "final_mean": float(np.mean(fin)), "final_std": float(np.std(fin)),
                 "source_mean": float(np.mean(src)) if src else None}
-            write_result("reward_transfer", out_dir=HERE, payload={
-                "steps": a.steps, "policy_init": "random (no BC)",
+            write_result(sources.name, out_dir=HERE, payload={
+                "steps": a.steps, "policy_init": "random (no BC)", "sources": a.sources,
+                "source_files": sources.files, "source_k": sources.k,
                 "cells": sorted(cells.values(), key=lambda c: (c["task"], c["reward"]))})
     if cells:
         _plot(sorted(cells.values(), key=lambda c: (c["task"], c["reward"])),
-              HERE / "reward_transfer.png")
+              HERE / f"{sources.name}.png")
     for c in sorted(cells.values(), key=lambda c: (c["task"], c["reward"])):
         print(f"{c['task']:>7} {c['reward']:>8}: n={c['n']} final {c['final_mean']:.3f} "
               f"+- {c['final_std']:.3f}" + (f" (source {c['source_mean']:.3f})"

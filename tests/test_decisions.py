@@ -288,3 +288,21 @@ def test_surface_budget_reads_the_runs_steps(monkeypatch, tmp_path):
     missing = [*runs, {"env_id": "Hopper-v5", "run_dir": "grid_runs/gone"}]
     assert D._surface_budget(missing, "Hopper-v5", "grid_runs") == "the runs' budget"
     assert D._surface_budget(runs, "Walker2d-v5", "grid_runs") == "the runs' budget"
+
+
+def test_transfer_rows_one_per_task_and_source_set(monkeypatch):
+    """Frozen WAIL above survival in 5 of 5 seeds (today's set): confirmed; in 3 of 3 (the
+    first set): undecided, and the row points at the set with 5 seeds."""
+    def cell(task, reward, finals):
+        return {"task": task, "reward": reward, "runs": [{"final": x} for x in finals]}
+    files = {"reward_transfer.json": {"steps": 1_000_000, "cells": [
+                 cell("hopper", "wail", [0.5, 0.6, 0.7]), cell("hopper", "survival", [0.2, 0.3, 0.25])]},
+             "reward_transfer_paper_protocol.json": {"steps": 1_000_000, "cells": [
+                 cell("hopper", "wail", [0.5, 0.6, 0.7, 0.8, 0.9]),
+                 cell("hopper", "survival", [0.1, 0.2, 0.3, 0.25, 0.15])]}}
+    monkeypatch.setattr(D, "load", lambda name: files.get(name))
+    first, today = D.transfer_rows("c")
+    assert first["verdict"] == "undecided" and "--sources paper_protocol" in first["decide"]
+    assert "first policy step" in first["what"] and first["n"] == 3
+    assert today["verdict"] == "confirmed" and "every 20th pair" in today["what"]
+    assert today["n"] == 5 and "decide" not in today
