@@ -286,23 +286,29 @@ def five_seed_section(f) -> list[str]:
 def default_reading(cells: list[tuple[str, str, int, str, dict]]) -> str:
     """The **Default** paragraph from the paired cells ``(task, learner, seeds, verdict,
     difference)``: decided once every :data:`DECIDING` task has both learners at 5 seeds; the
-    indicator stays unless cost c is ahead in every deciding cell."""
+    indicator stays unless cost c is ahead in every deciding cell. Other cells with 2-4 seeds
+    (Humanoid's) are quoted beside the decision, which they cannot move."""
     done = [c for c in cells if c[0] in DECIDING and c[2] >= 5]
     if len(done) < len(DECIDING) * 2:
         return (f"**Default:** not decided yet ({len(done)} of the {len(DECIDING) * 2} Hopper "
                 "and Walker2d cells at 5 seeds); the indicator stays the default meanwhile.\n")
 
-    def cell(c) -> str:
+    def cell(c, seeds: bool = False) -> str:
         task, algo, n, _, v = c
         return (f"{TASK_NAMES[task]} {algo.upper()} ({ci_text(v['mean'], n)}, sign test p = "
-                f"{fmt(min(v['p_above'], v['p_below']))})")
+                f"{fmt(min(v['p_above'], v['p_below']))}" + (f", {n} seeds)" if seeds else ")"))
 
     higher = [c for c in done if c[3] == "cost c higher"]
     lower = [c for c in done if c[3] == "cost c lower"]
     rest = [c for c in done if c[3] == "undecided"]
+    few = [c for c in cells if c not in done and 1 < c[2] < 5]
+    beside = ("" if not few else
+              " Beside them, with too few seeds for the sign test to reject (it needs 5): "
+              + "; ".join(cell(c, seeds=True) for c in few) + ".")
     if len(higher) == len(done):
         return ("**Default:** the input at cost c is ahead in every cell (" +
-                "; ".join(map(cell, higher)) + "): it is the evidence for changing the default.\n")
+                "; ".join(map(cell, higher)) + "): it is the evidence for changing the default."
+                + beside + "\n")
     if lower:
         return ("**Default: the indicator stays** (DAC's, every committed run's). At 5 paired "
                 "seeds the input at cost c is lower in " + "; ".join(map(cell, lower))
@@ -310,8 +316,8 @@ def default_reading(cells: list[tuple[str, str, int, str, dict]]) -> str:
                 + (", and is higher in " + "; ".join(map(cell, higher)) if higher else "")
                 + "." + ("" if higher else " Cost c keeps the potential gap from going negative "
                          "(above), but it does not make a better learner: where it separates at "
-                         "all, it is worse.") + "\n")
+                         "all, it is worse.") + beside + "\n")
     return ("**Default:** no cell separates the two inputs at 5 seeds (" + "; ".join(map(cell, done))
             + "): the evidence does not move the default, so the indicator (DAC's, every committed "
-            "run's) stays.\n")
+            "run's) stays." + beside + "\n")
 

@@ -110,7 +110,13 @@ def test_the_default_names_each_deciding_cell_and_its_verdict():
     text = default_reading([*cells, ("humanoid", "wail", 3, "cost c higher", up)])
     assert text.startswith("**Default: the indicator stays**")
     assert "lower in Walker2d WAIL (-0.300 [-0.500, -0.100], sign test p = 0.031)" in text
-    assert "does not separate in Hopper WAIL" in text and "Humanoid" not in text  # 3 seeds
+    assert "does not separate in Hopper WAIL" in text
+    # Humanoid's 3 seeds cannot move the default: quoted beside it, not among the deciding cells
+    deciding, beside = text.split(" Beside them, with too few seeds")
+    assert "Humanoid" not in deciding
+    assert "Humanoid WAIL (0.200 [0.100, 0.300], sign test p = 0.031, 3 seeds)" in beside
+    one_seed = default_reading([*cells, ("humanoid", "gail", 1, "undecided", u)])
+    assert "Humanoid" not in one_seed and "Beside them" not in one_seed  # 1 seed: no interval
     assert "where it separates at all, it is worse" in text
     cells[0] = ("hopper", "wail", 5, "cost c higher", up)
     mixed = default_reading(cells)
