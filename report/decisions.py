@@ -464,9 +464,12 @@ def surface_rows(claim: str) -> list[dict]:
     return rows
 
 
-def transfer_rows(claim: str) -> list[dict]:
-    """A fresh policy trained on WAIL's frozen reward beats one trained on the survival
-    reward alone (the part of the reward that is not the gait), per task and source set."""
+def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
+    """A fresh policy trained on WAIL's frozen reward beats one trained on ``against``: the
+    survival reward alone (the part of the reward that is not the gait) or GAIL's frozen −log D
+    (the paper: GAIL's reward "becomes constant"), per task and source set."""
+    other = {"survival": "survival only", "gail": "frozen GAIL"}[against]
+    short = {"survival": "survival", "gail": "frozen GAIL"}[against]
     rows = []
     for name, _, _, label in TRANSFER_FILES:
         d = load(name)
@@ -474,18 +477,18 @@ def transfer_rows(claim: str) -> list[dict]:
             continue
         cells = {(c["task"], c["reward"]): [r["final"] for r in c["runs"]] for c in d["cells"]}
         for task in sorted({t for t, _ in cells}):
-            w, s = cells.get((task, "wail")), cells.get((task, "survival"))
+            w, s = cells.get((task, "wail")), cells.get((task, against))
             if not w or not s:
                 continue
             c = S.compare(w, s)
             verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
             rows.append({"claim": claim, "task": TASK_NAMES.get(task, task),
-                         "what": f"frozen WAIL {f(float(np.mean(w)))} against survival only "
+                         "what": f"frozen WAIL {f(float(np.mean(w)))} against {other} "
                                  f"{f(float(np.mean(s)))} ({label})",
                          "verdict": verdict, "n": min(len(w), len(s)),
                          "budget": f"{d.get('steps', 0) / 1e6:.1f}M",
                          "source": f"`studies/reward_transfer/{name}`",
-                         "evidence": f"P(frozen WAIL > survival) {_interval(c['p_improvement'])}, "
+                         "evidence": f"P(frozen WAIL > {short}) {_interval(c['p_improvement'])}, "
                                      f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
             if name == "reward_transfer.json" and verdict == "undecided":
                 # its source benchmarks ran seeds 0-2 only: more seeds come from the other set
@@ -507,6 +510,8 @@ CLAIMS = {
     "reacher": "Reacher: BC near the expert, GAIL not, with one demonstration",
     "smooth": "WAIL's reward surface is smoother than GAIL's (Fig. 3)",
     "transfer": "WAIL's reward is a proper reward: it trains a fresh policy beyond survival",
+    "transfer_gail": "WAIL's reward stays a reward, GAIL's does not (\"becomes constant\"): "
+                     "frozen, WAIL's trains a fresh policy further than GAIL's",
 }
 
 
@@ -565,6 +570,7 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
                               "gail", "below"))
     rows += surface_rows(CLAIMS["smooth"])
     rows += transfer_rows(CLAIMS["transfer"])
+    rows += transfer_rows(CLAIMS["transfer_gail"], against="gail")
     return rows
 
 

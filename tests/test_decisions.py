@@ -248,7 +248,7 @@ def test_a_threshold_out_of_trpos_reach_is_said_beside_the_verdict():
 
 def test_a_feature_variant_gets_rows_of_its_own_and_the_tasks_bc(monkeypatch):
     monkeypatch.setattr(D, "surface_rows", lambda claim: [])
-    monkeypatch.setattr(D, "transfer_rows", lambda claim: [])
+    monkeypatch.setattr(D, "transfer_rows", lambda claim, against="survival": [])
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {})
     g = "calibrated_budget.json"
     cells = [_cell("ant", "wail", [0.0, 0.1, -0.1, 0.05, 0.0], grid=g),
@@ -306,3 +306,18 @@ def test_transfer_rows_one_per_task_and_source_set(monkeypatch):
     assert "first policy step" in first["what"] and first["n"] == 3
     assert today["verdict"] == "confirmed" and "every 20th pair" in today["what"]
     assert today["n"] == 5 and "decide" not in today
+
+
+def test_transfer_rows_against_frozen_gail(monkeypatch):
+    """Frozen WAIL below frozen GAIL in 5 of 5 seeds: refuted; a set without GAIL cells: no row."""
+    def cell(task, reward, finals):
+        return {"task": task, "reward": reward, "runs": [{"final": x} for x in finals]}
+    files = {"reward_transfer_paper_protocol.json": {"steps": 1_000_000, "cells": [
+        cell("walker", "wail", [0.1, 0.2, 0.15, 0.12, 0.18]),
+        cell("walker", "gail", [0.5, 0.6, 0.7, 0.8, 0.9]),
+        cell("walker", "survival", [0.1, 0.2, 0.3, 0.25, 0.15])]},
+        "reward_transfer.json": {"steps": 1_000_000, "cells": [cell("hopper", "wail", [0.5])]}}
+    monkeypatch.setattr(D, "load", lambda name: files.get(name))
+    (row,) = D.transfer_rows("c", against="gail")
+    assert row["verdict"] == "refuted" and row["task"] == "Walker2d"
+    assert "against frozen GAIL 0.700" in row["what"] and "P(frozen WAIL > frozen GAIL)" in row["evidence"]
