@@ -690,7 +690,7 @@ def build_page() -> str:
     variants = feature_cells()
     rows = decision_rows(cells, refs, curves, variants)
     out = ["# The paper's claims, decided\n", "[← results](index.md)\n",
-           "Each claim of the paper's Sec. 5 (and two of its conclusion), per task: **confirmed**, "
+           "Each claim of the paper's Sec. 5 (and its Sec. 4 and conclusion's: WAIL's potential a proper reward, GAIL's not), per task: **confirmed**, "
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
            "Computed by `python -m report` (`report/decisions.py`) from committed JSON: the "
            "reproduction grids in `benchmarks/results/` ("
