@@ -13,8 +13,9 @@ iterations (5 deterministic episodes).
 Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own results:
 
 * ``first_policy_step`` (default): the 1-demo, all-pairs runs of the first MuJoCo policy step
-  (``bench_continuous_imitation*.json``, seeds 0-2), re-trained with the policy settings of that
-  time; ``reward_transfer.json``, ``reward_transfer_runs/``.
+  (``bench_continuous_imitation*.json``, seeds 0-2); its committed runs were re-trained with the
+  policy settings of that time (a run started now takes today's); ``reward_transfer.json``,
+  ``reward_transfer_runs/``.
 * ``paper_protocol``: the 1-demo, every-20th-pair runs of today's policy step (Hopper from
   ``one_demo_five_seeds.json``, Walker2d from ``walker_ten_seeds.json``), seeds 0-4, re-trained
   with today's settings; ``reward_transfer_paper_protocol.json``,
