@@ -109,7 +109,6 @@ RL_RUNS = "trpo_vs_sb3_runs"
 RL_GRIDS = (("reduced_true_reward.json", "reduced_true_reward_runs"),)
 
 
-
 # ------------------------------------------------------------------------------------- data
 def _signature(config: dict) -> tuple | None:
     """The policy-step values of a stored config, fields added since at their defaults (as
@@ -428,14 +427,13 @@ def _surface_budget(runs: list[dict], env: str, folder: str) -> str:
     """The training budget of a reward-surface group, read from its runs' ``results.json``
     (``steps``); "the runs' budget" where a run folder is not in this checkout, and each
     budget named where the group's runs differ."""
-    steps = set()
-    for r in runs:
-        path = ROOT / r.get("run_dir", "") / "results.json"
-        if r["env_id"] == env and Path(r.get("run_dir", "")).parent.name == folder:
-            if not path.is_file():
-                return "the runs' budget"
-            steps.add(json.loads(path.read_text())["steps"])
-    return ", ".join(f"{s / 1e6:.1f}M" for s in sorted(steps)) or "the runs' budget"
+    # each run once: a run drawn on two PCA planes stands twice in ``runs``
+    paths = {ROOT / r.get("run_dir", "") / "results.json" for r in runs
+             if r["env_id"] == env and Path(r.get("run_dir", "")).parent.name == folder}
+    if not paths or not all(p.is_file() for p in paths):
+        return "the runs' budget"
+    steps = {json.loads(p.read_text())["steps"] for p in paths}
+    return ", ".join(f"{s / 1e6:.1f}M" for s in sorted(steps))
 
 
 def surface_rows(claim: str) -> list[dict]:
@@ -468,8 +466,9 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
     """A fresh policy trained on WAIL's frozen reward beats one trained on ``against``: the
     survival reward alone (the part of the reward that is not the gait) or GAIL's frozen −log D
     (the paper: GAIL's reward "becomes constant"), per task and source set."""
-    other = {"survival": "survival only", "gail": "frozen GAIL"}[against]
-    short = {"survival": "survival", "gail": "frozen GAIL"}[against]
+    # (the row's words, the evidence's words) for the reward compared with
+    other, short = {"survival": ("survival only", "survival"),
+                    "gail": ("frozen GAIL", "frozen GAIL")}[against]
     rows = []
     for name, _, _, label in TRANSFER_FILES:
         d = load(name)
@@ -690,7 +689,8 @@ def build_page() -> str:
     variants = feature_cells()
     rows = decision_rows(cells, refs, curves, variants)
     out = ["# The paper's claims, decided\n", "[← results](index.md)\n",
-           "Each claim of the paper's Sec. 5 (and its Sec. 4 and conclusion's: WAIL's potential a proper reward, GAIL's not), per task: **confirmed**, "
+           "Each claim of the paper's Sec. 5 (and its Sec. 4 and conclusion's: WAIL's potential "
+           "a proper reward, GAIL's not), per task: **confirmed**, "
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
            "Computed by `python -m report` (`report/decisions.py`) from committed JSON: the "
            "reproduction grids in `benchmarks/results/` ("

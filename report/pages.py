@@ -130,9 +130,10 @@ def build() -> dict[str, str]:
         out.append("![ablation cells, final normalised score](../studies/ablation/ablation.png)\n")
     out = pages["reward_transfer"]
     for name, sources, what, _ in TRANSFER_FILES:
-        if name != "reward_transfer.json" and load(name) is None:
+        d = load(name)
+        if d is None and name != "reward_transfer.json":
             continue  # a source set not run yet: no section (the first one says TODO)
-        out.extend(transfer_section(load(name), f, machine, name, sources, what))
+        out.extend(transfer_section(d, f, machine, name, sources, what))
         png = name.replace(".json", ".png")
         if find_result(png).exists():
             out.append(f"![TRPO from scratch on frozen rewards](../studies/reward_transfer/{png})\n")

@@ -184,11 +184,11 @@ def contact_forces_section(f) -> list[str]:
             n = len(ps)
             out.append(f"| {name} | {algo.upper()} | {cells}")
             reading.append(
-                f"* **{name}, {algo.upper()}** ({len(ps)} seed{'s' if len(ps) != 1 else ''}): "
+                f"* **{name}, {algo.upper()}** ({n} seed{'s' if n != 1 else ''}): "
                 f"leaving all but {KEPT} out of the cost moves the score by "
                 f"{ci_text(v['mean'], n)} on average; "
                 + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
-                   if len(ps) < 5 and v["verdict"] == "undecided" else
+                   if n < 5 and v["verdict"] == "undecided" else
                    f"verdict: {verdict}") + ".")
         defaults.append(default_reading(pairs, task))
     out.append("\n" + "\n".join(reading) + "\n")

@@ -113,8 +113,8 @@ def transfer_section(d: dict | None, f, machine, name: str = "reward_transfer.js
     """The reward-transfer table of one source set (:data:`TRANSFER_FILES`) and its computed
     comparisons against the survival-only reward."""
     flag = "" if sources == "first_policy_step" else f" --sources {sources}"
-    out = [f"### The paper's \"proper reward\" claim in continuous control: reward transfer ({what})\n"
-           if what else "### The paper's \"proper reward\" claim in continuous control: reward transfer\n"]
+    out = ["### The paper's \"proper reward\" claim in continuous control: reward transfer"
+           + (f" ({what})" if what else "") + "\n"]
     if d is None:
         return [*out, f"> **TODO** — no `{name}` yet: `python -m studies.reward_transfer{flag}`.\n"]
     out.append(

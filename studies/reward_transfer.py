@@ -25,8 +25,7 @@ Run from the repository root (about 6-14 CPU-minutes per MuJoCo run; resumable: 
 are read back, interrupted ones resume from their checkpoint)::
 
     OMP_NUM_THREADS=1 nohup nice python -m studies.reward_transfer > scratch/rt.log 2>&1 &
-    python -m studies.reward_transfer --sources paper_protocol --tasks hopper \
-        --rewards wail survival
+    python -m studies.reward_transfer --sources paper_protocol --rewards wail survival
     python -m studies.reward_transfer --no-run        # only summarise what has finished
 
 Writes ``studies/reward_transfer/{name}.json`` (each run: its final 50-episode score, the
@@ -71,6 +70,8 @@ SOURCE_SETS = {
                                 20, "reward_transfer_paper_protocol", (0, 1, 2, 3, 4)),
 }
 REWARDS = ("wail", "gail", "survival")
+#: the tasks some source set has runs of
+TASKS = sorted({t for s in SOURCE_SETS.values() for t in s.files})
 
 
 def source_run(task: str, algo: str, seed: int,
@@ -121,7 +122,7 @@ def main(argv=None) -> None:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sources", default="first_policy_step", choices=list(SOURCE_SETS),
                    help="which committed imitation runs give the rewards (module docstring)")
-    p.add_argument("--tasks", nargs="+", default=["hopper", "walker"], choices=["hopper", "walker"])
+    p.add_argument("--tasks", nargs="+", default=TASKS, choices=TASKS)
     p.add_argument("--rewards", nargs="+", default=list(REWARDS), choices=list(REWARDS))
     p.add_argument("--seeds", type=int, nargs="+", default=None,
                    help="default: the source set's seeds")
