@@ -138,7 +138,8 @@ def build() -> dict[str, str]:
         if find_result(png).exists():
             out.append(f"![TRPO from scratch on frozen rewards](../studies/reward_transfer/{png})\n")
     out = pages["drivers"]
-    out.extend(conclusion_section(load("ablation.json"), load("reward_transfer.json"), f))
+    transfers = [(label, d) for name, _, _, label in TRANSFER_FILES if (d := load(name)) is not None]
+    out.extend(conclusion_section(load("ablation.json"), transfers, f))
 
     out = pages["reproduction"]
     # ---------------------------------------------------------------- ours beside the paper

@@ -220,6 +220,15 @@ def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str 
     if v == "below":
         return (f"**Default on {name}:** WAIL is worse with only {KEPT} in the cost "
                 "(interval and sign test agree): every feature stays in the cost.\n")
+    g = pairs.get("gail", [])
+    gv = (paired_difference([(x, y) for _, x, y in g])["difference"]
+          if len(g) >= 5 else None)
+    gail = ("" if gv is None or gv["verdict"] not in ("above", "below") else
+            f" GAIL's discriminator, which takes the same input, does separate: "
+            f"{'higher' if gv['verdict'] == 'above' else 'lower'} with only {KEPT} by "
+            f"{gv['mean']['estimate']:.3f} on average over {len(g)} seeds. The default follows WAIL, whose "
+            "cost this option is for; a GAIL run can take `--cost-obs-groups "
+            f"{LEFT_OUT_GROUPS}` on its own.")
     return (f"**Default on {name}:** at 5 paired seeds the two inputs do not separate for WAIL: "
             "the feature choice does not matter at this budget, and every feature stays in the "
-            "cost.\n")
+            f"cost.{gail}\n")

@@ -145,6 +145,13 @@ def transfer_section(d: dict | None, f, machine, name: str = "reward_transfer.js
             verdict = _verdict(a, b, "above survival-only", "below survival-only",
                                f"{UNDECIDED} against survival-only at these seeds")
             lines.append(f"{task}, frozen {rew.upper()}: {f(float(np.mean(a)))}, {verdict}")
+        w, g = cells.get((task, "wail")), cells.get((task, "gail"))
+        if w is not None and g is not None:
+            verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in g["runs"]],
+                               "above frozen GAIL", "below frozen GAIL",
+                               f"{UNDECIDED} against frozen GAIL at these seeds")
+            lines.append(f"{task}, frozen WAIL {f(w['final_mean'])} against frozen GAIL "
+                         f"{f(g['final_mean'])}: {verdict}")
     if lines:
         out.append("\nComputed comparisons: " + "; ".join(lines) + ".\n")
     # per seed: an expert-level policy, one that survives the whole episode without the
@@ -266,10 +273,13 @@ def comparisons(d: dict) -> list[dict]:
     return out
 
 
-def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
-    """The conclusion, "what drives the result": every comparison computed from the
-    two files (a table), then the reading, whose claims are each conditioned on a computed
-    verdict (a claim whose comparison is undecided or not run is not made)."""
+def conclusion_section(d: dict | None, transfers: list[tuple[str, dict]], f) -> list[str]:
+    """The conclusion, "what drives the result": every comparison of the ablation file (a
+    table), then the reading, whose claims are each conditioned on a computed verdict (a claim
+    whose comparison is undecided or not run is not made). ``transfers`` holds each reward-transfer
+    result that exists as ``(its source set in a few words, the result)``, in
+    :data:`TRANSFER_FILES` order; the first is the one of the ablation's policy step."""
+    transfer = transfers[0][1] if transfers and transfers[0][0] == TRANSFER_FILES[0][3] else None
     if d is None:
         return []
     rows = comparisons(d)
@@ -383,17 +393,26 @@ def conclusion_section(d: dict | None, transfer: dict | None, f) -> list[str]:
         r = v.get(("WAIL against BC (defaults)", task))
         if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"] != UNDECIDED:
             claims.append(f"Against BC on {task}: {f(r['mean'])} vs {f(r['mean_ref'])} ({r['verdict']}).")
-    if transfer is not None:
-        tc = {(c["task"], c["reward"]): c for c in transfer["cells"]}
-        for task in sorted({c["task"] for c in transfer["cells"]}):
-            w, s = tc.get((task, "wail")), tc.get((task, "survival"))
-            if w and s and w["n"] >= 2 and s["n"] >= 2:
-                verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in s["runs"]],
-                                   "above", "below", "undecided against")
-                word, _, by = verdict.partition(" by ")
-                claims.append(f"Re-trained from scratch on the frozen WAIL potential, {task} scores "
-                              f"{f(w['final_mean'])}, {word} the survival-only reward "
-                              f"({f(s['final_mean'])})" + (f" by {by}" if by else "") + ".")
+    for label, tr in transfers:
+        tc = {(c["task"], c["reward"]): c for c in tr["cells"]}
+        for task in sorted({c["task"] for c in tr["cells"]}):
+            w = tc.get((task, "wail"))
+            if not w or w["n"] < 2:
+                continue
+            against = []
+            for ref, name in (("survival", "the survival-only reward"), ("gail", "frozen GAIL")):
+                s = tc.get((task, ref))
+                if s and s["n"] >= 2:
+                    verdict = _verdict([r["final"] for r in w["runs"]],
+                                       [r["final"] for r in s["runs"]],
+                                       "above", "below", "undecided against")
+                    word, _, by = verdict.partition(" by ")
+                    against.append(f"{word} {name} ({f(s['final_mean'])})"
+                                   + (f" by {by}" if by else ""))
+            if against:
+                claims.append(f"Re-trained from scratch on the frozen WAIL potential ({label}, "
+                              f"{w['n']} seeds), {task} scores {f(w['final_mean'])}: "
+                              + "; ".join(against) + ".")
     no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == UNDECIDED
                   for t in ("hopper", "walker"))
     no_bc_edge = says("WAIL against GAIL, no BC init", "hopper", "higher")

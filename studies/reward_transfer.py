@@ -137,6 +137,7 @@ def main(argv=None) -> None:
     path = HERE / f"{sources.name}.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     cells = {(c["task"], c["reward"]): c for c in old.get("cells", [])}
+    changed = False  # a summary that moves no cell leaves the JSON (and its timestamp) alone
     for task in a.tasks:
         for reward in a.rewards:
             rows = [r for s in seeds
@@ -145,17 +146,20 @@ def main(argv=None) -> None:
                 continue
             fin = [r["final"] for r in rows]
             src = [r["source_score"] for r in rows if r["source_score"] is not None]
-            cells[(task, reward)] = {
+            cell = {
                 "task": task, "reward": reward, "n": len(rows), "runs": rows,
                 "final_mean": float(np.mean(fin)), "final_std": float(np.std(fin)),
                 "source_mean": float(np.mean(src)) if src else None}
+            if cells.get((task, reward)) == cell:
+                continue
+            cells[(task, reward)], changed = cell, True
             write_result(sources.name, out_dir=HERE, payload={
                 "steps": a.steps, "policy_init": "random (no BC)", "sources": a.sources,
                 "source_files": sources.files, "source_k": sources.k,
                 "cells": sorted(cells.values(), key=lambda c: (c["task"], c["reward"]))})
-    if cells:
-        _plot(sorted(cells.values(), key=lambda c: (c["task"], c["reward"])),
-              HERE / f"{sources.name}.png")
+    png = HERE / f"{sources.name}.png"
+    if cells and (changed or not png.exists()):
+        _plot(sorted(cells.values(), key=lambda c: (c["task"], c["reward"])), png)
     for c in sorted(cells.values(), key=lambda c: (c["task"], c["reward"])):
         print(f"{c['task']:>7} {c['reward']:>8}: n={c['n']} final {c['final_mean']:.3f} "
               f"+- {c['final_std']:.3f}" + (f" (source {c['source_mean']:.3f})"

@@ -49,6 +49,11 @@ def test_the_default_waits_for_five_wail_pairs_and_follows_their_verdict():
     assert "every feature stays in the cost" in R.default_reading({"wail": down})
     mixed = [(0, 0.0, 0.5), (1, 0.5, 0.0), (2, 0.0, 0.5), (3, 0.5, 0.0), (4, 0.0, 0.5)]
     assert "do not separate" in R.default_reading({"wail": mixed})
+    # GAIL's verdict is said beside WAIL's undecided one, and does not choose the default
+    text = R.default_reading({"wail": mixed, "gail": [(s, 0.1, 0.1 + 0.01 * (s + 1)) for s in range(5)]})
+    assert "do not separate" in text and "every feature stays" in text
+    assert "higher with only qpos and qvel by 0.030 on average over 5 seeds" in text
+    assert "GAIL's" not in R.default_reading({"wail": mixed, "gail": mixed})
 
 
 def test_one_seed_is_undecided_without_an_interval(monkeypatch):
