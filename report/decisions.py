@@ -44,7 +44,8 @@ from report.results_paper import without_copies as copies_removed
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
+GRIDS = (("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
+         ("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
          ("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
          ("walker_ten_seeds.json", "walker_ten_seeds_runs"),
          ("calibrated_budget.json", "calibrated_budget_runs"),
@@ -52,6 +53,8 @@ GRIDS = (("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "hopper_ten_seeds.json": "Hopper's paper-protocol cells, today's policy step, 10 seeds "
+                             "(seeds 0-4 are one_demo_five_seeds.json's runs)",
     "reacher_ten_seeds.json": "Reacher at its calibrated budget, today's policy step, 10 seeds "
                               "(seeds 0-4 are calibrated_budget.json's runs)",
     "classic_control_ten_seeds.json": "CartPole, Acrobot and MountainCar at the reduced grid's "
@@ -491,9 +494,11 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
                                      f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
             if name == "reward_transfer.json" and verdict == "undecided":
                 # its source benchmarks ran seeds 0-2 only: more seeds come from the other set
-                rows[-1]["decide"] = ("its source runs have 3 seeds; 5: the rewards of today's "
-                                      "policy step (`python -m studies.reward_transfer --sources "
-                                      "paper_protocol`)")
+                later = load(TRANSFER_FILES[1][0]) or {"cells": []}
+                n = max((len(c["runs"]) for c in later["cells"] if c["task"] == task), default=0)
+                rows[-1]["decide"] = (f"its source runs have 3 seeds; {n or 'more'}: the rewards "
+                                      "of today's policy step (`python -m studies.reward_transfer "
+                                      "--sources paper_protocol`)")
     return rows
 
 

@@ -103,7 +103,7 @@ TRANSFER_FILES = (
      "re-trained with the policy settings of that time", "first policy step, every pair"),
     ("reward_transfer_paper_protocol.json", "paper_protocol",
      "1-demo runs on every 20th pair (the paper's protocol) of today's policy step "
-     "(`one_demo_five_seeds.json` for Hopper, `walker_ten_seeds.json` for Walker2d), re-trained "
+     "(`hopper_ten_seeds.json` for Hopper, `walker_ten_seeds.json` for Walker2d), re-trained "
      "with today's settings", "today's policy step, every 20th pair"),
 )
 

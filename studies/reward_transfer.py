@@ -17,9 +17,11 @@ Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own 
   policy settings of that time (a run started now takes today's); ``reward_transfer.json``,
   ``reward_transfer_runs/``.
 * ``paper_protocol``: the 1-demo, every-20th-pair runs of today's policy step (Hopper from
-  ``one_demo_five_seeds.json``, Walker2d from ``walker_ten_seeds.json``), seeds 0-4, re-trained
+  ``hopper_ten_seeds.json``, Walker2d from ``walker_ten_seeds.json``), seeds 0-9, re-trained
   with today's settings; ``reward_transfer_paper_protocol.json``,
-  ``reward_transfer_paper_protocol_runs/``.
+  ``reward_transfer_paper_protocol_runs/``. (Its seeds 0-4 ran first, when Hopper's grid was
+  ``one_demo_five_seeds.json``: the same runs, whose directories ``hopper_ten_seeds.toml``
+  copies, so their ``config.json`` names that folder.)
 
 Run from the repository root (about 6-14 CPU-minutes per MuJoCo run; resumable: finished runs
 are read back, interrupted ones resume from their checkpoint)::
@@ -66,8 +68,8 @@ SOURCE_SETS = {
     "first_policy_step": SourceSet({"hopper": "bench_continuous_imitation",
                                     "walker": "bench_continuous_imitation_walker"},
                                    None, "reward_transfer", (0, 1, 2)),
-    "paper_protocol": SourceSet({"hopper": "one_demo_five_seeds", "walker": "walker_ten_seeds"},
-                                20, "reward_transfer_paper_protocol", (0, 1, 2, 3, 4)),
+    "paper_protocol": SourceSet({"hopper": "hopper_ten_seeds", "walker": "walker_ten_seeds"},
+                                20, "reward_transfer_paper_protocol", tuple(range(10))),
 }
 REWARDS = ("wail", "gail", "survival")
 #: the tasks some source set has runs of

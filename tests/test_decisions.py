@@ -303,6 +303,7 @@ def test_transfer_rows_one_per_task_and_source_set(monkeypatch):
     monkeypatch.setattr(D, "load", lambda name: files.get(name))
     first, today = D.transfer_rows("c")
     assert first["verdict"] == "undecided" and "--sources paper_protocol" in first["decide"]
+    assert first["decide"].startswith("its source runs have 3 seeds; 5: the rewards")
     assert "first policy step" in first["what"] and first["n"] == 3
     assert today["verdict"] == "confirmed" and "every 20th pair" in today["what"]
     assert today["n"] == 5 and "decide" not in today
