@@ -423,10 +423,15 @@ def plot_reward_surfaces(run_dirs: list[str | Path], out: str | Path, n: int = 8
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt  # lazy: after choosing the Agg backend
 
-    fig, axes = plt.subplots(1, len(run_dirs), figsize=(5.5 * len(run_dirs), 4.3),
-                             squeeze=False)
+    # at most four panels a row (two WAIL / GAIL pairs of seeds), so a ten-seed figure stays
+    # readable on a page instead of one strip of twenty
+    cols = min(len(run_dirs), 4)
+    rows = -(-len(run_dirs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(5.5 * cols, 4.3 * rows), squeeze=False)
+    for ax in axes.flat[len(run_dirs):]:
+        ax.set_visible(False)
     report = []
-    for ax, d in zip(axes[0], run_dirs, strict=True):
+    for ax, d in zip(axes.flat, run_dirs, strict=False):
         surf = run_reward_surface(d, n, n_segments, policy_episodes, seed, pca)
         report.append(surf.report)
         plt.colorbar(draw_reward_surface(ax, surf), ax=ax, label="reward, rescaled to [0, 1]")

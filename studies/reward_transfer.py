@@ -23,8 +23,9 @@ Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own 
   ``one_demo_five_seeds.json``: the same runs, whose directories ``hopper_ten_seeds.toml``
   copies, so their ``config.json`` names that folder.)
 
-Run from the repository root (about 6-14 CPU-minutes per MuJoCo run; resumable: finished runs
-are read back, interrupted ones resume from their checkpoint)::
+Run from the repository root (about 2-5 CPU-minutes per MuJoCo run on today's policy step, 6-14
+on the first; resumable: finished runs are read back, interrupted ones resume from their
+checkpoint)::
 
     OMP_NUM_THREADS=1 nohup nice python -m studies.reward_transfer > scratch/rt.log 2>&1 &
     python -m studies.reward_transfer --sources paper_protocol --rewards wail survival

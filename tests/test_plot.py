@@ -122,6 +122,19 @@ def tiny_runs(tmp_path_factory):
     return runs
 
 
+def test_reward_surfaces_wrap_at_four_panels_a_row(tiny_runs, tmp_path):
+    """Five panels are drawn as two rows of four (one hidden), not one strip of five: the
+    figure's height over width is (2 x 4.3) / (4 x 5.5) = 0.39, against 4.3 / 27.5 = 0.16."""
+    import matplotlib.image
+
+    runs = [tiny_runs["wail"], tiny_runs["gail"]] * 2 + [tiny_runs["wail"]]
+    png, js = plot.plot_reward_surfaces(runs, tmp_path / "five.png", n=6, n_segments=4,
+                                        policy_episodes=1)
+    h, w = matplotlib.image.imread(png).shape[:2]
+    assert 0.3 < h / w < 0.5
+    assert len(json.loads(js.read_text())["runs"]) == 5
+
+
 def test_reward_surface_cli(tiny_runs, tmp_path, capsys):
     out = tmp_path / "rs.png"
     plot.main(["reward-surface", str(tiny_runs["wail"]), str(tiny_runs["gail"]), "--out",
