@@ -62,7 +62,7 @@ GRID_TEXT = {
     "walker_ten_seeds.json": "Walker2d's paper-protocol cells, today's policy step, 10 seeds",
     "calibrated_budget.json": "HalfCheetah, Reacher and Ant at the budgets calibrated on "
                               "TRPO's true-reward curves, Humanoid at the largest budget that "
-                              "fits (3M; its curve has not plateaued), today's policy step, 5 "
+                              "fitted while its calibration had not plateaued (3M), today's policy step, 5 "
                               "seeds",
     "one_demo_five_seeds.json": "Hopper and Walker2d, today's policy step, 5 seeds",
     "reduced.json": "every task at 1M steps (Humanoid 2M; classic control 0.2-0.5M), the earlier "

@@ -496,6 +496,7 @@ SURFACE_FILES = ("reward_surface_hopper_d1.json", "reward_surface_hopper_k20.jso
                  "reward_surface_hopper_k20_ten_seeds.json",
                  "reward_surface_hopper_all_pairs_five_seeds.json",
                  "reward_surface_walker_k20_ten_seeds.json",
+                 "reward_surface_walker_all_pairs_five_seeds.json",
                  "reward_surface_reacher_all_pairs_ten_seeds.json",
                  "reward_surface_ant_k20_five_seeds.json",
                  "reward_surface_humanoid_k20_five_seeds.json")
