@@ -44,7 +44,8 @@ from report.results_paper import without_copies as copies_removed
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
+GRIDS = (("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
+         ("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
          ("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
          ("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
          ("walker_ten_seeds.json", "walker_ten_seeds_runs"),
@@ -53,6 +54,8 @@ GRIDS = (("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "humanoid_calibrated_budget.json": "Humanoid at 15M, above its calibrated budget (14.3M), "
+                                       "today's policy step, 5 seeds",
     "hopper_ten_seeds.json": "Hopper's paper-protocol cells, today's policy step, 10 seeds "
                              "(seeds 0-4 are one_demo_five_seeds.json's runs)",
     "reacher_ten_seeds.json": "Reacher at its calibrated budget, today's policy step, 10 seeds "
