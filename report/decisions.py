@@ -475,6 +475,11 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
     # (the row's words, the evidence's words) for the reward compared with
     other, short = {"survival": ("survival only", "survival"),
                     "gail": ("frozen GAIL", "frozen GAIL")}[against]
+    # the seeds per task of the later set, which an undecided row of the first set points at
+    later = load(TRANSFER_FILES[1][0]) or {"cells": []}
+    later_n = {}
+    for c in later["cells"]:
+        later_n[c["task"]] = max(later_n.get(c["task"], 0), len(c["runs"]))
     rows = []
     for name, _, _, label in TRANSFER_FILES:
         d = load(name)
@@ -497,8 +502,7 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
                                      f"Mann–Whitney p = {f(c['mannwhitney_p'][0])}"})
             if name == "reward_transfer.json" and verdict == "undecided":
                 # its source benchmarks ran seeds 0-2 only: more seeds come from the other set
-                later = load(TRANSFER_FILES[1][0]) or {"cells": []}
-                n = max((len(c["runs"]) for c in later["cells"] if c["task"] == task), default=0)
+                n = later_n.get(task)
                 rows[-1]["decide"] = (f"its source runs have 3 seeds; {n or 'more'}: the rewards "
                                       "of today's policy step (`python -m studies.reward_transfer "
                                       "--sources paper_protocol`)")

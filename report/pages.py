@@ -129,8 +129,11 @@ def build() -> dict[str, str]:
     if find_result("ablation.png").exists():
         out.append("![ablation cells, final normalised score](../studies/ablation/ablation.png)\n")
     out = pages["reward_transfer"]
-    for name, sources, what, _ in TRANSFER_FILES:
+    transfers = []  # (source set in a few words, result) of each file that exists, for drivers
+    for name, sources, what, label in TRANSFER_FILES:
         d = load(name)
+        if d is not None:
+            transfers.append((label, d))
         if d is None and name != "reward_transfer.json":
             continue  # a source set not run yet: no section (the first one says TODO)
         out.extend(transfer_section(d, f, machine, name, sources, what))
@@ -138,7 +141,6 @@ def build() -> dict[str, str]:
         if find_result(png).exists():
             out.append(f"![TRPO from scratch on frozen rewards](../studies/reward_transfer/{png})\n")
     out = pages["drivers"]
-    transfers = [(label, d) for name, _, _, label in TRANSFER_FILES if (d := load(name)) is not None]
     out.extend(conclusion_section(load("ablation.json"), transfers, f))
 
     out = pages["reproduction"]
