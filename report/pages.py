@@ -129,11 +129,11 @@ def build() -> dict[str, str]:
     if find_result("ablation.png").exists():
         out.append("![ablation cells, final normalised score](../studies/ablation/ablation.png)\n")
     out = pages["reward_transfer"]
-    transfers = []  # (source set in a few words, result) of each file that exists, for drivers
+    transfers = []  # (file, source set in a few words, result) of each that exists, for drivers
     for name, sources, what, label in TRANSFER_FILES:
         d = load(name)
         if d is not None:
-            transfers.append((label, d))
+            transfers.append((name, label, d))
         if d is None and name != "reward_transfer.json":
             continue  # a source set not run yet: no section (the first one says TODO)
         out.extend(transfer_section(d, f, machine, name, sources, what))

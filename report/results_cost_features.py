@@ -179,8 +179,10 @@ def contact_forces_section(f) -> list[str]:
     for task, by_algo in paired.items():
         name = TASK_NAMES.get(task, task)
         pairs = {algo: scores(ps) for algo, ps in by_algo.items()}
+        diffs = {}
         for algo, ps in pairs.items():
             cells, v, verdict = paired_cells(ps, ("left out higher", "left out lower"), f)
+            diffs[algo] = v
             n = len(ps)
             out.append(f"| {name} | {algo.upper()} | {cells}")
             reading.append(
@@ -190,23 +192,30 @@ def contact_forces_section(f) -> list[str]:
                 + ("too few seeds for the sign test to decide (it needs 5, all on one side)"
                    if n < 5 and v["verdict"] == "undecided" else
                    f"verdict: {verdict}") + ".")
-        defaults.append(default_reading(pairs, task))
+        defaults.append(default_reading(pairs, task, diffs))
     out.append("\n" + "\n".join(reading) + "\n")
     out.extend(defaults)
     return out
 
 
-def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str = "ant"
-                    ) -> str:
+def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str = "ant",
+                    diffs: dict[str, dict] | None = None) -> str:
     """The **Default** paragraph of ``task``: what its paired verdicts say about the cost's
     input. WAIL's verdict decides it (the cost is WAIL's; GAIL's discriminator input follows
-    the same option and is reported beside it)."""
+    the same option and is reported beside it). ``diffs``: per learner, the ``difference`` of
+    :func:`report.statistics.paired_difference` on ``pairs`` if the caller has computed it
+    already (:func:`contact_forces_section`), else it is computed here."""
     name = TASK_NAMES.get(task, task)
+
+    def difference(algo: str) -> dict:
+        if diffs is not None and algo in diffs:
+            return diffs[algo]
+        return paired_difference([(x, y) for _, x, y in pairs[algo]])["difference"]
     w = pairs.get("wail", [])
     if len(w) < 5:
         return (f"**Default on {name}:** not decided yet (WAIL has {len(w)} of the 5 paired seeds "
                 "the sign test needs); every committed run keeps every feature in the cost.\n")
-    v = paired_difference([(x, y) for _, x, y in w])["difference"]["verdict"]
+    v = difference("wail")["verdict"]
     if v == "above":
         return (f"**Default on {name}:** WAIL is better with only {KEPT} in the cost in "
                 f"every paired seed, and the bootstrap interval and the sign test agree: the "
@@ -221,8 +230,7 @@ def default_reading(pairs: dict[str, list[tuple[int, float, float]]], task: str 
         return (f"**Default on {name}:** WAIL is worse with only {KEPT} in the cost "
                 "(interval and sign test agree): every feature stays in the cost.\n")
     g = pairs.get("gail", [])
-    gv = (paired_difference([(x, y) for _, x, y in g])["difference"]
-          if len(g) >= 5 else None)
+    gv = difference("gail") if len(g) >= 5 else None
     gail = ("" if gv is None or gv["verdict"] not in ("above", "below") else
             f" GAIL's discriminator, which takes the same input, does separate: "
             f"{'higher' if gv['verdict'] == 'above' else 'lower'} with only {KEPT} by "

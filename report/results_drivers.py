@@ -108,6 +108,24 @@ TRANSFER_FILES = (
 )
 
 
+def frozen_comparisons(d: dict) -> list[dict]:
+    """The comparisons of one reward-transfer result, task by task (sorted): frozen WAIL and
+    frozen GAIL against the survival-only reward, then frozen WAIL against frozen GAIL. Each row
+    holds ``task``, ``reward``, ``reference``, both cells (``cell``, ``ref_cell``) and their
+    seeds' final scores (``a``, ``b``); a pair with a cell missing from the file gives no row.
+    The transfer page and the drivers page word the verdicts of these same rows."""
+    cells = {(c["task"], c["reward"]): c for c in d["cells"]}
+    out = []
+    for task in sorted({c["task"] for c in d["cells"]}):
+        for rew, ref in (("wail", "survival"), ("gail", "survival"), ("wail", "gail")):
+            a, b = cells.get((task, rew)), cells.get((task, ref))
+            if a is not None and b is not None:
+                out.append({"task": task, "reward": rew, "reference": ref, "cell": a,
+                            "ref_cell": b, "a": [r["final"] for r in a["runs"]],
+                            "b": [r["final"] for r in b["runs"]]})
+    return out
+
+
 def transfer_section(d: dict | None, f, machine, name: str = "reward_transfer.json",
                      sources: str = "first_policy_step", what: str = "") -> list[str]:
     """The reward-transfer table of one source set (:data:`TRANSFER_FILES`) and its computed
@@ -134,24 +152,16 @@ def transfer_section(d: dict | None, f, machine, name: str = "reward_transfer.js
         out.append(f"| {c['task']} | {c['reward']} | {c['n']} | {f(c['final_mean'])} ± {f(c['final_std'])} | "
                    f"{seeds} | {f(float(np.mean(lens)), 0) if lens else '—'} | {f(c['source_mean'])} |")
     lines = []
-    for task in sorted({c["task"] for c in d["cells"]}):
-        surv = cells.get((task, "survival"))
-        for rew in ("wail", "gail"):
-            c = cells.get((task, rew))
-            if c is None or surv is None:
-                continue
-            a = [r["final"] for r in c["runs"]]
-            b = [r["final"] for r in surv["runs"]]
-            verdict = _verdict(a, b, "above survival-only", "below survival-only",
-                               f"{UNDECIDED} against survival-only at these seeds")
-            lines.append(f"{task}, frozen {rew.upper()}: {f(float(np.mean(a)))}, {verdict}")
-        w, g = cells.get((task, "wail")), cells.get((task, "gail"))
-        if w is not None and g is not None:
-            verdict = _verdict([r["final"] for r in w["runs"]], [r["final"] for r in g["runs"]],
-                               "above frozen GAIL", "below frozen GAIL",
-                               f"{UNDECIDED} against frozen GAIL at these seeds")
-            lines.append(f"{task}, frozen WAIL {f(w['final_mean'])} against frozen GAIL "
-                         f"{f(g['final_mean'])}: {verdict}")
+    for row in frozen_comparisons(d):
+        ref = "survival-only" if row["reference"] == "survival" else "frozen GAIL"
+        verdict = _verdict(row["a"], row["b"], f"above {ref}", f"below {ref}",
+                           f"{UNDECIDED} against {ref} at these seeds")
+        if row["reference"] == "survival":
+            lines.append(f"{row['task']}, frozen {row['reward'].upper()}: "
+                         f"{f(float(np.mean(row['a'])))}, {verdict}")
+        else:
+            lines.append(f"{row['task']}, frozen WAIL {f(row['cell']['final_mean'])} against "
+                         f"frozen GAIL {f(row['ref_cell']['final_mean'])}: {verdict}")
     if lines:
         out.append("\nComputed comparisons: " + "; ".join(lines) + ".\n")
     # per seed: an expert-level policy, one that survives the whole episode without the
@@ -273,13 +283,15 @@ def comparisons(d: dict) -> list[dict]:
     return out
 
 
-def conclusion_section(d: dict | None, transfers: list[tuple[str, dict]], f) -> list[str]:
+def conclusion_section(d: dict | None, transfers: list[tuple[str, str, dict]], f
+                       ) -> list[str]:
     """The conclusion, "what drives the result": every comparison of the ablation file (a
     table), then the reading, whose claims are each conditioned on a computed verdict (a claim
     whose comparison is undecided or not run is not made). ``transfers`` holds each reward-transfer
-    result that exists as ``(its source set in a few words, the result)``, in
-    :data:`TRANSFER_FILES` order; the first is the one of the ablation's policy step."""
-    transfer = transfers[0][1] if transfers and transfers[0][0] == TRANSFER_FILES[0][3] else None
+    result that exists as ``(its file, its source set in a few words, the result)``, in
+    :data:`TRANSFER_FILES` order; the ablation's random-start claim reads the one of its own
+    policy step (file ``TRANSFER_FILES[0][0]``)."""
+    transfer = next((tr for name, _, tr in transfers if name == TRANSFER_FILES[0][0]), None)
     if d is None:
         return []
     rows = comparisons(d)
@@ -393,26 +405,22 @@ def conclusion_section(d: dict | None, transfers: list[tuple[str, dict]], f) -> 
         r = v.get(("WAIL against BC (defaults)", task))
         if r and r["n"] >= 2 and r["n_ref"] >= 2 and r["verdict"] != UNDECIDED:
             claims.append(f"Against BC on {task}: {f(r['mean'])} vs {f(r['mean_ref'])} ({r['verdict']}).")
-    for label, tr in transfers:
-        tc = {(c["task"], c["reward"]): c for c in tr["cells"]}
-        for task in sorted({c["task"] for c in tr["cells"]}):
-            w = tc.get((task, "wail"))
-            if not w or w["n"] < 2:
+    for _, label, tr in transfers:
+        against: dict[str, tuple[dict, list[str]]] = {}  # task -> (WAIL cell, sentences)
+        for row in frozen_comparisons(tr):
+            w, s = row["cell"], row["ref_cell"]
+            if row["reward"] != "wail" or w["n"] < 2 or s["n"] < 2:
                 continue
-            against = []
-            for ref, name in (("survival", "the survival-only reward"), ("gail", "frozen GAIL")):
-                s = tc.get((task, ref))
-                if s and s["n"] >= 2:
-                    verdict = _verdict([r["final"] for r in w["runs"]],
-                                       [r["final"] for r in s["runs"]],
-                                       "above", "below", "undecided against")
-                    word, _, by = verdict.partition(" by ")
-                    against.append(f"{word} {name} ({f(s['final_mean'])})"
-                                   + (f" by {by}" if by else ""))
-            if against:
-                claims.append(f"Re-trained from scratch on the frozen WAIL potential ({label}, "
-                              f"{w['n']} seeds), {task} scores {f(w['final_mean'])}: "
-                              + "; ".join(against) + ".")
+            name = ("the survival-only reward" if row["reference"] == "survival"
+                    else "frozen GAIL")
+            verdict = _verdict(row["a"], row["b"], "above", "below", "undecided against")
+            word, _, by = verdict.partition(" by ")
+            against.setdefault(row["task"], (w, []))[1].append(
+                f"{word} {name} ({f(s['final_mean'])})" + (f" by {by}" if by else ""))
+        for task, (w, parts_t) in against.items():
+            claims.append(f"Re-trained from scratch on the frozen WAIL potential ({label}, "
+                          f"{w['n']} seeds), {task} scores {f(w['final_mean'])}: "
+                          + "; ".join(parts_t) + ".")
     no_edge = all(v.get(("WAIL against GAIL (defaults)", t), {}).get("verdict") == UNDECIDED
                   for t in ("hopper", "walker"))
     no_bc_edge = says("WAIL against GAIL, no BC init", "hopper", "higher")

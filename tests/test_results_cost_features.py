@@ -56,6 +56,18 @@ def test_the_default_waits_for_five_wail_pairs_and_follows_their_verdict():
     assert "GAIL's" not in R.default_reading({"wail": mixed, "gail": mixed})
 
 
+def test_the_default_reads_the_differences_its_section_passes_in():
+    """``diffs`` given: those verdicts decide (no second bootstrap); the section's own
+    differences give the same paragraph as computing them here."""
+    from report.statistics import paired_difference
+
+    mixed = [(0, 0.0, 0.5), (1, 0.5, 0.0), (2, 0.0, 0.5), (3, 0.5, 0.0), (4, 0.0, 0.5)]
+    own = {"wail": paired_difference([(x, y) for _, x, y in mixed])["difference"]}
+    assert R.default_reading({"wail": mixed}, "ant", own) == R.default_reading({"wail": mixed})
+    says_above = {"wail": {**own["wail"], "verdict": "above"}}
+    assert "the evidence chooses" in R.default_reading({"wail": mixed}, "ant", says_above)
+
+
 def test_one_seed_is_undecided_without_an_interval(monkeypatch):
     default = {"rows": [_row("gail", 0, -0.11)]}
     left_out = {"rows": [_row("gail", 0, 0.05)]}

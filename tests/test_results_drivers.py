@@ -101,15 +101,17 @@ def test_conclusion_reads_every_transfer_set_against_survival_and_gail():
                      ("walker", "survival"): [0.2, 0.21, 0.19, 0.2, 0.22],
                      ("walker", "gail"): [0.3, 0.8, 0.1, 0.6, 0.05]})
     d = {"cells": []}
+    names = [name for name, *_ in TRANSFER_FILES]
     labels = [label for *_, label in TRANSFER_FILES]
-    text = "\n".join(conclusion_section(d, [(labels[0], old), (labels[1], new)], f))
+    text = "\n".join(conclusion_section(d, [(names[0], labels[0], old),
+                                            (names[1], labels[1], new)], f))
     # 3 seeds against 3 cannot be decided; 5 apart from 5 is; 5 overlapping 5 is not
     assert f"({labels[0]}, 3 seeds), hopper scores 0.500: undecided against the survival-only " \
            "reward (0.283)" in text
     assert f"({labels[1]}, 5 seeds), walker scores 0.550: above the survival-only reward (0.204) " \
            "by 0.346; undecided against frozen GAIL (0.370)" in text
     # without the first set the newer one is still read
-    text = "\n".join(conclusion_section(d, [(labels[1], new)], f))
+    text = "\n".join(conclusion_section(d, [(names[1], labels[1], new)], f))
     assert f"({labels[1]}, 5 seeds), walker" in text and labels[0] not in text
 
 
