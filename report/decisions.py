@@ -442,15 +442,40 @@ def _surface_budget(runs: list[dict], env: str, folder: str) -> str:
     return ", ".join(f"{s / 1e6:.1f}M" for s in sorted(steps))
 
 
+def _grid_rank(folder: str) -> int:
+    """Position of a run folder's grid in :data:`GRIDS` (newest first); folders of no grid
+    (benchmark and study runs) after every grid."""
+    names = [folder_name for _, folder_name in GRIDS]
+    return names.index(folder) if folder in names else len(names)
+
+
+def surface_groups(runs: list[dict]) -> dict[tuple, tuple[list, list[tuple[str, int]]]]:
+    """The reward-surface groups of the raw plane that the table reads, by the rule of the
+    grid cells: per (task, N, every k-th pair), the run folder with the most paired seeds (a
+    tie: the newer grid of :data:`GRIDS`). Returns ``{(env, N, k, pca, folder): (pairs,
+    [(other folder, its seeds), ...])}``, the others being the groups of the same setting
+    that it supersedes."""
+    by_setting: dict[tuple, list[tuple[tuple, list]]] = {}
+    for key, pairs in surface_pairs(runs).items():
+        env, n, k, pca, _ = key
+        if pca == "raw":  # another plane: another [0, 1] scale of the same runs
+            by_setting.setdefault((env, n, k), []).append((key, pairs))
+    out = {}
+    for groups in by_setting.values():
+        groups.sort(key=lambda g: (-len(g[1]), _grid_rank(g[0][4])))
+        (key, pairs), rest = groups[0], groups[1:]
+        out[key] = (pairs, [(g[0][4], len(g[1])) for g in rest])
+    return dict(sorted(out.items()))
+
+
 def surface_rows(claim: str) -> list[dict]:
-    """WAIL's reward surface smoother than GAIL's: per (task, N, grid), the paired per-seed
-    differences GAIL p95 − WAIL p95 on the picture's [0, 1] scale, against 0."""
+    """WAIL's reward surface smoother than GAIL's: per (task, N, every k-th pair) from the
+    grid with the most seeds (:func:`surface_groups`), the paired per-seed differences GAIL
+    p95 − WAIL p95 on the picture's [0, 1] scale, against 0."""
     runs = [r for name in SURFACE_FILES for r in (load(name) or {}).get("runs", [])]
     own = surface_pairs(runs, "lipschitz")  # the rewards' own scales, for the evidence
     rows = []
-    for (env, n, k, pca, folder), pairs in surface_pairs(runs).items():
-        if pca != "raw":  # another plane: another [0, 1] scale of the same runs
-            continue
+    for (env, n, k, pca, folder), (pairs, others) in surface_groups(runs).items():
         lower = sum(w < g for _, w, g in own[(env, n, k, pca, folder)])
         d = [g - w for _, w, g in pairs]
         r = S.against(d, 0.0)
@@ -460,7 +485,9 @@ def surface_rows(claim: str) -> list[dict]:
                      "what": f"N = {n}, every {k}th pair" if k > 1 else f"N = {n}, all pairs",
                      "verdict": verdict, "n": len(pairs),
                      "budget": _surface_budget(runs, env, folder),
-                     "source": f"runs of `{folder}`, seeds {', '.join(str(s) for s, _, _ in pairs)}",
+                     "source": f"runs of `{folder}`, seeds {', '.join(str(s) for s, _, _ in pairs)}"
+                               + "".join(f"; read instead of `{o}` ({m} seed{'s' if m > 1 else ''})"
+                                         for o, m in others),
                      "evidence": f"GAIL − WAIL Lipschitz p95 {_interval(r['mean'])}; WAIL's the "
                                  f"smoother in {sum(x > 0 for x in d)} of {len(d)} seeds, sign "
                                  f"test p = {f(p)} (on the rewards' own scales, which do not "
@@ -712,7 +739,9 @@ def build_page() -> str:
                      f"with {label}: rows of their own, labelled; BC sees no cost, so WAIL there "
                      f"is compared with the task's own BC cell), "
                      for t, label, vc in variants)
-           + "the reward-surface files and the reward-transfer files in `studies/reward_transfer/`.\n",
+           + "the reward-surface files (per task and protocol, likewise the runs of the grid "
+           "with the most paired seeds; the row names the groups it is read instead of) and the "
+           "reward-transfer files in `studies/reward_transfer/`.\n",
            f"**Rules.** Near the expert means a normalised score ≥ {NEAR_EXPERT} (the paper's own "
            "lowest one-demonstration WAIL score it calls approaching the expert is HalfCheetah's "
            "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "

@@ -322,3 +322,27 @@ def test_transfer_rows_against_frozen_gail(monkeypatch):
     (row,) = D.transfer_rows("c", against="gail")
     assert row["verdict"] == "refuted" and row["task"] == "Walker2d"
     assert "against frozen GAIL 0.700" in row["what"] and "P(frozen WAIL > frozen GAIL)" in row["evidence"]
+
+
+def test_surface_rows_read_each_setting_from_the_grid_with_the_most_seeds():
+    """Per (task, N, k): the folder with the most paired seeds (a tie: the newer grid of
+    GRIDS); the other plane's runs and unpaired seeds do not count."""
+    def run(folder, seed, algo, pca="raw", env="Hopper-v5", k=20):
+        return {"env_id": env, "demos": 1, "demo_subsample": k, "pca": pca, "seed": seed,
+                "algo": algo, "run_dir": f"x/{folder}/r{seed}{algo}",
+                "lipschitz_scaled": {"p95": 0.1}, "lipschitz": {"p95": 0.1}}
+
+    new, old = D.GRIDS[0][1], D.GRIDS[-1][1]
+    runs = ([run(old, s, a) for s in range(3) for a in ("wail", "gail")]
+            + [run(new, s, a) for s in range(2) for a in ("wail", "gail")]
+            + [run(new, s, a, pca="demo") for s in range(2, 6) for a in ("wail", "gail")]
+            + [run(new, 9, "wail")])
+    groups = D.surface_groups(runs)
+    assert list(groups) == [("Hopper-v5", 1, 20, "raw", old)]
+    assert [s for s, _, _ in groups[("Hopper-v5", 1, 20, "raw", old)][0]] == [0, 1, 2]
+    assert groups[("Hopper-v5", 1, 20, "raw", old)][1] == [(new, 2)]
+    tie = ([run(old, s, a) for s in range(2) for a in ("wail", "gail")]
+           + [run(new, s, a) for s in range(2) for a in ("wail", "gail")]
+           + [run(old, 0, a, env="Walker2d-v5") for a in ("wail", "gail")])
+    assert set(D.surface_groups(tie)) == {("Hopper-v5", 1, 20, "raw", new),
+                                          ("Walker2d-v5", 1, 20, "raw", old)}
