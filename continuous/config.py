@@ -102,6 +102,21 @@ class TrainConfig:
     scale_rewards: bool = True
     """Divide learned rewards by the running std of the discounted return (positive scaling:
     the optimal policy is unchanged)."""
+    obs_norm_warmup: int = 0
+    """Steps per environment of one rollout of the fresh policy, before the first update of a
+    run without BC initialisation (``algo rl``; ``bc_init_epochs 0``), whose observations set
+    the normaliser's statistics directly (not function-preserving), so that the fresh policy
+    and value nets read standardised observations from their first update, as under sb3's
+    ``VecNormalize``; the rollout counts towards ``steps`` and is not trained on. 0 (every
+    committed run): the statistics start at mean 0 and variance 1, and since every later update
+    preserves the networks' functions (obs_norm_preserve), a fresh network keeps reading the raw
+    observations' scale (docs/algorithms/trpo.md, "Observation normalisation")."""
+    obs_norm_preserve: bool = True
+    """Whether an update of the observation statistics re-parameterises the first layers of
+    the policy and value nets so that their functions are unchanged (True, every committed
+    run: the trust region holds) or only moves the statistics (False, as sb3's VecNormalize:
+    the inputs stay standardised as the state distribution drifts, and each update moves the
+    policy outside the KL check)."""
     epsilon: float | None = None
     """OT regularisation epsilon (paper's WAIL table: 0.01 for Hopper/Walker/CartPole).
     Task-dependent."""
@@ -337,7 +352,7 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
         if getattr(cfg, name) < 1:
             raise ValueError(f"{name} must be >= 1, got {getattr(cfg, name)}")
     for name in ("steps", "vf_epochs", "bc_epochs", "bc_init_epochs", "monitor_episodes",
-                 "w1_every", "reference_steps", "entropy_weight"):
+                 "w1_every", "reference_steps", "entropy_weight", "obs_norm_warmup"):
         if getattr(cfg, name) < 0:
             raise ValueError(f"{name} must be >= 0, got {getattr(cfg, name)}")
     for name in ("epsilon", "reward_lr", "vf_lr", "bc_lr", "max_kl"):

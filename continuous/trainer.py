@@ -237,7 +237,8 @@ class Trainer:
         and the value net so that neither function changes (the trust region stays intact)."""
         self.policy.normalizer.set_stats(
             self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count,
-            preserve=(input_layer(self.policy), input_layer(self.value)))
+            preserve=(input_layer(self.policy), input_layer(self.value))
+            if self.cfg.obs_norm_preserve else ())
 
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
@@ -407,9 +408,18 @@ class Trainer:
         return self.adversarial_iteration()
 
     def pretrain(self) -> None:
-        """What runs before the first iteration: ``bc_init_epochs`` epochs of BC, if any."""
-        if self.cfg.bc_init_epochs > 0:
-            self.bc_iteration(self.cfg.bc_init_epochs)
+        """What runs before the first iteration: ``bc_init_epochs`` epochs of BC, if any;
+        else, with ``obs_norm_warmup`` > 0, one rollout of the fresh policy whose observations
+        set the normaliser's statistics without preserving the networks' functions (fresh
+        networks: nothing to preserve; the steps count, the rollout is not trained on)."""
+        cfg = self.cfg
+        if cfg.bc_init_epochs > 0:
+            self.bc_iteration(cfg.bc_init_epochs)
+        elif cfg.obs_norm_warmup > 0 and self.sampler is not None:
+            batch = self.sampler.collect(self.policy, cfg.obs_norm_warmup)
+            self.obs_rms.update(batch.obs.reshape(-1, self.spec.obs_dim))
+            self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var,
+                                             self.obs_rms.count)
 
     def step(self) -> dict:
         """:meth:`iterate` with the callbacks around it; counts the iteration and returns its

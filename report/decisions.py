@@ -102,12 +102,13 @@ MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
 TASK_ORDER = CLASSIC + MUJOCO
 
 #: The TrainConfig fields that make a run's policy step: two runs with equal values train their
-#: policy with the same TRPO, from the same kind of network (width and initialisation: the
-#: policy-step benchmark's variants differ in these alone, and must not be pooled with the
-#: defaults as a reference).
+#: policy with the same TRPO, from the same kind of network, on the same observation
+#: normalisation (width, initialisation and normalisation: the policy-step benchmark's variants
+#: differ in these alone, and must not be pooled with the defaults as a reference).
 POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damping",
                       "cg_iters", "fvp_stride", "vf_lr", "vf_epochs", "vf_minibatch",
-                      "log_std_init", "policy_hidden", "policy_init")
+                      "log_std_init", "policy_hidden", "policy_init", "obs_norm_warmup",
+                      "obs_norm_preserve")
 
 #: The policy-step benchmark's runs of TRPO on the true reward (``benchmarks.bench_trpo_vs_sb3``)
 #: and the reproduction grid's true-reward cells: the references of the second scale.

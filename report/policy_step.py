@@ -41,6 +41,15 @@ LABELS = {
     "fast_orthogonal_64x64": "'fast_orthogonal' with sb3's 64 x 64 networks",
     "fast_64x64": "'fast' with sb3's 64 x 64 networks (PyTorch's initialisation)",
     "fast_logstd-0.5_orthogonal": "'fast_logstd-0.5' (Ant's defaults) with sb3's initialisation",
+    "fast_warmup": "'fast' whose observation statistics are set before the first update from "
+                   "one 16 x 128 rollout of the fresh policy (obs_norm_warmup 128), so that its "
+                   "networks read standardised observations from the start; later updates "
+                   "preserve the networks' functions as before",
+    "fast_obsnorm": "'fast_warmup' with plain statistics updates (obs_norm_preserve False): the "
+                    "networks' inputs stay standardised as the states drift, as under sb3's "
+                    "VecNormalize",
+    "fast_logstd-0.5_obsnorm": "'fast_logstd-0.5' (Ant's defaults) with the observation "
+                               "normalisation of 'fast_obsnorm'",
 }
 
 #: Labels that run sb3-contrib's own settings in our code: against sb3-contrib on the same
@@ -49,7 +58,8 @@ SB3_SETTINGS_LABELS = ("zoo", "zoo_kl0.04")
 
 #: Settings whose values differ between the labels, in the order the table shows them.
 SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
-                "fvp_stride", "vf_epochs", "vf_minibatch", "policy_init", "policy_hidden")
+                "fvp_stride", "vf_epochs", "vf_minibatch", "policy_init", "policy_hidden",
+                "obs_norm_warmup", "obs_norm_preserve")
 
 
 def _setting(settings: dict, key: str):
@@ -187,6 +197,12 @@ ABLATIONS = {
                                       "networks)"),
     "fast_64x64": ("fast", "the width (sb3's 64 x 64 networks)"),
     "fast_logstd-0.5_orthogonal": ("fast_logstd-0.5", "the initialisation (sb3's orthogonal one)"),
+    "fast_warmup": ("fast", "the first observation statistics (from a rollout of the fresh "
+                            "policy instead of mean 0 and variance 1)"),
+    "fast_obsnorm": ("fast", "the observation normalisation (sb3's: statistics from the first "
+                             "rollout, then updated without preserving the networks' functions)"),
+    "fast_logstd-0.5_obsnorm": ("fast_logstd-0.5", "the observation normalisation (as "
+                                                   "'fast_obsnorm')"),
 }
 
 

@@ -85,7 +85,8 @@ def test_signature_fills_later_fields_with_their_defaults():
 
 
 @pytest.mark.parametrize("change", [{"policy_init": "orthogonal"}, {"policy_hidden": "64,64"},
-                                    {"log_std_init": -0.5}])
+                                    {"log_std_init": -0.5}, {"obs_norm_preserve": False},
+                                    {"obs_norm_warmup": 128}])
 def test_a_variant_of_the_network_is_another_policy_step(change):
     # the policy-step benchmark's variants (sb3's initialisation, a 64 x 64 policy) share every
     # TRPO setting with the defaults: pooled, they would move the reference of every cell

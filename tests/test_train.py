@@ -290,7 +290,9 @@ def test_missing_demos_message(tmp_path, monkeypatch):
 @pytest.mark.parametrize("field,value,msg", [("algo", "ppo", "algo must be one of"),
                                              ("epsilon", 0.0, "epsilon must be > 0"),
                                              ("reward_steps", 0, "reward_steps must be >= 1"),
-                                             ("gamma", 1.0, "gamma")])
+                                             ("gamma", 1.0, "gamma"),
+                                             ("obs_norm_warmup", -1,
+                                              "obs_norm_warmup must be >= 0")])
 def test_config_validation(tmp_path, demo_files, field, value, msg):
     cfg = dataclasses.replace(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path),
                               **{field: value})

@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from torch.distributions import kl_divergence
 
+from continuous.networks import input_layer
 from continuous.rl.rollout import evaluate
 from continuous.rl.trpo import detach_distribution
 from continuous.train import TrainConfig, Trainer
@@ -59,3 +60,64 @@ def test_short_run_from_bc_init_keeps_the_bc_score(tmp_path):
     tr.sampler.close()
     assert after >= 0.8 * bc, (bc, after)
     assert np.isfinite(after)
+
+
+def _rl_trainer(tmp_path, **kw) -> Trainer:
+    cfg = TrainConfig(env="hopper", algo="rl", reward_from="env", n_envs=4, steps_per_env=64,
+                      progress=False, seed=0, **kw)
+    return Trainer(cfg, tmp_path)
+
+
+def test_obs_norm_warmup_sets_the_statistics_of_the_fresh_policys_rollout(tmp_path):
+    """With ``obs_norm_warmup`` the normaliser holds the mean and variance of the warm-up
+    rollout's observations (numpy on the captured batch), the steps count, and the fresh
+    networks are not re-parameterised: their weights are those of a run without warm-up."""
+    plain = _rl_trainer(tmp_path / "b")
+    tr = _rl_trainer(tmp_path / "a", obs_norm_warmup=32)
+    cap = _capturing(tr)
+    tr.pretrain()
+    obs = cap["batch"].obs.reshape(-1, tr.spec.obs_dim)
+    assert obs.shape[0] == 4 * 32 and tr.steps_done == 4 * 32
+    norm = tr.policy.normalizer
+    np.testing.assert_allclose(norm.mean.numpy(), obs.mean(0), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(norm.var.numpy(), obs.var(0), rtol=1e-5, atol=1e-7)
+    for net in ("policy", "value"):
+        a = dict(getattr(tr, net).named_parameters())
+        b = dict(getattr(plain, net).named_parameters())
+        assert all(torch.equal(a[k], b[k]) for k in a), net
+    plain.pretrain()  # without warm-up: nothing runs, the statistics stay the identity
+    assert plain.steps_done == 0 and float(plain.policy.normalizer.var.sum()) == tr.spec.obs_dim
+    tr.sampler.close()
+    plain.sampler.close()
+
+
+def test_obs_norm_preserve_false_moves_only_the_statistics(tmp_path):
+    """One iteration from the same fresh state, with and without function-preserving
+    statistics updates: the same TRPO step, the same statistics, and first layers related by
+    the re-parameterisation W_preserved = W_plain diag(sigma_1 / sigma_0), b_preserved = b_plain
+    + W_plain (mu_1 - mu_0) / sigma_0 (here mu_0 = 0, sigma_0 = 1)."""
+    kept = _rl_trainer(tmp_path / "a")  # the trainer seeds torch's global RNG: one at a time
+    cap = _capturing(kept)
+    m_kept = kept.adversarial_iteration()
+    moved = _rl_trainer(tmp_path / "b", obs_norm_preserve=False)
+    m_moved = moved.adversarial_iteration()
+    assert m_kept["trpo/kl"] == m_moved["trpo/kl"]
+    nk, nm = kept.policy.normalizer, moved.policy.normalizer
+    assert torch.equal(nk.mean, nm.mean) and torch.equal(nk.var, nm.var)
+    obs = cap["batch"].obs.reshape(-1, kept.spec.obs_dim)
+    s1 = np.sqrt(obs.var(0) + 1e-8)
+    for net in ("policy", "value"):
+        wk, wm = input_layer(getattr(kept, net)), input_layer(getattr(moved, net))
+        np.testing.assert_allclose(wk.weight.detach().numpy(),
+                                   wm.weight.detach().numpy() * s1[None, :], rtol=1e-5,
+                                   atol=1e-6)
+        np.testing.assert_allclose(wk.bias.detach().numpy(),
+                                   (wm.bias.detach().double().numpy()
+                                    + wm.weight.detach().double().numpy() @ obs.mean(0)),
+                                   rtol=1e-5, atol=1e-5)
+    # the preserved policy is the post-step one on raw observations; the other is not
+    o = torch.as_tensor(obs[:64], dtype=torch.float32)
+    with torch.no_grad():
+        assert not torch.allclose(kept.policy.mode(o), moved.policy.mode(o), atol=1e-4)
+    kept.sampler.close()
+    moved.sampler.close()
