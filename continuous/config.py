@@ -360,6 +360,11 @@ def check_config(cfg: TrainConfig) -> TrainConfig:
             raise ValueError(f"{name} must be > 0, got {getattr(cfg, name)}")
     if not (0 < cfg.gamma < 1 and 0 <= cfg.lam <= 1):
         raise ValueError(f"need 0 < gamma < 1 and 0 <= lam <= 1, got {cfg.gamma}, {cfg.lam}")
+    if cfg.obs_norm_warmup and (cfg.bc_init_epochs or cfg.algo == "bc"):
+        raise ValueError("obs_norm_warmup is for runs that start from a fresh policy: BC sets "
+                         "the observation statistics from the expert's states (algo "
+                         f"{cfg.algo!r}, bc_init_epochs {cfg.bc_init_epochs}); use "
+                         "bc_init_epochs 0 or obs_norm_warmup 0")
     if cfg.algo == "rl":
         if not cfg.reward_from:
             raise ValueError("algo rl needs reward_from (a finished wail/gail run "

@@ -292,7 +292,10 @@ def test_missing_demos_message(tmp_path, monkeypatch):
                                              ("reward_steps", 0, "reward_steps must be >= 1"),
                                              ("gamma", 1.0, "gamma"),
                                              ("obs_norm_warmup", -1,
-                                              "obs_norm_warmup must be >= 0")])
+                                              "obs_norm_warmup must be >= 0"),
+                                             ("obs_norm_warmup", 128,
+                                              "obs_norm_warmup is for runs that start from a "
+                                              "fresh policy")])
 def test_config_validation(tmp_path, demo_files, field, value, msg):
     cfg = dataclasses.replace(_tiny("cartpole", "wail", demo_files["cartpole"], tmp_path),
                               **{field: value})
