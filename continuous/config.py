@@ -107,14 +107,14 @@ class TrainConfig:
     run without BC initialisation (``algo rl``; ``bc_init_epochs 0``), whose observations set
     the normaliser's statistics directly (not function-preserving), so that the fresh policy
     and value nets read standardised observations from their first update, as under sb3's
-    ``VecNormalize``; the rollout counts towards ``steps`` and is not trained on. 0 (every
-    committed run): the statistics start at mean 0 and variance 1, and since every later update
+    ``VecNormalize``; the rollout counts towards ``steps`` and is not trained on. 0 (the default,
+    and every run made before the option existed): the statistics start at mean 0 and variance 1, and since every later update
     preserves the networks' functions (obs_norm_preserve), a fresh network keeps reading the raw
     observations' scale (docs/algorithms/trpo.md, "Observation normalisation")."""
     obs_norm_preserve: bool = True
     """Whether an update of the observation statistics re-parameterises the first layers of
-    the policy and value nets so that their functions are unchanged (True, every committed
-    run: the trust region holds) or only moves the statistics (False, as sb3's VecNormalize:
+    the policy and value nets so that their functions are unchanged (True, the default and
+    every run made before the option existed: the trust region holds) or only moves the statistics (False, as sb3's VecNormalize:
     the inputs stay standardised as the state distribution drifts, and each update moves the
     policy outside the KL check)."""
     epsilon: float | None = None
