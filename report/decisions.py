@@ -36,7 +36,7 @@ from report._format import f, load
 from report._paths import RESULTS, ROOT, STUDIES
 from report.paper_values import OUR_ENV_IDS as ENV_IDS
 from report.paper_values import TASK_NAMES, paper_budget, paper_normalized
-from report.results_drivers import TRANSFER_FILES
+from report.results_drivers import TRANSFER_FILES, frozen_comparisons
 from report.results_paper import METHOD_NAMES as NAMES
 from report.results_paper import SURFACE_FILES, surface_pairs
 from report.results_paper import without_copies as copies_removed
@@ -503,20 +503,19 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
     # (the row's words, the evidence's words) for the reward compared with
     other, short = {"survival": ("survival only", "survival"),
                     "gail": ("frozen GAIL", "frozen GAIL")}[against]
+    results = {name: load(name) for name, *_ in TRANSFER_FILES}  # each file read once
     # the seeds per task of the later set, which an undecided row of the first set points at
-    later = load(TRANSFER_FILES[1][0]) or {"cells": []}
     later_n = {}
-    for c in later["cells"]:
+    for c in (results[TRANSFER_FILES[1][0]] or {"cells": []})["cells"]:
         later_n[c["task"]] = max(later_n.get(c["task"], 0), len(c["runs"]))
     rows = []
     for name, _, _, label in TRANSFER_FILES:
-        d = load(name)
+        d = results[name]
         if d is None:
             continue
-        cells = {(c["task"], c["reward"]): [r["final"] for r in c["runs"]] for c in d["cells"]}
-        for task in sorted({t for t, _ in cells}):
-            w, s = cells.get((task, "wail")), cells.get((task, against))
-            if not w or not s:
+        for pair in frozen_comparisons(d):
+            task, w, s = pair["task"], pair["a"], pair["b"]
+            if pair["reward"] != "wail" or pair["reference"] != against or not w or not s:
                 continue
             c = S.compare(w, s)
             verdict = {"x": "confirmed", "y": "refuted"}.get(c["verdict"], "undecided")
