@@ -232,13 +232,15 @@ class Trainer:
         observation statistics start as the expert states'."""
         return self.cfg.bc_init_epochs > 0
 
-    def _set_obs_stats(self) -> None:
-        """Copy ``obs_rms`` into the policy, re-parameterising the first layers of the policy
-        and the value net so that neither function changes (the trust region stays intact)."""
+    def _set_obs_stats(self, preserve: bool | None = None) -> None:
+        """Copy ``obs_rms`` into the policy; with ``preserve`` (default
+        ``cfg.obs_norm_preserve``) re-parameterising the first layers of the policy and the
+        value net so that neither function changes (the trust region stays intact)."""
+        if preserve is None:
+            preserve = self.cfg.obs_norm_preserve
         self.policy.normalizer.set_stats(
             self.obs_rms.mean, self.obs_rms.var, self.obs_rms.count,
-            preserve=(input_layer(self.policy), input_layer(self.value))
-            if self.cfg.obs_norm_preserve else ())
+            preserve=(input_layer(self.policy), input_layer(self.value)) if preserve else ())
 
     # ---------------------------------------------------------------- checkpoints
     def state_dict(self) -> dict:
@@ -418,8 +420,7 @@ class Trainer:
         elif cfg.obs_norm_warmup > 0 and self.sampler is not None:
             batch = self.sampler.collect(self.policy, cfg.obs_norm_warmup)
             self.obs_rms.update(batch.obs.reshape(-1, self.spec.obs_dim))
-            self.policy.normalizer.set_stats(self.obs_rms.mean, self.obs_rms.var,
-                                             self.obs_rms.count)
+            self._set_obs_stats(preserve=False)
 
     def step(self) -> dict:
         """:meth:`iterate` with the callbacks around it; counts the iteration and returns its
