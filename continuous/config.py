@@ -7,7 +7,7 @@ training code. :mod:`continuous.train` re-exports every name here.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from continuous._io import check_fields, check_seed
@@ -111,12 +111,17 @@ class TrainConfig:
     and every run made before the option existed): the statistics start at mean 0 and variance 1, and since every later update
     preserves the networks' functions (obs_norm_preserve), a fresh network keeps reading the raw
     observations' scale (docs/algorithms/trpo.md, "Observation normalisation")."""
-    obs_norm_preserve: bool = True
+    obs_norm_preserve: bool | None = None
     """Whether an update of the observation statistics re-parameterises the first layers of
-    the policy and value nets so that their functions are unchanged (True, the default and
-    every run made before the option existed: the trust region holds) or only moves the statistics (False, as sb3's VecNormalize:
-    the inputs stay standardised as the state distribution drifts, and each update moves the
-    policy outside the KL check)."""
+    the policy and value nets so that their functions are unchanged (True: the trust region
+    holds; every run made before the option existed) or only moves the statistics (False, as
+    sb3's VecNormalize: the inputs stay standardised as the state distribution drifts, and each
+    update moves the policy outside the KL check). Task-dependent: False on Walker2d, where it
+    was measured ahead for WAIL and GAIL (1 demonstration, every 20th pair, 1M steps, 10 seeds)
+    and on the true reward, and on Hopper, where it was behind in no cell (WAIL level, GAIL
+    ahead by mean but undecided, the true reward level); True elsewhere (Ant: behind on the
+    true reward; HalfCheetah: undecided; Humanoid, Reacher, classic control: not measured).
+    docs/algorithms/trpo.md, "The default since 2026-12-25"."""
     epsilon: float | None = None
     """OT regularisation epsilon (paper's WAIL table: 0.01 for Hopper/Walker/CartPole).
     Task-dependent."""
@@ -232,15 +237,65 @@ BASE_DEFAULTS: dict[str, Any] = dict(steps=1_000_000, n_envs=16, steps_per_env=1
                                      lam=0.95, log_std_init=0.0,
                                      epsilon=0.01, bc_epochs=2000, bc_init_epochs=200,
                                      reward_lr=3e-4, gamma=0.99, entropy_weight=0.0,
-                                     reward_minibatch=512, standardize=True, reward_steps=5)
+                                     reward_minibatch=512, standardize=True, reward_steps=5,
+                                     obs_norm_preserve=True)
+
+#: The :class:`TrainConfig` fields that make a run's policy step: two runs with equal values
+#: train their policy with the same TRPO, from the same kind of network, on the same
+#: observation normalisation (width, initialisation and normalisation: the policy-step
+#: benchmark's variants differ in these alone, and must not be pooled with the defaults as a
+#: reference; report.decisions matches TRPO references on them).
+POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damping",
+                      "cg_iters", "fvp_stride", "vf_lr", "vf_epochs", "vf_minibatch",
+                      "log_std_init", "policy_hidden", "policy_init", "obs_norm_warmup",
+                      "obs_norm_preserve")
 
 #: The MuJoCo policy-step settings of earlier versions, by name, for the results pages: a run
 #: whose config holds exactly these values ran on that policy step (the settings that differ
 #: from today's defaults are then read against it, not against today's).
 EARLIER_POLICY_STEPS: dict[str, dict[str, Any]] = {
     "16x320, λ 0.97, KL 0.02, log σ₀ −0.5 (until 2026-12-23)":
-        dict(steps_per_env=320, lam=0.97, max_kl=0.02, log_std_init=-0.5),
+        dict(steps_per_env=320, lam=0.97, max_kl=0.02, log_std_init=-0.5,
+             obs_norm_preserve=True),
+    # Hopper and Walker2d only (elsewhere the function-preserving updates are still the
+    # default); the entry above, checked first, names the older step's runs
+    "16x128, function-preserving observation statistics (until 2026-12-25)":
+        dict(obs_norm_preserve=True),
 }
+
+#: Fields added to :class:`TrainConfig` after committed runs were made, with the value that
+#: every run made before the field existed ran on. A stored configuration (a run's
+#: ``config.json``, a checkpoint, a benchmark's ``settings``) that lacks such a field is read
+#: with this value, not with today's default (:func:`stored_config_fields`), so that changing a
+#: default never re-labels an older run as one of today's. A field added later whose default
+#: may change belongs here from the start.
+VALUES_BEFORE_FIELD: dict[str, Any] = {"obs_norm_warmup": 0, "obs_norm_preserve": True}
+
+
+def stored_config_fields(stored: dict[str, Any], *, drop_unknown: bool = False
+                         ) -> dict[str, Any]:
+    """The fields of a stored configuration as a run made with them would see them: ``stored``
+    with every field of :data:`VALUES_BEFORE_FIELD` that it lacks set to the value that runs
+    made before the field existed ran on (fields it holds are kept as stored). With
+    ``drop_unknown``, keys that are not :class:`TrainConfig` fields (settings a later version
+    removed) are left out; otherwise they stay, and ``TrainConfig(**...)`` refuses them.
+    Every reader of a stored configuration builds its :class:`TrainConfig` through this (or
+    :func:`stored_config`)."""
+    if not isinstance(stored, dict):
+        raise TypeError(f"stored configuration must be a dict, got {type(stored).__name__}")
+    out = dict(stored)
+    if drop_unknown:
+        known = {fl.name for fl in fields(TrainConfig)}
+        out = {k: v for k, v in out.items() if k in known}
+    return {k: v for k, v in VALUES_BEFORE_FIELD.items() if k not in out} | out
+
+
+def stored_config(stored: dict[str, Any], *, drop_unknown: bool = False) -> TrainConfig:
+    """:class:`TrainConfig` of a stored configuration (:func:`stored_config_fields`; the
+    task-dependent fields it lacks at its task's values, as on construction). Raises
+    ``TypeError`` for a key that is no field (unless ``drop_unknown``)."""
+    return TrainConfig(**stored_config_fields(stored, drop_unknown=drop_unknown))
+
 
 #: Per-task values of task-dependent fields (used where the field is ``None``: not given).
 TASK_DEFAULTS: dict[str, dict] = {
@@ -255,6 +310,17 @@ TASK_DEFAULTS: dict[str, dict] = {
                        bc_init_epochs=0, lam=0.97, log_std_init=-0.5),
     "MountainCar-v0": dict(n_envs=8, steps_per_env=128, steps=500_000, epsilon=0.001,
                            max_kl=0.01, bc_init_epochs=0, lam=0.97, log_std_init=-0.5),
+    # plain observation-statistics updates (as sb3's VecNormalize) on the two headline tasks:
+    # 1 demonstration, every 20th pair, 1M steps, the same 10 seeds
+    # (benchmarks/results/plain_obs_statistics.json against hopper_ten_seeds.json and
+    # walker_ten_seeds.json): Walker2d WAIL 0.867 against 0.775, GAIL 0.602 against 0.332, both
+    # ahead (Mann-Whitney p 0.014, 0.011); Hopper WAIL 0.955 against 0.952, GAIL 0.881 against
+    # 0.721 (p 0.14): behind in no cell; on the true reward level or ahead on both
+    # (docs/results/policy_step.md). Ant keeps the function-preserving updates (0.677 against
+    # 0.866 on its true reward, 3 seeds), HalfCheetah too while undecided (0.256 against 0.197,
+    # 5 seeds, interval across 0)
+    "Hopper-v5": dict(obs_norm_preserve=False),
+    "Walker2d-v5": dict(obs_norm_preserve=False),
     "HalfCheetah-v5": dict(epsilon=0.001),
     # initial log-std -0.5, not 0: TRPO on Ant's true reward, 1M steps, seed 0, scored 0.090 at
     # log-std 0 and 0.770 at -0.5 with everything else the same (0.807 on the earlier policy

@@ -26,7 +26,7 @@ import numpy as np
 import torch
 
 from continuous._io import CLIParser, read_json, read_metrics
-from continuous.config import TrainConfig
+from continuous.config import stored_config
 from continuous.demos.dataset import Demonstrations, subsample_demos
 from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import env_spec
@@ -316,7 +316,7 @@ def _run_expert_and_policy(run_dir: Path, reward: LearnedReward, policy_episodes
                            seed: int) -> tuple[np.ndarray, np.ndarray, dict]:
     """The run's expert state-actions (the pairs its reward was trained on) and state-actions
     of its final (stochastic) policy, as features."""
-    cfg = TrainConfig(**read_json(run_dir / "config.json", "RUN_DIR", require=("config",))[
+    cfg = stored_config(read_json(run_dir / "config.json", "RUN_DIR", require=("config",))[
         "config"])
     spec = env_spec(cfg.env)
     demo_file = Path(cfg.demo_file) if cfg.demo_file else shipped_demos_path(cfg.env)

@@ -44,8 +44,9 @@ a directory). On every invocation each grid point is
 
 * **skipped** when its ``results.json`` is readable and its ``config.json`` holds the same
   configuration (``out`` and ``progress`` aside; fields added to ``TrainConfig`` later compare at
-  their defaults) and the demonstration file it would train on has the recorded fingerprint
-  (``demo_sha256``: a re-exported expert is not taken for the old one's finished run);
+  the values of the runs made before them, :data:`continuous.config.VALUES_BEFORE_FIELD`) and
+  the demonstration file it would train on has the recorded fingerprint (``demo_sha256``: a
+  re-exported expert is not taken for the old one's finished run);
 * **resumed** from ``checkpoint.pt`` (:func:`continuous.train.resume`) when it was interrupted
   (or its ``results.json`` is empty or truncated: a kill while it was written);
 * **moved aside** to ``{dir}.stale{N}`` and run afresh when its configuration differs (e.g. a
@@ -114,6 +115,7 @@ from continuous.train import (
     demo_path,
     package_relative,
     resume,
+    stored_config,
     train,
 )
 
@@ -393,9 +395,10 @@ def load_sweep(path: str | os.PathLike) -> Sweep:
 # ---------------------------------------------------------------------------- one run
 def _comparable(config: dict) -> dict | None:
     """A stored ``config.json`` config as the current ``TrainConfig`` sees it (fields added
-    since at their defaults), without ``NOT_COMPARED``; ``None`` if it no longer fits."""
+    since at the values of the runs made before them, :func:`continuous.config.stored_config`,
+    the others at their defaults), without ``NOT_COMPARED``; ``None`` if it no longer fits."""
     try:
-        d = dataclasses.asdict(TrainConfig(**config))
+        d = dataclasses.asdict(stored_config(config))
     except TypeError:
         return None
     return {k: v for k, v in d.items() if k not in NOT_COMPARED}

@@ -80,8 +80,11 @@ from continuous.config import (  # noqa: F401
     RESUME_OPTIONS,
     REWARD_STEP_BYTES_PER_PAIR,
     TASK_DEFAULTS,
+    VALUES_BEFORE_FIELD,
     TrainConfig,
     check_config,
+    stored_config,
+    stored_config_fields,
 )
 from continuous.demos.dataset import check_demo_subsample
 from continuous.demos.files import demo_fingerprints, load_demos
@@ -178,7 +181,7 @@ def _resume(run_dir: Path, st: dict, overrides: dict) -> dict:
     if unknown:
         print(f"warning: {ck}: ignoring settings this version does not have: {unknown}",
               file=sys.stderr)
-    cfg = TrainConfig(**({k: v for k, v in st["config"].items() if k in known} | overrides))
+    cfg = TrainConfig(**(stored_config_fields(st["config"], drop_unknown=True) | overrides))
     cfg = check_config(cfg)
     demo_file = demo_path(cfg)
     saved = st.get("demo_sha256")

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuous.config import TrainConfig
+from continuous.config import POLICY_STEP_FIELDS, stored_config
 from report import statistics as S
 from report._format import f, load
 from report._paths import RESULTS, ROOT, STUDIES
@@ -43,8 +43,10 @@ from report.results_paper import without_copies as copies_removed
 
 #: The reproduction grids the claims are read from, newest first: ``(summary, run folder)``
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
-#: newer grid); a comparison from one grid only (both learners on the same policy step).
-GRIDS = (("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
+#: newer grid); a comparison from one grid only (both learners on the same policy step; BC,
+#: which trains no TRPO, from whichever grid has its cell with the most seeds).
+GRIDS = (("plain_obs_statistics.json", "plain_obs_statistics_runs"),
+         ("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
          ("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
          ("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
          ("classic_control_ten_seeds.json", "classic_control_ten_seeds_runs"),
@@ -54,20 +56,27 @@ GRIDS = (("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "plain_obs_statistics.json": "Hopper and Walker2d's paper-protocol WAIL and GAIL cells on "
+                                 "today's policy step for those tasks (plain observation-"
+                                 "statistics updates), 10 seeds; BC trains no TRPO, so its "
+                                 "cells are the ten-seed grids'",
     "humanoid_calibrated_budget.json": "Humanoid at 15M, above its calibrated budget (14.3M), "
                                        "today's policy step, 5 seeds",
-    "hopper_ten_seeds.json": "Hopper's paper-protocol cells, today's policy step, 10 seeds "
-                             "(seeds 0-4 are one_demo_five_seeds.json's runs)",
+    "hopper_ten_seeds.json": "Hopper's paper-protocol cells, the earlier policy step with "
+                             "function-preserving statistics updates, 10 seeds (seeds 0-4 are "
+                             "one_demo_five_seeds.json's runs)",
     "reacher_ten_seeds.json": "Reacher at its calibrated budget, today's policy step, 10 seeds "
                               "(seeds 0-4 are calibrated_budget.json's runs)",
     "classic_control_ten_seeds.json": "CartPole, Acrobot and MountainCar at the reduced grid's "
                                       "budgets and settings, 10 seeds",
-    "walker_ten_seeds.json": "Walker2d's paper-protocol cells, today's policy step, 10 seeds",
+    "walker_ten_seeds.json": "Walker2d's paper-protocol cells, the earlier policy step with "
+                             "function-preserving statistics updates, 10 seeds",
     "calibrated_budget.json": "HalfCheetah, Reacher and Ant at the budgets calibrated on "
                               "TRPO's true-reward curves, Humanoid at the largest budget that "
                               "fitted while its calibration had not plateaued (3M), today's policy step, 5 "
                               "seeds",
-    "one_demo_five_seeds.json": "Hopper and Walker2d, today's policy step, 5 seeds",
+    "one_demo_five_seeds.json": "Hopper and Walker2d, the earlier policy step with "
+                                "function-preserving statistics updates, 5 seeds",
     "reduced.json": "every task at 1M steps (Humanoid 2M; classic control 0.2-0.5M), the earlier "
                     "MuJoCo policy step, 3 seeds",
 }
@@ -101,15 +110,6 @@ HARD = ("halfcheetah", "ant", "humanoid", "reacher")
 MUJOCO = ("hopper", "walker", "halfcheetah", "ant", "humanoid", "reacher")
 TASK_ORDER = CLASSIC + MUJOCO
 
-#: The TrainConfig fields that make a run's policy step: two runs with equal values train their
-#: policy with the same TRPO, from the same kind of network, on the same observation
-#: normalisation (width, initialisation and normalisation: the policy-step benchmark's variants
-#: differ in these alone, and must not be pooled with the defaults as a reference).
-POLICY_STEP_FIELDS = ("n_envs", "steps_per_env", "gamma", "lam", "max_kl", "damping",
-                      "cg_iters", "fvp_stride", "vf_lr", "vf_epochs", "vf_minibatch",
-                      "log_std_init", "policy_hidden", "policy_init", "obs_norm_warmup",
-                      "obs_norm_preserve")
-
 #: The policy-step benchmark's runs of TRPO on the true reward (``benchmarks.bench_trpo_vs_sb3``)
 #: and the reproduction grid's true-reward cells: the references of the second scale.
 RL_RUNS = "trpo_vs_sb3_runs"
@@ -118,11 +118,11 @@ RL_GRIDS = (("reduced_true_reward.json", "reduced_true_reward_runs"),)
 
 # ------------------------------------------------------------------------------------- data
 def _signature(config: dict) -> tuple | None:
-    """The policy-step values of a stored config, fields added since at their defaults (as
-    ``continuous.sweep`` compares configs); ``None`` if it no longer fits ``TrainConfig``."""
-    known = {fl.name for fl in dataclasses.fields(TrainConfig)}
+    """The policy-step values of a stored config, fields added since at the values of the runs
+    made before them (:func:`continuous.config.stored_config`, as ``continuous.sweep`` compares
+    configs); ``None`` if it no longer fits ``TrainConfig``."""
     try:
-        full = dataclasses.asdict(TrainConfig(**{k: v for k, v in config.items() if k in known}))
+        full = dataclasses.asdict(stored_config(config, drop_unknown=True))
     except (TypeError, ValueError):
         return None
     return tuple(full[k] for k in POLICY_STEP_FIELDS)
@@ -230,14 +230,18 @@ def one_cell(cells: list[dict], task: str, algo: str, demos: int = 1) -> dict | 
 
 
 def cell_pair(cells: list[dict], task: str, a: str, b: str, demos: int = 1):
-    """Cells of ``a`` and ``b`` from one grid, the grid whose smaller cell is the largest."""
+    """Cells of ``a`` and ``b`` from one grid, the grid whose smaller cell is the largest. BC
+    trains no TRPO: for a grid without a BC cell of its own (one that re-runs WAIL and GAIL on
+    another policy step), a BC ``b`` is the task's BC cell with the most seeds
+    (:func:`one_cell`), whichever grid holds it."""
     k = PROTOCOL_K.get(task, 20)
     best = None
+    bc = one_cell(cells, task, b, demos) if b == "bc" else None
     for i, (name, _) in enumerate(GRIDS):
         x = [c for c in cells if (c["grid"], c["task"], c["algo"], c["demos"], c["k"])
              == (name, task, a, demos, k)]
         y = [c for c in cells if (c["grid"], c["task"], c["algo"], c["demos"], c["k"])
-             == (name, task, b, demos, k)]
+             == (name, task, b, demos, k)] or ([bc] if bc else [])
         if x and y:
             score = (min(len(x[0]["runs"]), len(y[0]["runs"])), -i)
             if best is None or score > best[0]:

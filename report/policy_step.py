@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuous.config import TrainConfig
+from continuous.config import POLICY_STEP_FIELDS, VALUES_BEFORE_FIELD, TrainConfig
 from report import statistics as S
 from report._page import page_main
 
@@ -29,7 +29,9 @@ LABELS = {
     "before": "the defaults before this comparison (16 x 320 steps per update, lambda 0.97, "
               "max KL 0.02, initial log-std -0.5)",
     "fast": "16 x 128 steps per update, lambda 0.95, max KL 0.01, initial log-std 0 (CG and "
-            "value fit as before); the defaults now, except Ant's log-std (-0.5)",
+            "value fit as before), function-preserving observation-statistics updates; the defaults "
+            "now on HalfCheetah, Humanoid and Reacher (Ant: log-std -0.5), on Hopper and "
+            "Walker2d until 2026-12-25",
     "zoo": "sb3-contrib's settings in our code: 2 x 1024 steps, lambda 0.95, max KL 0.01, "
            "25 CG steps on every sample, 20 value epochs of 128, initial log-std 0",
     "fast_batch5120": "'fast' with 16 x 320 steps per update (the old batch)",
@@ -50,31 +52,31 @@ LABELS = {
                     "VecNormalize",
     "fast_logstd-0.5_obsnorm": "'fast_logstd-0.5' (Ant's defaults) with the observation "
                                "normalisation of 'fast_obsnorm'",
+    "fast_plainstats": "'fast' with plain statistics updates (obs_norm_preserve False) and no "
+                       "warm-up: the defaults now on Hopper and Walker2d",
 }
 
 #: Labels that run sb3-contrib's own settings in our code: against sb3-contrib on the same
 #: seeds they separate the settings from the implementation.
 SB3_SETTINGS_LABELS = ("zoo", "zoo_kl0.04")
 
-#: Settings whose values differ between the labels, in the order the table shows them.
-SETTING_KEYS = ("n_envs", "steps_per_env", "lam", "max_kl", "log_std_init", "cg_iters",
-                "fvp_stride", "vf_epochs", "vf_minibatch", "policy_init", "policy_hidden",
-                "obs_norm_warmup", "obs_norm_preserve")
-
-
 def _setting(settings: dict, key: str):
-    """A label's value of ``key``; a run recorded before the field existed ran its default."""
+    """A label's value of ``key``; a run recorded before the field existed ran the value of
+    :data:`continuous.config.VALUES_BEFORE_FIELD` (else the field's default)."""
     if key in settings:
         return settings[key]
+    if key in VALUES_BEFORE_FIELD:
+        return VALUES_BEFORE_FIELD[key]
     return next(fl.default for fl in dataclasses.fields(TrainConfig) if fl.name == key)
 
 
 def default_label(env_id: str, cells: dict) -> str | None:
     """The label of ours whose settings are today's defaults for ``env_id`` (the
-    :data:`SETTING_KEYS` of ``TrainConfig`` for TRPO on the true reward), else ``None``:
+    :data:`continuous.config.POLICY_STEP_FIELDS` of ``TrainConfig`` for TRPO on the true
+    reward, the fields that the decision table's references are matched on), else ``None``:
     the row that says where the shipped policy step stands against sb3-contrib."""
     cfg = TrainConfig(env=env_id, algo="rl", reward_from="env")
-    want = {k: getattr(cfg, k) for k in SETTING_KEYS}
+    want = {k: getattr(cfg, k) for k in POLICY_STEP_FIELDS}
     for label, c in sorted(cells.items()):
         if label != "sb3" and all(_setting(c["settings"], k) == v for k, v in want.items()):
             return label
@@ -162,17 +164,20 @@ def build_page(summary: dict) -> str:
                         "too few seeds" if few else verdict]
             lines.append("| " + " | ".join(row) + " |")
     lines += _reading(tasks)
-    lines += ["", "## What the labels are", "",
-              "| label | settings | " + " | ".join(SETTING_KEYS) + " |",
-              "|---|---|" + "---|" * len(SETTING_KEYS)]
     seen: dict[str, dict] = {}
     for cells in tasks.values():
         for label, c in cells.items():
             if label != "sb3":
                 seen.setdefault(label, c["settings"])
+    # the policy-step fields in which the labels differ (the others are the same for all)
+    keys = [k for k in POLICY_STEP_FIELDS
+            if len({str(_setting(st, k)) for st in seen.values()}) > 1]
+    lines += ["", "## What the labels are", "",
+              "| label | settings | " + " | ".join(keys) + " |",
+              "|---|---|" + "---|" * len(keys)]
     for label, st in sorted(seen.items()):
         lines.append(f"| {label} | {LABELS.get(label, '')} | "
-                     + " | ".join(str(_setting(st, k)) for k in SETTING_KEYS) + " |")
+                     + " | ".join(str(_setting(st, k)) for k in keys) + " |")
     zoo = next((c["settings"] for cells in tasks.values() for k, c in cells.items()
                 if k == "sb3"), None)
     if zoo is not None:
@@ -203,6 +208,8 @@ ABLATIONS = {
                              "rollout, then updated without preserving the networks' functions)"),
     "fast_logstd-0.5_obsnorm": ("fast_logstd-0.5", "the observation normalisation (as "
                                                    "'fast_obsnorm')"),
+    "fast_plainstats": ("fast", "the statistics updates (plain instead of function-preserving, "
+                                "no warm-up)"),
 }
 
 

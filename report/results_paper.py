@@ -23,7 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from continuous.config import EARLIER_POLICY_STEPS, TrainConfig
+from continuous.config import EARLIER_POLICY_STEPS, TrainConfig, stored_config_fields
 from report import paper_values as pv
 from report._paths import RESULTS, ROOT, locate, source_dirs
 
@@ -78,6 +78,7 @@ def config_settings(config: dict) -> dict | None:
     under ``"policy_step"`` (the results keep runs of different policy steps apart)."""
     try:
         base = dataclasses.asdict(TrainConfig(env=config["env"], algo=config["algo"]))
+        config = stored_config_fields(config)
     except (KeyError, TypeError, ValueError):
         return None
     out = {k: v for k, v in config.items()
@@ -231,11 +232,20 @@ def _without_copies(groups: dict[tuple, list[dict]]) -> dict[tuple, list[dict]]:
 
 def newest_policy_step(cells: list[OurCell]) -> list[OurCell]:
     """The cells of the newest policy step that each (task, method, demos, demo_subsample,
-    settings) has: today's where it was run, else an earlier one's (never both pooled)."""
-    have_current = {(c.task, c.method, c.demos, c.demo_subsample, c.settings) for c in cells
-                    if c.policy_step == CURRENT_POLICY_STEP}
-    return [c for c in cells if c.policy_step == CURRENT_POLICY_STEP
-            or (c.task, c.method, c.demos, c.demo_subsample, c.settings) not in have_current]
+    settings) has: today's where it was run, else the latest earlier one's
+    (``EARLIER_POLICY_STEPS`` lists them oldest first; never two steps pooled)."""
+    order = [CURRENT_POLICY_STEP, *reversed(EARLIER_POLICY_STEPS)]
+
+    def rank(c: OurCell) -> int:
+        return order.index(c.policy_step) if c.policy_step in order else len(order)
+
+    def key(c: OurCell) -> tuple:
+        return (c.task, c.method, c.demos, c.demo_subsample, c.settings)
+
+    best: dict[tuple, int] = {}
+    for c in cells:
+        best[key(c)] = min(best.get(key(c), len(order) + 1), rank(c))
+    return [c for c in cells if rank(c) == best[key(c)]]
 
 
 def _settings_text(c: OurCell) -> str:

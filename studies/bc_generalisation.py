@@ -59,7 +59,7 @@ from continuous.demos.files import load_demos, shipped_demos_path
 from continuous.envs import EnvSpec, env_spec
 from continuous.rl.rollout import env_action
 from continuous.runs import load_final_policy
-from continuous.train import TrainConfig
+from continuous.train import stored_config
 from report._paths import result_dirs
 from studies.bc_protocol import shipped_expert
 
@@ -145,7 +145,7 @@ def measure_run(run_dir: Path, shipped: Demonstrations, expert: torch.nn.Module,
                 episodes: int, env_seed: int) -> dict:
     """The errors of one BC run (module docstring); ``shipped``: the task's 25 shipped
     demonstrations, ``expert``: its shipped expert."""
-    cfg = TrainConfig(**json.loads((run_dir / "config.json").read_text())["config"])
+    cfg = stored_config(json.loads((run_dir / "config.json").read_text())["config"])
     res = json.loads((run_dir / "results.json").read_text())
     spec = env_spec(cfg.env)
     policy = load_final_policy(run_dir, spec)

@@ -1,6 +1,6 @@
 """report.decisions: each rule gives confirmed / refuted / undecided where the hand-made runs
 say it must, a cell and a comparison come from the right grid, the policy step of a stored
-config is read with later fields at their defaults, and the page's table counts its rows."""
+config is read with later fields at their defaults (or the values of the runs before them), and the page's table counts its rows."""
 
 from __future__ import annotations
 
@@ -61,6 +61,20 @@ def test_cells_come_from_the_grid_with_more_seeds_and_comparisons_from_one_grid(
     assert D.one_cell(cells, "ant", "wail") is None
 
 
+def test_a_grid_without_bc_is_compared_with_the_tasks_bc_cell_and_one_with_bc_with_its_own():
+    plain = _cell("walker", "wail", [0.9] * 10, grid="plain_obs_statistics.json")
+    wail10 = _cell("walker", "wail", [0.7] * 10, grid="walker_ten_seeds.json")
+    bc10 = _cell("walker", "bc", [0.1] * 10, grid="walker_ten_seeds.json", steps=0)
+    bc5 = _cell("walker", "bc", [0.2] * 5, steps=0)  # one_demo_five_seeds.json
+    cells = [wail10, bc10, plain, bc5]
+    assert D.cell_pair(cells, "walker", "wail", "bc") == (plain, bc10)  # newer grid, task's BC
+    # a grid's own BC cell wins over another grid's: without the plain grid, the ten-seed pair
+    assert D.cell_pair([wail10, bc10, bc5], "walker", "wail", "bc") == (wail10, bc10)
+    # GAIL is never borrowed: it trains on the policy step
+    gail10 = _cell("walker", "gail", [0.5] * 10, grid="walker_ten_seeds.json")
+    assert D.cell_pair([*cells, gail10], "walker", "wail", "gail") == (wail10, gail10)
+
+
 def test_rl_reference_matches_policy_step_and_budget():
     refs = [{"env_id": "Hopper-v5", "steps": 1_001_472, "policy_step": ("s",), "runs": [1.0]},
             {"env_id": "Hopper-v5", "steps": 1_003_520, "policy_step": ("old",), "runs": [0.4]},
@@ -73,13 +87,15 @@ def test_rl_reference_matches_policy_step_and_budget():
 
 
 def test_signature_fills_later_fields_with_their_defaults():
-    from continuous.config import TrainConfig
+    """Fields added later are filled with their defaults, except those whose runs before them
+    ran another value (continuous.config.VALUES_BEFORE_FIELD: Hopper's obs_norm_preserve)."""
+    from continuous.config import VALUES_BEFORE_FIELD, TrainConfig
 
     old = {"env": "hopper", "algo": "wail", "n_envs": 16, "steps_per_env": 320, "gamma": 0.99,
            "lam": 0.97, "max_kl": 0.02, "log_std_init": -0.5}  # no cg_iters, fvp_stride, ...
     sig = D._signature(old)
     want = TrainConfig(env="hopper", n_envs=16, steps_per_env=320, lam=0.97, max_kl=0.02,
-                       log_std_init=-0.5)
+                       log_std_init=-0.5, **VALUES_BEFORE_FIELD)
     assert sig == tuple(getattr(want, k) for k in D.POLICY_STEP_FIELDS)
     assert D._signature({"no_such_field_anywhere": 1, "env": "hopper"}) is not None
 

@@ -27,23 +27,29 @@ def test_policy_step_page_states_every_run():
 
 def test_policy_step_names_the_label_that_runs_todays_defaults():
     """The page's "ours" row is the label whose settings are the task's TrainConfig defaults:
-    on Ant the initial log-std is -0.5 (TASK_DEFAULTS), elsewhere 0; a label that differs in
-    any setting is not it."""
-    base = dict(n_envs=16, steps_per_env=128, lam=0.95, max_kl=0.01, cg_iters=10, fvp_stride=5,
-                vf_epochs=10, vf_minibatch=256)
+    on Ant the initial log-std is -0.5 (TASK_DEFAULTS), elsewhere 0; on Hopper the statistics
+    updates are plain (obs_norm_preserve False), on HalfCheetah function-preserving; a label
+    that differs in any setting is not it, and one recorded before obs_norm_preserve existed
+    ran the function-preserving updates."""
+    # a recorded run's settings hold every field that existed (here: before policy_init,
+    # policy_hidden and the observation-normalisation options)
+    base = dict(n_envs=16, steps_per_env=128, gamma=0.99, lam=0.95, max_kl=0.01, damping=0.1,
+                cg_iters=10, fvp_stride=5, vf_lr=1e-3, vf_epochs=10, vf_minibatch=256)
     cells = {"sb3": {}, "a": {"settings": base | {"log_std_init": 0.0}},
              "b": {"settings": base | {"log_std_init": -0.5}},
-             "c": {"settings": base | {"log_std_init": -0.5, "max_kl": 0.02}}}
+             "c": {"settings": base | {"log_std_init": -0.5, "max_kl": 0.02}},
+             "d": {"settings": base | {"log_std_init": 0.0, "obs_norm_preserve": False}}}
     assert policy_step.default_label("Ant-v5", cells) == "b"
-    assert policy_step.default_label("Hopper-v5", cells) == "a"
+    assert policy_step.default_label("HalfCheetah-v5", cells) == "a"
+    assert policy_step.default_label("Hopper-v5", cells) == "d"
     del cells["a"]
-    assert policy_step.default_label("Hopper-v5", cells) is None
+    assert policy_step.default_label("HalfCheetah-v5", cells) is None
     # a run recorded before policy_init / policy_hidden existed ran their defaults; one that
     # sets sb3's initialisation is not today's defaults
     cells = {"a_orthogonal": {"settings": base | {"log_std_init": 0.0,
                                                    "policy_init": "orthogonal"}},
              "z": {"settings": base | {"log_std_init": 0.0}}}
-    assert policy_step.default_label("Hopper-v5", cells) == "z"
+    assert policy_step.default_label("HalfCheetah-v5", cells) == "z"
 
 
 def test_policy_step_reads_a_change_against_its_base_label_on_the_same_seeds():

@@ -151,7 +151,7 @@ def test_a_run_of_an_earlier_policy_step_is_read_against_it():
 
     from continuous.train import EARLIER_POLICY_STEPS, TrainConfig
 
-    (name, step), = EARLIER_POLICY_STEPS.items()
+    (name, step), *_ = EARLIER_POLICY_STEPS.items()  # the oldest step comes first
     assert rp.OLDER_FORMAT_POLICY_STEP == name  # the older files' configs hold that step
     cfg = dataclasses.asdict(TrainConfig(env="hopper", algo="wail")) | step
     assert rp.config_settings(cfg) == {"policy_step": name}
@@ -165,6 +165,12 @@ def test_a_run_of_an_earlier_policy_step_is_read_against_it():
     new = rp.OurCell("hopper", "wail", 1, 20, "", "b.json", (0.9,), 10)
     other = rp.OurCell("hopper", "gail", 1, 20, "", "a.json", (0.4,), 10, (), name)
     assert rp.newest_policy_step([old, new, other]) == [new, other]
+    # of two earlier steps the later one (EARLIER_POLICY_STEPS lists them oldest first)
+    later = list(EARLIER_POLICY_STEPS)[-1]
+    assert later != name
+    mid = rp.OurCell("hopper", "wail", 1, 20, "", "c.json", (0.7,), 10, (), later)
+    assert rp.newest_policy_step([old, mid, other]) == [mid, other]
+    assert rp.newest_policy_step([mid, old, new]) == [new]
 
 
 def test_committed_summaries_agree_with_their_own_per_algo_statistics():

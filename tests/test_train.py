@@ -537,6 +537,32 @@ def test_resume_without_checkpoint_or_dir(tmp_path, capsys):
     assert "no checkpoint.pt in" in _main_error(["--resume", str(tmp_path)], capsys)
 
 
+def test_resume_reads_a_checkpoint_without_later_fields_with_the_values_it_ran_on(
+        tmp_path, tiny_run, monkeypatch):
+    """A checkpoint written before a field existed resumes with the value its run ran on
+    (continuous.config.VALUES_BEFORE_FIELD), here made to differ from today's default."""
+    from continuous import config as config_mod
+    from continuous.runs import load_checkpoint
+
+    d = _copy(tiny_run, tmp_path)
+    st = load_checkpoint(d)
+    before = not st["config"].pop("obs_norm_preserve")
+    monkeypatch.setitem(config_mod.VALUES_BEFORE_FIELD, "obs_norm_preserve", before)
+    seen = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(cfg, run_dir):
+        seen["cfg"] = cfg
+        raise Stop
+
+    monkeypatch.setattr(train_mod, "Trainer", capture)
+    with pytest.raises(Stop):
+        train_mod._resume(d, st, {})
+    assert seen["cfg"].obs_norm_preserve is before
+
+
 # ------------------------------------------------------------------ resume: what it checks
 
 

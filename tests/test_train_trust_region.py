@@ -30,9 +30,10 @@ def _capturing(trainer: Trainer) -> dict:
 
 def test_iteration_kl_including_statistics_update_within_max_kl(tmp_path):
     """KL(pi_before || pi_after) over a whole iteration (TRPO step *and* statistics update),
-    on the batch states, is at most max_kl (the line search's bound) + 1e-5 float slack."""
+    on the batch states, is at most max_kl (the line search's bound) + 1e-5 float slack, with
+    function-preserving statistics updates (Hopper's default is the plain ones: below)."""
     cfg = TrainConfig(env="hopper", n_envs=4, steps_per_env=128, bc_init_epochs=50,
-                      progress=False, seed=0)
+                      progress=False, seed=0, obs_norm_preserve=True)
     tr = Trainer(cfg, tmp_path)
     tr.bc_iteration(cfg.bc_init_epochs)
     cap = _capturing(tr)
@@ -47,10 +48,31 @@ def test_iteration_kl_including_statistics_update_within_max_kl(tmp_path):
     tr.sampler.close()
 
 
+def test_plain_statistics_updates_leave_the_trust_region_after_bc_init(tmp_path):
+    """With plain statistics updates (obs_norm_preserve False, Hopper's default) the first
+    iteration after BC initialisation moves the policy further than max_kl on the batch
+    states: the statistics move from the expert's states to the BC policy's, and the BC
+    policy's function with them. The TRPO step itself stays inside (``trpo/kl``)."""
+    cfg = TrainConfig(env="hopper", n_envs=4, steps_per_env=128, bc_init_epochs=50,
+                      progress=False, seed=0, obs_norm_preserve=False)
+    tr = Trainer(cfg, tmp_path)
+    tr.bc_iteration(cfg.bc_init_epochs)
+    cap = _capturing(tr)
+    before = copy.deepcopy(tr.policy)
+    m = tr.adversarial_iteration()
+    o = torch.as_tensor(cap["batch"].obs.reshape(-1, tr.spec.obs_dim), dtype=torch.float32)
+    with torch.no_grad():
+        kl = float(kl_divergence(detach_distribution(before.dist(o)), tr.policy.dist(o)).mean())
+    tr.sampler.close()
+    assert m["trpo/kl"] <= cfg.max_kl + 1e-5
+    assert kl > 10 * cfg.max_kl, (kl, m["trpo/kl"])
+
+
 def test_short_run_from_bc_init_keeps_the_bc_score(tmp_path):
     """Two WAIL iterations after BC initialisation do not lose the BC policy's return
-    (deterministic evaluation on the same seeds; before the fix: 2130 -> 790)."""
-    cfg = TrainConfig(env="hopper", progress=False, seed=0)
+    (deterministic evaluation on the same seeds; before the fix: 2130 -> 790), with
+    function-preserving statistics updates."""
+    cfg = TrainConfig(env="hopper", progress=False, seed=0, obs_norm_preserve=True)
     tr = Trainer(cfg, tmp_path)
     tr.bc_iteration(cfg.bc_init_epochs)
     bc = evaluate(tr.policy, tr.spec, 5, seed=77).mean
@@ -96,7 +118,7 @@ def test_obs_norm_preserve_false_moves_only_the_statistics(tmp_path):
     statistics updates: the same TRPO step, the same statistics, and first layers related by
     the re-parameterisation W_preserved = W_plain diag(sigma_1 / sigma_0), b_preserved = b_plain
     + W_plain (mu_1 - mu_0) / sigma_0 (here mu_0 = 0, sigma_0 = 1)."""
-    kept = _rl_trainer(tmp_path / "a")  # the trainer seeds torch's global RNG: one at a time
+    kept = _rl_trainer(tmp_path / "a", obs_norm_preserve=True)  # the trainer seeds torch's global RNG: one at a time
     cap = _capturing(kept)
     m_kept = kept.adversarial_iteration()
     moved = _rl_trainer(tmp_path / "b", obs_norm_preserve=False)

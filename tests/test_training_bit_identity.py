@@ -28,7 +28,7 @@ SETTINGS = dict(env="hopper", demos=1, seed=3, steps=3 * 4 * 64, n_envs=4, steps
                 vf_lr=1e-3, vf_epochs=10, vf_minibatch=256, log_std_init=-0.5,
                 entropy_weight=0.0, epsilon=0.01, reward_lr=3e-4, reward_steps=5,
                 reward_minibatch=128, standardize=True, bc_init_epochs=5, eval_episodes=2,
-                demo_subsample=20, w1_every=1, progress=False)
+                demo_subsample=20, w1_every=1, obs_norm_preserve=True, progress=False)
 
 
 def run_metrics(algo: str, out: Path, **over) -> list[dict]:
