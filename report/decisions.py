@@ -535,7 +535,7 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
                 # its source benchmarks ran seeds 0-2 only: more seeds come from the other set
                 n = later_n.get(task)
                 rows[-1]["decide"] = (f"its source runs have 3 seeds; {n or 'more'}: the rewards "
-                                      "of today's policy step (`python -m studies.reward_transfer "
+                                      "of the 16x128 policy step (`python -m studies.reward_transfer "
                                       "--sources paper_protocol`)")
     return rows
 

@@ -135,8 +135,10 @@ def findings() -> list[str]:
         if r["run"] in names and r["final_minus_best"] < -0.1)
     out.append("With the trust-region-safe normaliser and the metric-preserving feature scaling, on "
                "one demonstration's 1000 pairs at 1M steps (the benchmarks above; rule of "
-               "[statistics](statistics.md)): " + "; ".join(parts) + "." + lost + " The 5-seed re-runs on today's "
-               "policy step are `one_demo_five_seeds.json` ([the claims, decided](decisions.md)). "
+               "[statistics](statistics.md)): " + "; ".join(parts) + "." + lost + " The 5-seed re-runs on the "
+               "16x128 policy step are `one_demo_five_seeds.json`, and with plain statistics "
+               "updates (today's on these tasks) `plain_obs_statistics_all_pairs.json` "
+               "([the claims, decided](decisions.md)). "
                "What moves which number is attributed by the ablation grid below (absorbing cost, "
                "absorbing states off, BC init off, sampled-action demos) and its computed reading, "
                "\"What drives the result\".\n")

@@ -102,9 +102,10 @@ TRANSFER_FILES = (
      "1-demo runs on every pair of the first MuJoCo policy step (`bench_continuous_imitation*.json`), "
      "re-trained with the policy settings of that time", "first policy step, every pair"),
     ("reward_transfer_paper_protocol.json", "paper_protocol",
-     "1-demo runs on every 20th pair (the paper's protocol) of today's policy step "
-     "(`hopper_ten_seeds.json` for Hopper, `walker_ten_seeds.json` for Walker2d), re-trained "
-     "with today's settings", "today's policy step, every 20th pair"),
+     "1-demo runs on every 20th pair (the paper's protocol) of the policy step of 2026-12-23 "
+     "(`hopper_ten_seeds.json` for Hopper, `walker_ten_seeds.json` for Walker2d; "
+     "function-preserving observation statistics, those tasks' default until 2026-12-25), "
+     "re-trained with the settings of that step", "16x128 step, every 20th pair"),
 )
 
 

@@ -265,7 +265,9 @@ def five_seed_section(f) -> list[str]:
         "`studies/survival_trap/absorbing_input_five_seeds_runs/`), against the same seeds with the "
         "indicator in " + ", ".join(f"`{n}` ({t})" for t, n in FLAG_TABLES.items())
         + ": 1 demonstration, every 20th pair, 1M steps (Humanoid: 3 seeds at 3M, the budget "
-        "of its calibrated_budget.toml cells), today's policy step; only "
+        "of its calibrated_budget.toml cells), the policy step of 2026-12-23 (function-preserving "
+        "observation statistics, still Humanoid's default; Hopper's and Walker2d's until "
+        "2026-12-25); only "
         "`absorbing_input` differs. A difference is (at cost c) − (indicator) per seed; it is called "
         "only when the bootstrap interval of the mean difference excludes 0 **and** the exact sign "
         "test of the differences rejects at 5 % (so 5 seeds, all on one side).\n")

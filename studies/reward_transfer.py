@@ -16,14 +16,16 @@ Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own 
   (``bench_continuous_imitation*.json``, seeds 0-2); its committed runs were re-trained with the
   policy settings of that time (a run started now takes today's); ``reward_transfer.json``,
   ``reward_transfer_runs/``.
-* ``paper_protocol``: the 1-demo, every-20th-pair runs of today's policy step (Hopper from
-  ``hopper_ten_seeds.json``, Walker2d from ``walker_ten_seeds.json``), seeds 0-9, re-trained
-  with today's settings; ``reward_transfer_paper_protocol.json``,
+* ``paper_protocol``: the 1-demo, every-20th-pair runs of the policy step of 2026-12-23
+  (Hopper from ``hopper_ten_seeds.json``, Walker2d from ``walker_ten_seeds.json``;
+  function-preserving observation statistics, those tasks' default until 2026-12-25), seeds
+  0-9, re-trained with the settings of that step (a run started now takes today's, plain
+  statistics updates on these two tasks); ``reward_transfer_paper_protocol.json``,
   ``reward_transfer_paper_protocol_runs/``. (Its seeds 0-4 ran first, when Hopper's grid was
   ``one_demo_five_seeds.json``: the same runs, whose directories ``hopper_ten_seeds.toml``
   copies, so their ``config.json`` names that folder.)
 
-Run from the repository root (about 2-5 CPU-minutes per MuJoCo run on today's policy step, 6-14
+Run from the repository root (about 2-5 CPU-minutes per MuJoCo run on the 16x128 policy step, 6-14
 on the first; resumable: finished runs are read back, interrupted ones resume from their
 checkpoint)::
 
