@@ -30,6 +30,7 @@ from report.results_experts import (
     shipped_experts_section,
 )
 from report.results_finite_mdp import section as finite_mdp_section
+from report.results_obs_statistics import section as obs_statistics_section
 from report.results_paper import SURFACE_FILES, bc_protocol_section, reward_surface_section
 from report.results_paper import collect as collect_cells
 from report.results_paper import section as paper_section
@@ -122,6 +123,7 @@ def build() -> dict[str, str]:
     out = pages["drivers"]
     out.extend(benchmarks_section())
     out.extend(findings())
+    out.extend(obs_statistics_section(f))
 
     # ---------------------------------------------------------------- ablations, transfer
 
