@@ -102,15 +102,21 @@ class TrainConfig:
     scale_rewards: bool = True
     """Divide learned rewards by the running std of the discounted return (positive scaling:
     the optimal policy is unchanged)."""
-    obs_norm_warmup: int = 0
+    obs_norm_warmup: int | None = None
     """Steps per environment of one rollout of the fresh policy, before the first update of a
     run without BC initialisation (``algo rl``; ``bc_init_epochs 0``), whose observations set
     the normaliser's statistics directly (not function-preserving), so that the fresh policy
     and value nets read standardised observations from their first update, as under sb3's
-    ``VecNormalize``; the rollout counts towards ``steps`` and is not trained on. 0 (the default,
-    and every run made before the option existed): the statistics start at mean 0 and variance 1, and since every later update
-    preserves the networks' functions (obs_norm_preserve), a fresh network keeps reading the raw
-    observations' scale (docs/algorithms/trpo.md, "Observation normalisation")."""
+    ``VecNormalize``; the rollout counts towards ``steps`` and is not trained on. 0 (every run
+    made before the option existed): the statistics start at mean 0 and variance 1. Not given:
+    one rollout (``steps_per_env``) where the statistics updates are plain
+    (``obs_norm_preserve`` False) and nothing else sets them first (no BC initialisation, which
+    sets them from the expert's states; not ``algo bc``), else 0. Measured on the true reward,
+    1M steps (docs/results/policy_step.md): plain updates without the warm-up gain nothing on
+    Walker2d (label ``fast_plainstats``, 0.707 against ``fast``'s 0.730, 10 seeds; sb3-contrib
+    0.869) and are behind ``fast`` by mean on Hopper (0.786, 5 seeds, against 1.022, 3 seeds);
+    with it they are level with sb3-contrib (``fast_obsnorm``: 0.863 and 0.987); with function-preserving updates
+    the warm-up alone changed nothing measurable (``fast_warmup``, Walker2d, 3 seeds)."""
     obs_norm_preserve: bool | None = None
     """Whether an update of the observation statistics re-parameterises the first layers of
     the policy and value nets so that their functions are unchanged (True: the trust region
@@ -118,8 +124,9 @@ class TrainConfig:
     sb3's VecNormalize: the inputs stay standardised as the state distribution drifts, and each
     update moves the policy outside the KL check). Task-dependent: False on Walker2d, where it
     was measured ahead for WAIL and GAIL (1 demonstration, every 20th pair, 1M steps, 10 seeds)
-    and on the true reward, and on Hopper, where it was behind in no cell (WAIL level, GAIL
-    ahead by mean but undecided, the true reward level); True elsewhere (Ant: behind on the
+    and, with the warm-up (obs_norm_warmup), on the true reward, and on Hopper, where it was
+    behind in no cell (WAIL level, GAIL ahead by mean but undecided; with the warm-up the true
+    reward level); True elsewhere (Ant: behind on the
     true reward; HalfCheetah: undecided; Humanoid, Reacher, classic control: not measured).
     docs/algorithms/trpo.md, "The default since 2026-12-25"."""
     epsilon: float | None = None
@@ -227,6 +234,12 @@ class TrainConfig:
         if self.algo == "rl" and self.bc_init_epochs is None:
             self.bc_init_epochs = 0  # algo rl trains a fresh policy: no BC initialisation
         fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
+        if self.obs_norm_warmup is None:
+            # plain statistics updates need statistics to start from: BC sets them from the
+            # expert's states, a run from a fresh policy from one rollout of it
+            fresh = self.algo != "bc" and not self.bc_init_epochs
+            self.obs_norm_warmup = (self.steps_per_env
+                                    if fresh and self.obs_norm_preserve is False else 0)
         if isinstance(self.policy_hidden, (tuple, list)):  # (64, 64) as given in Python
             self.policy_hidden = ",".join(str(n) for n in self.policy_hidden)
 
@@ -315,8 +328,9 @@ TASK_DEFAULTS: dict[str, dict] = {
     # (benchmarks/results/plain_obs_statistics.json against hopper_ten_seeds.json and
     # walker_ten_seeds.json): Walker2d WAIL 0.867 against 0.775, GAIL 0.602 against 0.332, both
     # ahead (Mann-Whitney p 0.014, 0.011); Hopper WAIL 0.955 against 0.952, GAIL 0.881 against
-    # 0.721 (p 0.14): behind in no cell; on the true reward level or ahead on both
-    # (docs/results/policy_step.md). Ant keeps the function-preserving updates (0.677 against
+    # 0.721 (p 0.14): behind in no cell; on the true reward, with the warm-up that a run from a
+    # fresh policy then takes (obs_norm_warmup), level with sb3-contrib on both
+    # (docs/results/policy_step.md, label fast_obsnorm). Ant keeps the function-preserving updates (0.677 against
     # 0.866 on its true reward, 3 seeds), HalfCheetah too while undecided (0.256 against 0.197,
     # 5 seeds, interval across 0)
     "Hopper-v5": dict(obs_norm_preserve=False),

@@ -218,6 +218,9 @@ def _task_default_help() -> dict[str, str]:
     for k, v in BASE_DEFAULTS.items():
         per = [f"{short_name(env_id)} {d[k]}" for env_id, d in TASK_DEFAULTS.items() if k in d]
         out[k] = f"{v}" + (f"; {', '.join(per)}" if per else "")
+    # resolved from other fields, not per task (TrainConfig.__post_init__)
+    out["obs_norm_warmup"] = ("steps_per_env where obs_norm_preserve is False and no BC "
+                              "initialisation sets the statistics; else 0")
     return out
 
 

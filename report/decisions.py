@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from continuous.config import POLICY_STEP_FIELDS, stored_config
+from continuous.config import POLICY_STEP_FIELDS, TrainConfig, stored_config
 from report import statistics as S
 from report._format import f, load
 from report._paths import RESULTS, ROOT, STUDIES
@@ -221,6 +221,22 @@ def rl_reference_for(cell: dict, refs: list[dict], curves: list[dict] = ()) -> d
     return None
 
 
+def fresh_policy_reference(cell: dict, refs: list[dict]) -> dict | None:
+    """The TRPO-on-the-true-reward runs at ``cell``'s budget (within 1 %) with the policy step
+    that today's defaults give a run from a fresh policy on its task (``--algo rl``), where
+    that step differs from ``cell``'s: on Hopper and Walker2d such a run takes a warm-up of its
+    observation statistics (``obs_norm_warmup``) that an imitation run, whose BC initialisation
+    sets them, does not. ``None`` where the two steps agree or no such run is committed."""
+    env_id = ENV_IDS.get(cell["task"])
+    if env_id is None or not cell["steps"]:
+        return None
+    sig = _signature(dataclasses.asdict(TrainConfig(env=env_id, algo="rl", reward_from="env")))
+    if sig is None or sig == cell["policy_step"]:
+        return None
+    return next((r for r in refs if r["env_id"] == env_id and r["policy_step"] == sig
+                 and abs(r["steps"] - cell["steps"]) <= 0.01 * cell["steps"]), None)
+
+
 def one_cell(cells: list[dict], task: str, algo: str, demos: int = 1) -> dict | None:
     """The cell (task, algo, demos, the paper's protocol) with the most seeds over the grids."""
     k = PROTOCOL_K.get(task, 20)
@@ -381,13 +397,16 @@ def reference_level(ref: dict) -> float:
     return min(float(np.mean(ref["runs"])), 1.0)
 
 
-def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> dict:
+def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
+                 fresh: dict | None = None) -> dict:
     """A one-cell claim on the scale of a TRPO expert: the cell's runs divided by TRPO's mean
     on the true reward with the same policy step and budget (:func:`rl_reference_for`), or by
     the expert's 1 where TRPO passes the expert (the demonstrations show no more than their
     demonstrator), near it (the claim) when the ratio is at least :data:`NEAR_EXPERT`. The
     reference's own seed spread is not in the interval (one calibration seed, or a few
-    benchmark seeds)."""
+    benchmark seeds). ``fresh`` (:func:`fresh_policy_reference`): TRPO at today's defaults for
+    a run from a fresh policy, where its policy step differs; the evidence then gives the ratio
+    and verdict against it too (the row's verdict stays the same-step one)."""
     row = {"claim": claim, "task": task, "what": "WAIL / TRPO on the true reward"}
     if cell is None or ref is None or np.mean(ref["runs"]) <= 0:
         why = "not run" if cell is None else "no TRPO reference"
@@ -411,7 +430,21 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str) -> 
                                  if trpo > base else "") + "); "
                               f"{int(np.sum(ratios > NEAR_EXPERT))} of {len(ratios)} runs above "
                               f"{NEAR_EXPERT}, sign test ({'below' if below else 'above'}) "
-                              f"p = {f(p)}"}
+                              f"p = {f(p)}" + _fresh_text(cell, fresh)}
+
+
+def _fresh_text(cell: dict, fresh: dict | None) -> str:
+    """The evidence's clause on :func:`fresh_policy_reference`'s TRPO: its mean and seeds, the
+    ratio against it with its interval, and the verdict the row would have against it."""
+    if fresh is None or np.mean(fresh["runs"]) <= 0:
+        return ""
+    trpo, base = float(np.mean(fresh["runs"])), reference_level(fresh)
+    r = S.against(np.asarray(cell["runs"]) / base, NEAR_EXPERT)
+    verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+    n = len(fresh["runs"])
+    return (f"; against TRPO at today's defaults for a run from a fresh policy (a warm-up of "
+            f"the observation statistics, which BC gives the imitation runs: {f(trpo)}, {n} "
+            f"seed{'s' if n > 1 else ''}) the ratio is {_interval(r['mean'])}, {verdict}")
 
 
 def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
@@ -587,7 +620,9 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
         rows += [threshold_row(CLAIMS["one_demo"], w, name, "wail", "above", r)
                  for vt, name, _, w, r in alt if vt == t]
     for t in MUJOCO:
-        rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t]))
+        rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t],
+                                 fresh_policy_reference(wail[t], list(refs))
+                                 if wail[t] else None))
         rows += [relative_row(CLAIMS["one_demo_trpo"], w, r, name)
                  for vt, name, _, w, r in alt if vt == t]
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):
@@ -751,8 +786,8 @@ def build_page() -> str:
            "0.787). On the scale of a TRPO expert, WAIL's runs are divided by what TRPO learns "
            "from the true reward with the same policy step and budget (the paper's experts are "
            "TRPO agents, and its imitation runs use their TRPO settings; ours are SAC agents "
-           "that TRPO may never reach), with the same threshold; where TRPO passes our expert "
-           "(Ant by far, Hopper by a little), the reference is the expert (1): the demonstrations cannot show more than "
+           "that TRPO may never reach), with the same threshold; where TRPO passes our expert, "
+           "the reference is the expert (1): the demonstrations cannot show more than "
            "their demonstrator does. The reference's own seed spread is not in that interval. A one-cell claim is decided when the 95 % bootstrap interval of the mean and the "
            "exact one-sided sign test (p < 0.05) agree, which takes at least 5 seeds on one side; "
            "a comparison when the interval of P(X > Y) excludes 1/2 and the exact Mann–Whitney "

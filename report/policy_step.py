@@ -49,11 +49,14 @@ LABELS = {
                    "preserve the networks' functions as before",
     "fast_obsnorm": "'fast_warmup' with plain statistics updates (obs_norm_preserve False): the "
                     "networks' inputs stay standardised as the states drift, as under sb3's "
-                    "VecNormalize",
+                    "VecNormalize; the defaults now on Hopper and Walker2d for a run from a "
+                    "fresh policy",
     "fast_logstd-0.5_obsnorm": "'fast_logstd-0.5' (Ant's defaults) with the observation "
                                "normalisation of 'fast_obsnorm'",
     "fast_plainstats": "'fast' with plain statistics updates (obs_norm_preserve False) and no "
-                       "warm-up: the defaults now on Hopper and Walker2d",
+                       "warm-up: the policy step of the imitation runs on Hopper and Walker2d, "
+                       "whose BC initialisation sets the first statistics (the reference of "
+                       "their WAIL / TRPO rows)",
 }
 
 #: Labels that run sb3-contrib's own settings in our code: against sb3-contrib on the same

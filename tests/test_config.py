@@ -74,3 +74,38 @@ def test_hopper_runs_made_before_the_plain_statistics_default_read_as_the_earlie
     ant = dataclasses.asdict(C.TrainConfig(env="ant", algo="wail"))
     ant.pop("obs_norm_preserve")
     assert results_paper.config_settings(ant) == {}
+
+
+@pytest.mark.parametrize("env, algo, over, want", [
+    # plain statistics updates (Hopper, Walker2d) from a fresh policy: one rollout's warm-up
+    ("hopper", "rl", {"reward_from": "env"}, "one rollout"),
+    ("walker", "rl", {"reward_from": "env"}, "one rollout"),
+    ("walker", "wail", {"bc_init_epochs": 0}, "one rollout"),
+    # BC sets the first statistics from the expert's states: no warm-up (it is refused there)
+    ("walker", "wail", {}, 0),
+    ("hopper", "gail", {}, 0),
+    ("hopper", "bc", {}, 0),
+    # function-preserving updates: no warm-up, as in every run before the option
+    ("ant", "rl", {"reward_from": "env"}, 0),
+    ("halfcheetah", "rl", {"reward_from": "env"}, 0),
+    ("cartpole", "wail", {}, 0),
+    ("walker", "rl", {"reward_from": "env", "obs_norm_preserve": True}, 0),
+    ("ant", "rl", {"reward_from": "env", "obs_norm_preserve": False}, "one rollout"),
+    # given: kept
+    ("walker", "rl", {"reward_from": "env", "obs_norm_warmup": 0}, 0),
+    ("walker", "rl", {"reward_from": "env", "obs_norm_warmup": 64}, 64),
+])
+def test_the_warm_up_is_one_rollout_exactly_where_plain_updates_start_from_a_fresh_policy(
+        env, algo, over, want):
+    cfg = C.check_config(C.TrainConfig(env=env, algo=algo, **over))
+    assert cfg.obs_norm_warmup == (cfg.steps_per_env if want == "one rollout" else want)
+
+
+def test_a_stored_run_without_the_warm_up_field_reads_as_no_warm_up():
+    """A Walker2d TRPO run stored before obs_norm_warmup existed ran without it, although a
+    run from today's defaults takes it."""
+    d = dataclasses.asdict(C.TrainConfig(env="walker", algo="rl", reward_from="env",
+                                         obs_norm_preserve=False))
+    assert d["obs_norm_warmup"] == d["steps_per_env"]
+    d.pop("obs_norm_warmup")
+    assert C.stored_config(d).obs_norm_warmup == 0

@@ -363,3 +363,41 @@ def test_surface_rows_read_each_setting_from_the_grid_with_the_most_seeds():
            + [run(old, 0, a, env="Walker2d-v5") for a in ("wail", "gail")])
     assert set(D.surface_groups(tie)) == {("Hopper-v5", 1, 20, "raw", new),
                                           ("Walker2d-v5", 1, 20, "raw", old)}
+
+
+def test_a_fresh_policys_reference_is_the_rl_defaults_step_where_it_differs():
+    """On Walker2d an imitation run's policy step (no warm-up: BC sets the statistics) differs
+    from what today's defaults give TRPO from a fresh policy (a warm-up); the WAIL / TRPO row
+    then reads its ratio against both, each with the rule's verdict."""
+    import dataclasses
+
+    from continuous.config import TrainConfig
+
+    def sig(env, **kw):
+        return D._signature(dataclasses.asdict(TrainConfig(env=env, **kw)))
+
+    imitation, fresh = sig("walker", algo="wail"), sig("walker", algo="rl", reward_from="env")
+    assert imitation != fresh
+    same_step = {"env_id": "Walker2d-v5", "steps": 1_001_472, "policy_step": imitation,
+                 "runs": [0.5, 0.5], "source": "s"}
+    warm = {**same_step, "policy_step": fresh, "runs": [1.0, 0.8]}   # mean 0.9
+    cell = _cell("walker", "wail", [0.9, 0.92, 0.88, 0.9, 0.91], step=imitation)
+    assert D.fresh_policy_reference(cell, [same_step, warm]) is warm
+    assert D.fresh_policy_reference(cell, [same_step]) is None
+    # HalfCheetah keeps the function-preserving updates: one step for both, no second reference
+    cheetah = _cell("halfcheetah", "wail", [0.5] * 5, step=sig("halfcheetah", algo="wail"))
+    cheetah_rl = {**warm, "env_id": "HalfCheetah-v5", "policy_step": sig(
+        "halfcheetah", algo="rl", reward_from="env")}
+    assert D.fresh_policy_reference(cheetah, [cheetah_rl]) is None
+    row = D.relative_row("c", cell, same_step, "Walker2d", warm)
+    # against 0.5: every ratio 1.8 (confirmed); against 0.9: every ratio near 1 (confirmed)
+    assert row["verdict"] == "confirmed"
+    from report._format import f
+
+    ratio = np.mean([0.9, 0.92, 0.88, 0.9, 0.91]) / 0.9
+    assert f"the ratio is {f(ratio)} [" in row["evidence"]
+    assert row["evidence"].endswith("confirmed")
+    low = D.relative_row("c", _cell("walker", "wail", [0.3, 0.31, 0.29, 0.3, 0.32],
+                                    step=imitation), same_step, "Walker2d", warm)
+    # 0.304 / 0.5 = 0.61 and / 0.9 = 0.34: both below 0.75 in all 5 runs
+    assert low["verdict"] == "refuted" and low["evidence"].endswith("refuted")

@@ -85,6 +85,9 @@ def test_short_run_from_bc_init_keeps_the_bc_score(tmp_path):
 
 
 def _rl_trainer(tmp_path, **kw) -> Trainer:
+    # no warm-up unless asked for (Hopper's defaults give plain-update runs from a fresh
+    # policy one): these tests compare runs that differ in one setting
+    kw.setdefault("obs_norm_warmup", 0)
     cfg = TrainConfig(env="hopper", algo="rl", reward_from="env", n_envs=4, steps_per_env=64,
                       progress=False, seed=0, **kw)
     return Trainer(cfg, tmp_path)
