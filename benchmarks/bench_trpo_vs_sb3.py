@@ -22,6 +22,13 @@ be run a few runs at a time, one single-threaded process per core::
         --seed 0 --label zoo --set n_envs=2 steps_per_env=1024 lam=0.95 ...
     python -m benchmarks.bench_trpo_vs_sb3 summarize
 
+Each run file records every setting it ran with (``settings``) beside the overrides it was
+given (``overrides``). To re-run a label, give its recorded values of every field whose default
+has changed since, not only its overrides: e.g. ``fast_plainstats`` ran before
+``obs_norm_warmup`` became one rollout on Hopper and Walker2d, so it is now
+``--set obs_norm_preserve=False obs_norm_warmup=0`` (docs/results/policy_step.md lists each
+label's values of the policy-step fields).
+
 ``summarize`` writes ``benchmarks/results/trpo_vs_sb3.json``: per task and implementation
 (ours under each label), the seeds, mean and standard deviation of the normalised score and the
 steps/s, and the ratio of each of ours to sb3-contrib's in score and in speed. The

@@ -28,9 +28,10 @@ def test_policy_step_page_states_every_run():
 def test_policy_step_names_the_label_that_runs_todays_defaults():
     """The page's "ours" row is the label whose settings are the task's TrainConfig defaults:
     on Ant the initial log-std is -0.5 (TASK_DEFAULTS), elsewhere 0; on Hopper the statistics
-    updates are plain (obs_norm_preserve False), on HalfCheetah function-preserving; a label
-    that differs in any setting is not it, and one recorded before obs_norm_preserve existed
-    ran the function-preserving updates."""
+    updates are plain (obs_norm_preserve False) after a warm-up of one rollout (a run from a
+    fresh policy), on HalfCheetah function-preserving without one; a label that differs in any
+    setting is not it, and one recorded before obs_norm_preserve existed ran the
+    function-preserving updates."""
     # a recorded run's settings hold every field that existed (here: before policy_init,
     # policy_hidden and the observation-normalisation options)
     base = dict(n_envs=16, steps_per_env=128, gamma=0.99, lam=0.95, max_kl=0.01, damping=0.1,
@@ -38,10 +39,14 @@ def test_policy_step_names_the_label_that_runs_todays_defaults():
     cells = {"sb3": {}, "a": {"settings": base | {"log_std_init": 0.0}},
              "b": {"settings": base | {"log_std_init": -0.5}},
              "c": {"settings": base | {"log_std_init": -0.5, "max_kl": 0.02}},
-             "d": {"settings": base | {"log_std_init": 0.0, "obs_norm_preserve": False}}}
+             "d": {"settings": base | {"log_std_init": 0.0, "obs_norm_preserve": False}},
+             "e": {"settings": base | {"log_std_init": 0.0, "obs_norm_preserve": False,
+                                       "obs_norm_warmup": 128}}}
     assert policy_step.default_label("Ant-v5", cells) == "b"
     assert policy_step.default_label("HalfCheetah-v5", cells) == "a"
-    assert policy_step.default_label("Hopper-v5", cells) == "d"
+    assert policy_step.default_label("Hopper-v5", cells) == "e"
+    del cells["e"]  # plain updates without the warm-up are not today's defaults for TRPO
+    assert policy_step.default_label("Hopper-v5", cells) is None
     del cells["a"]
     assert policy_step.default_label("HalfCheetah-v5", cells) is None
     # a run recorded before policy_init / policy_hidden existed ran their defaults; one that
