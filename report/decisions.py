@@ -361,11 +361,13 @@ def _where(cell: dict) -> str:
 
 
 def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str,
-                  ref: dict | None = None) -> dict:
+                  ref: dict | None = None, fresh: dict | None = None) -> dict:
     """A one-cell claim: ``want`` is 'above' (the claim: the cell is near the expert) or
     'below' (the claim: it is not). ``ref``: TRPO on the true reward at the cell's policy step
     and budget (:func:`rl_reference_for`); where it is itself below the threshold the evidence
-    says so: then the threshold asks more than the policy step gets from the true reward."""
+    says so: then the threshold asks more than the policy step gets from the true reward
+    (``fresh``, :func:`fresh_policy_reference`: and what TRPO at today's defaults for a run from
+    a fresh policy reaches, where that differs)."""
     row = {"claim": claim, "task": task, "what": f"{NAMES[algo]}, 1 demonstration"}
     if cell is None:
         return row | {"verdict": "not run", "evidence": "—", "budget": "—", "source": "—", "n": 0}
@@ -378,16 +380,25 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                   "source": _where(cell),
                   "evidence": f"mean {_interval(r['mean'])}; {sum(np.asarray(cell['runs']) > NEAR_EXPERT)} "
                               f"of {len(cell['runs'])} runs above {NEAR_EXPERT}, sign test "
-                              f"(claim: {want}) p = {f(p)}" + _ceiling(ref)}
+                              f"(claim: {want}) p = {f(p)}" + _ceiling(ref, fresh)}
 
 
-def _ceiling(ref: dict | None) -> str:
+def _ceiling(ref: dict | None, fresh: dict | None = None) -> str:
     if ref is None or np.mean(ref["runs"]) >= NEAR_EXPERT:
         return ""
+    n = 0 if fresh is None else len(fresh["runs"])
+    warm = ("" if fresh is None else
+            f" ({f(float(np.mean(fresh['runs'])))} with the warm-up of the observation "
+            f"statistics that today's defaults give such a run, {n} seed{'s' if n > 1 else ''})")
+    if fresh is not None and np.mean(fresh["runs"]) >= NEAR_EXPERT:
+        return (f"; TRPO on the true reward reaches only {f(float(np.mean(ref['runs'])))} at "
+                "this budget from a random policy at the imitation runs' policy step, but "
+                + warm.strip(" ()") + ": the threshold is within what TRPO gets from the "
+                "true reward when its first statistics are set, as BC sets the imitation runs'")
     return (f"; TRPO on the true reward itself reaches only {f(float(np.mean(ref['runs'])))} "
-            "at this budget (from a random policy), so on this expert's scale the threshold "
-            "asks more than the policy step gets from the true reward: the row on TRPO's scale "
-            "tests the imitation")
+            "at this budget from a random policy at the imitation runs' policy step" + warm
+            + ", so on this expert's scale the threshold asks more than the policy step gets "
+            "from the true reward: the row on TRPO's scale tests the imitation")
 
 
 def reference_level(ref: dict) -> float:
@@ -611,18 +622,18 @@ def decision_rows(cells: list[dict], refs: list[dict] = (), curves: list[dict] =
     wail = {t: one_cell(cells, t, "wail") for t in TASK_ORDER}
     ref = {t: rl_reference_for(c, list(refs), list(curves)) if c else None
            for t, c in wail.items()}
+    fresh = {t: fresh_policy_reference(c, list(refs)) if c else None for t, c in wail.items()}
     # (task, row label, cells, WAIL cell, its TRPO reference) of each variant with a WAIL cell
     alt = [(t, f"{TASK_NAMES[t]}, {label}", vc, w, rl_reference_for(w, list(refs), list(curves)))
            for t, label, vc in variants if (w := one_cell(vc, t, "wail"))]
     for t in TASK_ORDER:
         rows.append(threshold_row(CLAIMS["one_demo"], wail[t], TASK_NAMES[t], "wail", "above",
-                                  ref[t]))
+                                  ref[t], fresh[t]))
         rows += [threshold_row(CLAIMS["one_demo"], w, name, "wail", "above", r)
                  for vt, name, _, w, r in alt if vt == t]
     for t in MUJOCO:
         rows.append(relative_row(CLAIMS["one_demo_trpo"], wail[t], ref[t], TASK_NAMES[t],
-                                 fresh_policy_reference(wail[t], list(refs))
-                                 if wail[t] else None))
+                                 fresh[t]))
         rows += [relative_row(CLAIMS["one_demo_trpo"], w, r, name)
                  for vt, name, _, w, r in alt if vt == t]
     for key, other in (("wail_gail", "gail"), ("wail_bc", "bc")):

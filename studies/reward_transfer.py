@@ -19,8 +19,8 @@ Two sets of source runs (``--sources``, :data:`SOURCE_SETS`), each with its own 
 * ``paper_protocol``: the 1-demo, every-20th-pair runs of the policy step of 2026-12-23
   (Hopper from ``hopper_ten_seeds.json``, Walker2d from ``walker_ten_seeds.json``;
   function-preserving observation statistics, those tasks' default until 2026-12-25), seeds
-  0-9, re-trained with the settings of that step (a run started now takes today's, plain
-  statistics updates on these two tasks); ``reward_transfer_paper_protocol.json``,
+  0-9, re-trained with the settings of that step (a run started now takes today's: on
+  these two tasks plain statistics updates after a one-rollout warm-up, ``obs_norm_warmup``); ``reward_transfer_paper_protocol.json``,
   ``reward_transfer_paper_protocol_runs/``. (Its seeds 0-4 ran first, when Hopper's grid was
   ``one_demo_five_seeds.json``: the same runs, whose directories ``hopper_ten_seeds.toml``
   copies, so their ``config.json`` names that folder.)

@@ -401,3 +401,18 @@ def test_a_fresh_policys_reference_is_the_rl_defaults_step_where_it_differs():
                                     step=imitation), same_step, "Walker2d", warm)
     # 0.304 / 0.5 = 0.61 and / 0.9 = 0.34: both below 0.75 in all 5 runs
     assert low["verdict"] == "refuted" and low["evidence"].endswith("refuted")
+
+
+def test_the_near_expert_row_says_what_trpo_reaches_at_both_steps():
+    same_step, cell = {"runs": [0.5, 0.6]}, _cell("walker", "wail", [0.9] * 5)
+    alone = D.threshold_row("c", cell, "Walker2d", "wail", "above", same_step)["evidence"]
+    assert "reaches only 0.550" in alone and "asks more" in alone and "warm-up" not in alone
+    high = D.threshold_row("c", cell, "Walker2d", "wail", "above", same_step,
+                           {"runs": [0.8, 0.9]})["evidence"]
+    assert "but 0.850 with the warm-up" in high and "within what TRPO gets" in high
+    low = D.threshold_row("c", cell, "Walker2d", "wail", "above", same_step,
+                          {"runs": [0.6]})["evidence"]
+    assert "(0.600 with the warm-up" in low and "1 seed)" in low and "asks more" in low
+    # TRPO at the cell's own step above the threshold: nothing to say
+    assert "TRPO" not in D.threshold_row("c", cell, "Walker2d", "wail", "above",
+                                         {"runs": [0.9]}, {"runs": [0.95]})["evidence"]
