@@ -386,15 +386,18 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
 def _ceiling(ref: dict | None, fresh: dict | None = None) -> str:
     if ref is None or np.mean(ref["runs"]) >= NEAR_EXPERT:
         return ""
-    n = 0 if fresh is None else len(fresh["runs"])
-    warm = ("" if fresh is None else
-            f" ({f(float(np.mean(fresh['runs'])))} with the warm-up of the observation "
-            f"statistics that today's defaults give such a run, {n} seed{'s' if n > 1 else ''})")
-    if fresh is not None and np.mean(fresh["runs"]) >= NEAR_EXPERT:
-        return (f"; TRPO on the true reward reaches only {f(float(np.mean(ref['runs'])))} at "
-                "this budget from a random policy at the imitation runs' policy step, but "
-                + warm.strip(" ()") + ": the threshold is within what TRPO gets from the "
-                "true reward when its first statistics are set, as BC sets the imitation runs'")
+    warm = ""
+    if fresh is not None:
+        n = len(fresh["runs"])
+        warmed = (f"{f(float(np.mean(fresh['runs'])))} with the warm-up of the observation "
+                  f"statistics that today's defaults give such a run, "
+                  f"{n} seed{'s' if n > 1 else ''}")
+        if np.mean(fresh["runs"]) >= NEAR_EXPERT:
+            return (f"; TRPO on the true reward reaches only {f(float(np.mean(ref['runs'])))} "
+                    "at this budget from a random policy at the imitation runs' policy step, "
+                    f"but {warmed}: the threshold is within what TRPO gets from the true reward "
+                    "when its first statistics are set, as BC sets the imitation runs'")
+        warm = f" ({warmed})"
     return (f"; TRPO on the true reward itself reaches only {f(float(np.mean(ref['runs'])))} "
             "at this budget from a random policy at the imitation runs' policy step" + warm
             + ", so on this expert's scale the threshold asks more than the policy step gets "
@@ -425,9 +428,7 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
         return row | {"verdict": why, "evidence": "—", "budget": "—", "source": "—", "n": 0,
                       "decide": decide}
     trpo, base = float(np.mean(ref["runs"])), reference_level(ref)
-    ratios = np.asarray(cell["runs"]) / base
-    r = S.against(ratios, NEAR_EXPERT)
-    verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+    ratios, r, verdict = _ratio_verdict(cell, ref)
     below = r["verdict"] == "below" or (r["verdict"] == "undecided"
                                         and r["mean"]["estimate"] < NEAR_EXPERT)
     p = r["p_below"] if below else r["p_above"]
@@ -444,14 +445,21 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
                               f"p = {f(p)}" + _fresh_text(cell, fresh)}
 
 
+def _ratio_verdict(cell: dict, ref: dict) -> tuple[np.ndarray, dict, str]:
+    """``cell``'s runs over :func:`reference_level` of ``ref``, :func:`report.statistics.against`
+    of them at :data:`NEAR_EXPERT`, and its verdict in the table's words."""
+    ratios = np.asarray(cell["runs"]) / reference_level(ref)
+    r = S.against(ratios, NEAR_EXPERT)
+    return ratios, r, {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+
+
 def _fresh_text(cell: dict, fresh: dict | None) -> str:
     """The evidence's clause on :func:`fresh_policy_reference`'s TRPO: its mean and seeds, the
     ratio against it with its interval, and the verdict the row would have against it."""
     if fresh is None or np.mean(fresh["runs"]) <= 0:
         return ""
-    trpo, base = float(np.mean(fresh["runs"])), reference_level(fresh)
-    r = S.against(np.asarray(cell["runs"]) / base, NEAR_EXPERT)
-    verdict = {"above": "confirmed", "below": "refuted"}.get(r["verdict"], "undecided")
+    trpo = float(np.mean(fresh["runs"]))
+    _, r, verdict = _ratio_verdict(cell, fresh)
     n = len(fresh["runs"])
     return (f"; against TRPO at today's defaults for a run from a fresh policy (a warm-up of "
             f"the observation statistics, which BC gives the imitation runs: {f(trpo)}, {n} "

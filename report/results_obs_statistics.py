@@ -6,11 +6,11 @@ tables, seed by seed at the same budget and protocol (:func:`report.paired_rows.
 from __future__ import annotations
 
 from report import statistics as S
-from report._format import ci_text, load
-from report.paired_rows import scores, seed_pairs
+from report._format import load
+from report.paired_rows import paired_cells, scores, seed_pairs
+from report.paper_values import TASK_NAMES
 
 TITLE = "Plain against function-preserving observation-statistics updates, in imitation"
-TASK_NAMES = {"hopper": "Hopper", "walker": "Walker2d"}
 LEARNERS = ("wail", "gail")
 
 #: ``(grid with plain updates, {task: the grid of the same seeds with function-preserving
@@ -31,37 +31,34 @@ def pairs(plain: dict | None, preserving: dict | None, task: str, algo: str
           ) -> dict[int, list[tuple[int, float, float]]]:
     """Per demonstration subsampling k, ``(seed, function-preserving score, plain score)`` of
     the seeds that ``task`` / ``algo`` ran both ways at the same budget and protocol."""
-    out: dict[int, list[tuple[int, float, float]]] = {}
-    for seed, base, row in seed_pairs(plain, preserving, task, algo):
-        out.setdefault(int(row["demo_subsample"]), []).extend(scores([(seed, base, row)]))
-    return out
+    by_k: dict[int, list] = {}
+    for triple in seed_pairs(plain, preserving, task, algo):
+        by_k.setdefault(int(triple[2]["demo_subsample"]), []).append(triple)
+    return {k: scores(ps) for k, ps in by_k.items()}
+
+
+#: the paired sign test's verdicts, in :func:`report.paired_rows.paired_cells`' words
+PAIRED_WORDS = ("plain ahead", "function-preserving ahead")
 
 
 def row_text(task: str, algo: str, k: int, ps: list[tuple[int, float, float]], f
              ) -> tuple[str, str, str]:
-    """One table row of the paired seeds ``ps``, its verdict and the paired sign test's: both
-    means with their bootstrap intervals, the mean per-seed difference with its interval and
-    the exact sign tests of the differences (:func:`report.statistics.paired_difference`),
-    P(plain > preserving) with its interval, the exact Mann–Whitney p and the verdict of
-    :func:`report.statistics.compare` (plain as X)."""
-    plain = [y for _, _, y in ps]
-    kept = [x for _, x, _ in ps]
-    n = len(ps)
-    d = S.paired_difference([(x, y) for _, x, y in ps])
-    diff = d["difference"]
-    paired = {"above": "plain ahead", "below": "function-preserving ahead"}.get(
-        diff["verdict"], "undecided")
-    if n < 2:
+    """One table row of the paired seeds ``ps``, its verdict and the paired sign test's: the
+    paired comparison of :func:`report.paired_rows.paired_cells` (seeds, both means with their
+    bootstrap intervals, the mean per-seed difference with its interval, the exact sign tests
+    of the differences and their verdict), then P(plain > preserving) with its interval, the
+    exact Mann–Whitney p and the verdict of :func:`report.statistics.compare` (plain as X)."""
+    paired_text, _, paired = paired_cells(ps, PAIRED_WORDS, f)
+    if len(ps) < 2:
         cells, verdict = "— | — | too few seeds", "too few seeds"
     else:
-        c = S.compare(plain, kept)
+        c = S.compare([y for _, _, y in ps], [x for _, x, _ in ps])
         verdict = VERDICTS[c["verdict"]]
         p = c["p_improvement"]
         cells = (f"{f(p['estimate'], 2)} [{f(p['low'], 2)}, {f(p['high'], 2)}] | "
                  f"{f(c['mannwhitney_p'][0])} | {verdict}")
-    return (f"| {TASK_NAMES.get(task, task)} | {algo.upper()} | {k} | {n} | "
-            f"{ci_text(d['y'], n)} | {ci_text(d['x'], n)} | {ci_text(diff['mean'], n)} | "
-            f"{f(diff['p_above'])} / {f(diff['p_below'])} | {cells} |", verdict, paired)
+    return (f"| {TASK_NAMES.get(task, task)} | {algo.upper()} | {k} | {paired_text} {cells} |",
+            verdict, paired)
 
 
 def section(f) -> list[str]:
@@ -73,15 +70,15 @@ def section(f) -> list[str]:
            "of the same task, learner, seed, budget and demonstration subsampling on the "
            "function-preserving updates (every other setting the same). Means with 95 % "
            "bootstrap intervals; the per-seed difference plain − preserving with its interval and "
-           "the exact sign tests of those differences; "
+           "the exact sign tests of those differences and their verdict; "
            "P(plain > preserving) with its interval; the verdict needs both that interval and "
            "the exact Mann–Whitney test ([statistics](statistics.md)). k is the demonstration "
            "subsampling: every k-th pair of the one trajectory (k = 20 is the paper's protocol, "
            "k = 1 all 1000 pairs).\n",
-           "| task | learner | k | seeds | plain updates | function-preserving | plain − "
-           "preserving, per seed | sign test p, plain higher / lower | P(plain > preserving) | "
-           "Mann–Whitney p | verdict | files |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "| task | learner | k | seeds | function-preserving | plain updates | plain − "
+           "preserving, per seed | sign test p, plain higher / lower | sign test verdict | "
+           "P(plain > preserving) | Mann–Whitney p | verdict | files |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     missing, rows, differ = [], 0, []
     for plain_file, baselines, toml in COMPARISONS:
         plain = load(plain_file)
