@@ -235,13 +235,23 @@ class TrainConfig:
             self.bc_init_epochs = 0  # algo rl trains a fresh policy: no BC initialisation
         fill_task_defaults(self, BASE_DEFAULTS, TASK_DEFAULTS)
         if self.obs_norm_warmup is None:
-            # plain statistics updates need statistics to start from: BC sets them from the
-            # expert's states, a run from a fresh policy from one rollout of it
-            fresh = self.algo != "bc" and not self.bc_init_epochs
-            self.obs_norm_warmup = (self.steps_per_env
-                                    if fresh and self.obs_norm_preserve is False else 0)
+            self.obs_norm_warmup = default_obs_norm_warmup(self)
         if isinstance(self.policy_hidden, (tuple, list)):  # (64, 64) as given in Python
             self.policy_hidden = ",".join(str(n) for n in self.policy_hidden)
+
+
+#: :func:`default_obs_norm_warmup`'s rule in words, for ``--help``.
+OBS_NORM_WARMUP_RULE = ("steps_per_env where obs_norm_preserve is False and no BC "
+                        "initialisation sets the statistics; else 0")
+
+
+def default_obs_norm_warmup(cfg: TrainConfig) -> int:
+    """``obs_norm_warmup`` where it is not given (:data:`OBS_NORM_WARMUP_RULE`): plain
+    statistics updates need statistics to start from; BC sets them from the expert's states, a
+    run from a fresh policy (``algo`` not ``bc``, ``bc_init_epochs`` 0) from one rollout of it
+    (``steps_per_env`` steps). Function-preserving updates need none."""
+    fresh = cfg.algo != "bc" and not cfg.bc_init_epochs
+    return cfg.steps_per_env if fresh and cfg.obs_norm_preserve is False else 0
 
 
 #: Values of the task-dependent fields (``None`` in :class:`TrainConfig`) for every task that

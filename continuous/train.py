@@ -77,6 +77,7 @@ from continuous.config import (  # noqa: F401
     BC_PROTOCOLS,
     EARLIER_POLICY_STEPS,
     MAX_STEPS,
+    OBS_NORM_WARMUP_RULE,
     RESUME_OPTIONS,
     REWARD_STEP_BYTES_PER_PAIR,
     TASK_DEFAULTS,
@@ -219,8 +220,7 @@ def _task_default_help() -> dict[str, str]:
         per = [f"{short_name(env_id)} {d[k]}" for env_id, d in TASK_DEFAULTS.items() if k in d]
         out[k] = f"{v}" + (f"; {', '.join(per)}" if per else "")
     # resolved from other fields, not per task (TrainConfig.__post_init__)
-    out["obs_norm_warmup"] = ("steps_per_env where obs_norm_preserve is False and no BC "
-                              "initialisation sets the statistics; else 0")
+    out["obs_norm_warmup"] = OBS_NORM_WARMUP_RULE
     return out
 
 

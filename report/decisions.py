@@ -290,16 +290,50 @@ def grid_budgets() -> dict[str, int]:
     return {t: int(per.get(t, {}).get("steps", doc.get("steps", 0))) for t in doc["tasks"]}
 
 
+#: A finished run's wall time per step stands for another budget only near its own: a
+#: learner's cost per step moves as its policy does (Humanoid's episodes lengthen, so fewer
+#: resets), so a 3M run's time scaled to 15M was about half of what 15M runs measured.
+NEAR_BUDGET = (0.95, 1.25)
+
+
+def measured_rate(task: str, algo: str, steps: float) -> tuple[float, int] | None:
+    """Seconds per environment step of ``task``'s finished ``algo`` runs at about ``steps``
+    (their budget within :data:`NEAR_BUDGET` times it), in the grids of :data:`GRIDS`, and
+    the budget they ran: from the cell with the most timed runs; ``None`` where none ran there."""
+    lo, hi = NEAR_BUDGET
+    near = [c for c in grid_cells() if c["task"] == task and c["algo"] == algo
+            and c.get("wall_s") and c["steps"] and lo * steps <= c["steps"] <= hi * steps]
+    if not near:
+        return None
+    c = max(near, key=lambda c: len(c["wall_s"]))
+    return float(np.mean(c["wall_s"])) / c["steps"], int(c["steps"])
+
+
 def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
     """About how long ``runs`` more runs of each cell's learner take at ``steps`` (``None``:
-    the cell's own budget), from its runs' mean wall time scaled by the budget; one core each."""
-    total = 0.0
+    the cell's own budget), one core each: at the wall time per step of finished runs near
+    that budget (:func:`measured_rate`) where there are any, else the cell's own runs' mean
+    wall time scaled linearly by the budget, and the text says which."""
+    total, how = 0.0, []
     for c in cells:
         if not c.get("wall_s") or (c["algo"] != "bc" and not c["steps"]):
             return ""
-        scale = 1.0 if c["algo"] == "bc" or steps is None else steps / c["steps"]
-        total += runs * float(np.mean(c["wall_s"])) * scale
-    return ", a few CPU-minutes" if total < 180 else f", ~{total / 3600:.1f} CPU-h"
+        own = float(np.mean(c["wall_s"]))
+        if c["algo"] == "bc" or steps is None or abs(steps / c["steps"] - 1) < 0.01:
+            total += runs * own
+            continue
+        m = measured_rate(c["task"], c["algo"], steps)
+        if m is not None:
+            total += runs * m[0] * steps
+            how.append(f"{NAMES.get(c['algo'], c['algo'])} at the wall time of its "
+                       f"{m[1] / 1e6:.1f}M runs")
+        else:
+            total += runs * own * steps / c["steps"]
+            how.append(f"{NAMES.get(c['algo'], c['algo'])} scaled linearly from "
+                       f"{c['steps'] / 1e6:.1f}M")
+    if total < 180:
+        return ", a few CPU-minutes"
+    return f", ~{total / 3600:.1f} CPU-h" + (f" ({'; '.join(how)})" if how else "")
 
 
 def to_decide(cells: list[dict], verdict: str, n: int) -> str:

@@ -188,6 +188,7 @@ def test_rerun_lines_count_identical_scores(monkeypatch):
 
 def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {"halfcheetah": 9e6, "ant": None})
+    monkeypatch.setattr(D, "grid_cells", lambda *a: [])  # no runs timed at the longer budget
     hopper = _cell("hopper", "wail", [0.5] * 3) | {"wall_s": [600.0] * 3}
     # 2 more seeds of a 10-minute run: 1/3 CPU-hour
     assert D.to_decide([hopper], "undecided", 3) == "2 more seeds per learner, ~0.3 CPU-h"
@@ -195,7 +196,8 @@ def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
     cheetah = _cell("halfcheetah", "wail", [0.1] * 3, steps=1e6) | {"wall_s": [360.0] * 3}
     # 5 runs of 9M steps at 360 s per 1M: 4.5 CPU-hours
     assert D.to_decide([cheetah], "undecided", 3) == ("5 seeds per learner at the calibrated "
-                                                      "budget 9.0M, ~4.5 CPU-h")
+                                                      "budget 9.0M, ~4.5 CPU-h (WAIL scaled "
+                                                      "linearly from 1.0M)")
     ant = _cell("ant", "wail", [0.1] * 3)
     assert "running" in D.to_decide([ant], "undecided", 3)
     assert "not started" in D.to_decide([_cell("humanoid", "wail", [0.1] * 3)], "undecided", 3)
@@ -208,13 +210,14 @@ def test_to_decide_quotes_the_budget_the_grid_runs(monkeypatch, tmp_path):
     grid.write_text('tasks = ["ant", "reacher"]\nsteps = 500_000\n'
                     '[per_task.ant]\nsteps = 2_000_000\n')
     monkeypatch.setattr(D, "CALIBRATED_GRID", grid)
+    monkeypatch.setattr(D, "grid_cells", lambda *a: [])
     assert D.grid_budgets() == {"ant": 2_000_000, "reacher": 500_000}
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.43e6, "reacher": 0.61e6})
     ant = _cell("ant", "wail", [0.1] * 3, steps=1e6) | {"wall_s": [900.0] * 3}
     # the grid runs Ant above its calibrated budget: 5 runs of 2M at 900 s per 1M, 2.5 CPU-h
     assert D.to_decide([ant], "undecided", 3) == ("5 seeds per learner at the calibrated budget "
                                                   "1.4M (2.0M in `calibrated_budget.toml`), "
-                                                  "~2.5 CPU-h")
+                                                  "~2.5 CPU-h (WAIL scaled linearly from 1.0M)")
     # a grid at the calibrated budget (to rounding) is not quoted twice
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.995e6, "reacher": 0.61e6})
     assert "in `calibrated_budget.toml`" not in D.to_decide([ant], "undecided", 3)
@@ -231,6 +234,7 @@ def test_to_decide_at_the_largest_budget_that_fits(monkeypatch, tmp_path):
     grid.write_text('tasks = ["humanoid"]\n[per_task.humanoid]\nsteps = 3_000_000\n')
     monkeypatch.setattr(D, "CALIBRATED_GRID", grid)
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {"humanoid": None})
+    monkeypatch.setattr(D, "grid_cells", lambda *a: [])
     hum = _cell("humanoid", "wail", [0.1] * 3, steps=3e6) | {"wall_s": [2400.0] * 3}
     # 2 more runs of 3M at 2400 s per run: 1.3 CPU-h
     got = D.to_decide([hum], "undecided", 3)
@@ -240,6 +244,24 @@ def test_to_decide_at_the_largest_budget_that_fits(monkeypatch, tmp_path):
     # cells below the grid's budget (an older, shorter grid) wait for the calibration
     short = _cell("humanoid", "wail", [0.1] * 3, steps=2e6)
     assert "running" in D.to_decide([short], "undecided", 3)
+
+
+def test_cpu_hours_use_runs_timed_near_the_budget(monkeypatch):
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {"humanoid": 14e6})
+    short = [_cell("humanoid", a, [0.1] * 5, steps=3e6) | {"wall_s": [1200.0] * 5}
+             for a in ("wail", "gail")]
+    # a 15M GAIL run took 12,000 s (0.8 ms per step); WAIL has only its 3M runs
+    long_gail = _cell("humanoid", "gail", [0.05], steps=15e6) | {"wall_s": [12_000.0]}
+    far = _cell("humanoid", "wail", [0.3], steps=30e6) | {"wall_s": [1.0]}  # 2.1x: not near
+    monkeypatch.setattr(D, "grid_cells", lambda *a: [long_gail, far, *short])
+    assert D.measured_rate("humanoid", "gail", 14e6) == (0.0008, 15_000_000)
+    assert D.measured_rate("humanoid", "wail", 14e6) is None
+    # 5 GAIL runs of 14M at 0.8 ms per step (15.56 h) + 5 WAIL runs of 1200 s x 14/3 (7.78 h)
+    got = D.to_decide(short, "undecided", 5)
+    assert got == ("5 seeds per learner at the calibrated budget 14.0M, ~23.3 CPU-h (WAIL "
+                   "scaled linearly from 3.0M; GAIL at the wall time of its 15.0M runs)")
+    # at the cells' own budget nothing is scaled, so the text names no method
+    assert D._cpu_hours(short, 3e6, 2) == ", ~1.3 CPU-h"
 
 
 def test_a_grid_that_copies_another_grids_runs_is_listed_once():
