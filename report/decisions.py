@@ -314,7 +314,7 @@ def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
     the cell's own budget), one core each: at the wall time per step of finished runs near
     that budget (:func:`measured_rate`) where there are any, else the cell's own runs' mean
     wall time scaled linearly by the budget, and the text says which."""
-    total, how = 0.0, []
+    total, how = 0.0, []  # how: (learner, each phrase) of the cells scaled to ``steps``
     for c in cells:
         if not c.get("wall_s") or (c["algo"] != "bc" and not c["steps"]):
             return ""
@@ -325,15 +325,17 @@ def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
         m = measured_rate(c["task"], c["algo"], steps)
         if m is not None:
             total += runs * m[0] * steps
-            how.append(f"{NAMES.get(c['algo'], c['algo'])} at the wall time of its "
-                       f"{m[1] / 1e6:.1f}M runs")
+            how.append((c["algo"], f"at the wall time of the {m[1] / 1e6:.1f}M runs"))
         else:
             total += runs * own * steps / c["steps"]
-            how.append(f"{NAMES.get(c['algo'], c['algo'])} scaled linearly from "
-                       f"{c['steps'] / 1e6:.1f}M")
+            how.append((c["algo"], f"scaled linearly from the {c['steps'] / 1e6:.1f}M runs"))
     if total < 180:
         return ", a few CPU-minutes"
-    return f", ~{total / 3600:.1f} CPU-h" + (f" ({'; '.join(how)})" if how else "")
+    if len({h for _, h in how}) == 1:  # one way for every learner: said once
+        note = f" ({how[0][1]})"
+    else:
+        note = f" ({'; '.join(f'{NAMES.get(a, a)} {h}' for a, h in how)})" if how else ""
+    return f", ~{total / 3600:.1f} CPU-h" + note
 
 
 def to_decide(cells: list[dict], verdict: str, n: int) -> str:

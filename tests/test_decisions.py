@@ -196,8 +196,8 @@ def test_to_decide_names_seeds_or_the_calibrated_budget(monkeypatch):
     cheetah = _cell("halfcheetah", "wail", [0.1] * 3, steps=1e6) | {"wall_s": [360.0] * 3}
     # 5 runs of 9M steps at 360 s per 1M: 4.5 CPU-hours
     assert D.to_decide([cheetah], "undecided", 3) == ("5 seeds per learner at the calibrated "
-                                                      "budget 9.0M, ~4.5 CPU-h (WAIL scaled "
-                                                      "linearly from 1.0M)")
+                                                      "budget 9.0M, ~4.5 CPU-h (scaled "
+                                                      "linearly from the 1.0M runs)")
     ant = _cell("ant", "wail", [0.1] * 3)
     assert "running" in D.to_decide([ant], "undecided", 3)
     assert "not started" in D.to_decide([_cell("humanoid", "wail", [0.1] * 3)], "undecided", 3)
@@ -217,7 +217,8 @@ def test_to_decide_quotes_the_budget_the_grid_runs(monkeypatch, tmp_path):
     # the grid runs Ant above its calibrated budget: 5 runs of 2M at 900 s per 1M, 2.5 CPU-h
     assert D.to_decide([ant], "undecided", 3) == ("5 seeds per learner at the calibrated budget "
                                                   "1.4M (2.0M in `calibrated_budget.toml`), "
-                                                  "~2.5 CPU-h (WAIL scaled linearly from 1.0M)")
+                                                  "~2.5 CPU-h (scaled linearly from the 1.0M "
+                                                  "runs)")
     # a grid at the calibrated budget (to rounding) is not quoted twice
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {"ant": 1.995e6, "reacher": 0.61e6})
     assert "in `calibrated_budget.toml`" not in D.to_decide([ant], "undecided", 3)
@@ -259,7 +260,11 @@ def test_cpu_hours_use_runs_timed_near_the_budget(monkeypatch):
     # 5 GAIL runs of 14M at 0.8 ms per step (15.56 h) + 5 WAIL runs of 1200 s x 14/3 (7.78 h)
     got = D.to_decide(short, "undecided", 5)
     assert got == ("5 seeds per learner at the calibrated budget 14.0M, ~23.3 CPU-h (WAIL "
-                   "scaled linearly from 3.0M; GAIL at the wall time of its 15.0M runs)")
+                   "scaled linearly from the 3.0M runs; GAIL at the wall time of the 15.0M runs)")
+    # both learners timed at 15M: the way is said once (5 x 14M x 0.8 ms, twice: 31.1 h)
+    long_wail = long_gail | {"algo": "wail"}
+    monkeypatch.setattr(D, "grid_cells", lambda *a: [long_gail, long_wail, *short])
+    assert D._cpu_hours(short, 14e6, 5) == ", ~31.1 CPU-h (at the wall time of the 15.0M runs)"
     # at the cells' own budget nothing is scaled, so the text names no method
     assert D._cpu_hours(short, 3e6, 2) == ", ~1.3 CPU-h"
 
