@@ -199,14 +199,22 @@ def calibration_curves() -> list[dict]:
         cfg = _run_config("true_reward_calibration_runs", r["run"]) or _run_config(
             "in_progress/true_reward_calibration/runs", r["run"])
         out.append({"env_id": r["env_id"], "policy_step": _signature(cfg) if cfg else None,
-                    "steps": r["steps"], "smoothed": r["smoothed"]})
+                    "steps": r["steps"], "smoothed": r["smoothed"],
+                    "plateaued": bool(r.get("plateaued"))})
     return out
+
+
+#: How far past its end a calibration curve that has plateaued by its rule is read (at its
+#: last smoothed point): Humanoid's stopped at 14.7M, and its cells run 15.0M (2 % further).
+PLATEAU_REACH = 0.05
 
 
 def rl_reference_for(cell: dict, refs: list[dict], curves: list[dict] = ()) -> dict | None:
     """The TRPO-on-the-true-reward runs with ``cell``'s policy step and budget (within 1 %);
     else a calibration curve of that policy step that ran past the budget, read at it (its
-    smoothed deterministic 5-episode evaluations, one seed: ``{"runs": [value], "curve": True}``)."""
+    smoothed deterministic 5-episode evaluations, one seed: ``{"runs": [value], "curve": True}``),
+    or one that plateaued by its rule and ends less than :data:`PLATEAU_REACH` short of the
+    budget, read at its last point (and ``curve_end``: its last step)."""
     if cell["policy_step"] is None or not cell["steps"]:
         return None
     for r in refs:
@@ -214,11 +222,28 @@ def rl_reference_for(cell: dict, refs: list[dict], curves: list[dict] = ()) -> d
                 and abs(r["steps"] - cell["steps"]) <= 0.01 * cell["steps"]):
             return r
     for c in curves:
-        if (c["env_id"] == ENV_IDS.get(cell["task"]) and c["policy_step"] == cell["policy_step"]
-                and c["steps"] and c["steps"][-1] >= cell["steps"]):
+        if (c["env_id"] != ENV_IDS.get(cell["task"]) or c["policy_step"] != cell["policy_step"]
+                or not c["steps"]):
+            continue
+        if c["steps"][-1] >= cell["steps"]:
             i = int(np.searchsorted(c["steps"], cell["steps"]))
             return {"env_id": c["env_id"], "runs": [float(c["smoothed"][i])], "curve": True}
+        if c.get("plateaued") and c["steps"][-1] * (1 + PLATEAU_REACH) >= cell["steps"]:
+            return {"env_id": c["env_id"], "runs": [float(c["smoothed"][-1])], "curve": True,
+                    "curve_end": float(c["steps"][-1])}
     return None
+
+
+def _curve_text(ref: dict, short: bool = False) -> str:
+    """Where a calibration curve's reference was read: at the cell's budget, or (``curve_end``)
+    at the last point of a curve that plateaued short of it."""
+    if "curve_end" not in ref:
+        return ("calibration curve at this budget" if short else
+                "its calibration curve (1 seed, smoothed) at this budget")
+    end = f"{ref['curve_end'] / 1e6:.1f}M"
+    return (f"calibration curve's plateau (it ends at {end})" if short else
+            f"its calibration curve's plateau (1 seed, smoothed; the curve ends at {end}, "
+            "short of this budget, after it had plateaued)")
 
 
 def fresh_policy_reference(cell: dict, refs: list[dict]) -> dict | None:
@@ -468,7 +493,7 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
     below = r["verdict"] == "below" or (r["verdict"] == "undecided"
                                         and r["mean"]["estimate"] < NEAR_EXPERT)
     p = r["p_below"] if below else r["p_above"]
-    where = ("its calibration curve (1 seed, smoothed) at this budget" if ref.get("curve") else
+    where = (_curve_text(ref) if ref.get("curve") else
              f"{len(ref['runs'])} seed{'s' if len(ref['runs']) > 1 else ''}")
     return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
                   "decide": to_decide([cell], verdict, len(ratios)),
@@ -774,7 +799,7 @@ def two_scales(cells: list[dict], refs: list[dict], curves: list[dict] = ()) -> 
                 s = S.cell_summary(c["runs"])
                 ref = rl_reference_for(c, refs, curves)
                 rl = ("—" if not ref else
-                      f"calibration curve at this budget, {f(ref['runs'][0])}" if ref.get("curve")
+                      f"{_curve_text(ref, short=True)}, {f(ref['runs'][0])}" if ref.get("curve")
                       else f"{len(ref['runs'])}, {f(float(np.mean(ref['runs'])))}")
                 ratio = (f(float(np.mean(c["runs"]) / reference_level(ref)))
                          if ref and np.mean(ref["runs"]) > 0 else "—")

@@ -136,6 +136,19 @@ def test_rl_reference_falls_back_to_a_calibration_curve_past_the_budget():
                               curves) is None
 
 
+def test_a_plateaued_curve_is_read_a_little_past_its_end():
+    curve = {"env_id": "Humanoid-v5", "policy_step": ("s",), "steps": [1e6, 7e6, 14.7e6],
+             "smoothed": [0.05, 0.2, 0.227]}
+    at_15m = _cell("humanoid", "wail", [0.4], steps=15_000_000)  # 2 % past the curve's end
+    assert D.rl_reference_for(at_15m, [], [curve]) is None  # still rising: not read past its end
+    ref = D.rl_reference_for(at_15m, [], [curve | {"plateaued": True}])
+    assert ref["runs"] == [0.227] and ref["curve_end"] == 14.7e6
+    assert "ends at 14.7M" in D._curve_text(ref) and "plateau" in D._curve_text(ref, short=True)
+    # beyond PLATEAU_REACH (here 20 % past the end) a plateaued curve is not read either
+    far = _cell("humanoid", "wail", [0.4], steps=14.7e6 * 1.2)
+    assert D.rl_reference_for(far, [], [curve | {"plateaued": True}]) is None
+
+
 def test_every_grid_is_described_on_the_page():
     assert {name for name, _ in D.GRIDS} == set(D.GRID_TEXT)
 
