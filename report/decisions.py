@@ -840,6 +840,21 @@ def aggregates(cells: list[dict]) -> list[str]:
     return out
 
 
+def grid_progress(table: dict) -> str:
+    """For a grid table some of whose points have not finished: how many runs per learner
+    have, e.g. ``" (so far finished: WAIL 1 of 5, GAIL 1 of 5, BC 5 of 5)"``; else empty."""
+    rows = table.get("rows", [])
+    if all(r.get("status") == "ok" for r in rows):
+        return ""
+    done: dict[str, list[int]] = {}
+    for r in rows:
+        d = done.setdefault(r["algo"], [0, 0])
+        d[0] += r.get("status") == "ok"
+        d[1] += 1
+    return (" (so far finished: " + ", ".join(f"{NAMES.get(a, a)} {k} of {n}"
+                                               for a, (k, n) in done.items()) + ")")
+
+
 def build_page() -> str:
     """docs/results/decisions.md."""
     cells = grid_cells()
@@ -852,7 +867,8 @@ def build_page() -> str:
            "**refuted** or **undecided**, with the budget, the seeds, the interval and the test. "
            "Computed by `python -m report` (`report/decisions.py`) from committed JSON: the "
            "reproduction grids in `benchmarks/results/` ("
-           + "; ".join(f"`{name}`: {GRID_TEXT[name]}" for name, _ in GRIDS if load(name))
+           + "; ".join(f"`{name}`: {GRID_TEXT[name]}{grid_progress(load(name))}"
+                       for name, _ in GRIDS if load(name))
            + "; a cell is read from the grid with the most seeds, a comparison from one grid), "
            + "".join(f"`studies/cost_feature_groups/{vc[0]['grid']}` (the {TASK_NAMES[t]} cells "
                      f"with {label}: rows of their own, labelled; BC sees no cost, so WAIL there "

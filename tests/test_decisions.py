@@ -149,6 +149,14 @@ def test_a_plateaued_curve_is_read_a_little_past_its_end():
     assert D.rl_reference_for(far, [], [curve | {"plateaued": True}]) is None
 
 
+def test_grid_progress_counts_finished_runs_per_learner():
+    rows = [{"algo": "wail", "status": "ok"}, {"algo": "wail", "status": "pending"},
+            {"algo": "bc", "status": "ok"}, {"algo": "gail", "status": "failed"}]
+    assert D.grid_progress({"rows": rows}) == (" (so far finished: WAIL 1 of 2, BC 1 of 1, "
+                                               "GAIL 0 of 1)")
+    assert D.grid_progress({"rows": rows[:1] + rows[2:3]}) == ""
+
+
 def test_every_grid_is_described_on_the_page():
     assert {name for name, _ in D.GRIDS} == set(D.GRID_TEXT)
 
