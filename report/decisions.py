@@ -363,11 +363,12 @@ def _cpu_hours(cells: list[dict], steps: float | None, runs: int) -> str:
     return f", ~{total / 3600:.1f} CPU-h" + note
 
 
-def to_decide(cells: list[dict], verdict: str, n: int) -> str:
+def to_decide(cells: list[dict], verdict: str, n: int, plan: dict | None = None) -> str:
     """What would let an undecided row decide: for the MuJoCo tasks whose true-reward
     calibration chose a budget above the cells' (or is still running, or not started), runs at
-    that budget; otherwise at least :data:`MIN_SEEDS` seeds per learner; at enough seeds, more
-    (the runs overlap). Decided rows: empty."""
+    that budget; otherwise at least :data:`MIN_SEEDS` seeds per learner; at enough seeds, how
+    many the runs' own difference would need (:func:`seeds_needed` of ``plan``, the row's runs:
+    ``{"x": runs, "y": runs}`` or ``{"x": runs, "threshold": t}``). Decided rows: empty."""
     if verdict not in ("undecided", "not run") or not cells:
         return ""
     task = cells[0]["task"]
@@ -402,7 +403,22 @@ def to_decide(cells: list[dict], verdict: str, n: int) -> str:
         more = MIN_SEEDS - n
         return (f"{more} more seed{'s' if more > 1 else ''} per learner"
                 + _cpu_hours(cells, None, more))
-    return f"more seeds than {n} (the runs overlap)"
+    return seeds_needed(plan, n, lambda m: _cpu_hours(cells, None, m - n))
+
+
+def seeds_needed(plan: dict | None, n: int, cost=lambda m: "") -> str:
+    """What an undecided row at ``n`` seeds (enough to decide) would need: the seeds per
+    learner at which the rule's exact test rejects in 80 % of resamples of its runs
+    (:func:`report.statistics.seeds_to_decide`, ``plan``: its keyword arguments), if the runs'
+    difference holds, with ``cost(m)``; without a plan, only "more"."""
+    if not plan:
+        return f"more seeds than {n} (the runs overlap)"
+    ladder = [m for m in S.SEED_LADDER if m > n]
+    m = S.seeds_to_decide(**plan, ladder=ladder)
+    if m is None:
+        return (f"more than {ladder[-1]} seeds per learner at the runs' difference (they "
+                "may not differ at all)")
+    return f"about {m} seeds per learner, if the runs' difference holds (power 0.8){cost(m)}"
 
 
 # ----------------------------------------------------------------------------------- claims
@@ -437,7 +453,8 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                "confirmed" if r["verdict"] == want else "refuted")
     p = r["p_above"] if want == "above" else r["p_below"]
     return row | {"verdict": verdict, "n": len(cell["runs"]), "budget": _budget(cell),
-                  "decide": to_decide([cell], verdict, len(cell["runs"])),
+                  "decide": to_decide([cell], verdict, len(cell["runs"]),
+                                      {"x": cell["runs"], "threshold": NEAR_EXPERT}),
                   "source": _where(cell),
                   "evidence": f"mean {_interval(r['mean'])}; {sum(np.asarray(cell['runs']) > NEAR_EXPERT)} "
                               f"of {len(cell['runs'])} runs above {NEAR_EXPERT}, sign test "
@@ -496,7 +513,8 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
     where = (_curve_text(ref) if ref.get("curve") else
              f"{len(ref['runs'])} seed{'s' if len(ref['runs']) > 1 else ''}")
     return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
-                  "decide": to_decide([cell], verdict, len(ratios)),
+                  "decide": to_decide([cell], verdict, len(ratios),
+                                      {"x": ratios, "threshold": NEAR_EXPERT}),
                   "source": _where(cell),
                   "evidence": f"ratio {_interval(r['mean'])} (TRPO {f(trpo)}, {where}"
                               + ("; above the expert, so divided by the expert's 1"
@@ -540,7 +558,8 @@ def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
             "what": f"{NAMES[x['algo']]} {f(float(np.mean(x['runs'])))} against "
                     f"{NAMES[y['algo']]} {f(float(np.mean(y['runs'])))}",
             "verdict": verdict, "n": min(len(x["runs"]), len(y["runs"])),
-            "decide": to_decide([x, y], verdict, min(len(x["runs"]), len(y["runs"]))),
+            "decide": to_decide([x, y], verdict, min(len(x["runs"]), len(y["runs"])),
+                                {"x": x["runs"], "y": y["runs"]}),
             "budget": _budget(x), "source": f"{_where(x)} / {len(y['runs'])} seeds",
             "evidence": f"P({NAMES[x['algo']]} > {NAMES[y['algo']]}) "
                         f"{_interval(c['p_improvement'])}, Mann–Whitney p = "
@@ -603,6 +622,7 @@ def surface_rows(claim: str) -> list[dict]:
                      "what": f"N = {n}, every {k}th pair" if k > 1 else f"N = {n}, all pairs",
                      "verdict": verdict, "n": len(pairs),
                      "budget": _surface_budget(runs, env, folder),
+                     "plan": {"x": d, "threshold": 0.0},
                      "source": f"runs of `{folder}`, seeds {', '.join(str(s) for s, _, _ in pairs)}"
                                + "".join(f"; read instead of `{o}` ({m} seed{'s' if m > 1 else ''})"
                                          for o, m in others),
@@ -640,6 +660,7 @@ def transfer_rows(claim: str, against: str = "survival") -> list[dict]:
                          "what": f"frozen WAIL {f(float(np.mean(w)))} against {other} "
                                  f"{f(float(np.mean(s)))} ({label})",
                          "verdict": verdict, "n": min(len(w), len(s)),
+                         "plan": {"x": w, "y": s},
                          "budget": f"{d.get('steps', 0) / 1e6:.1f}M",
                          "source": f"`studies/reward_transfer/{name}`",
                          "evidence": f"P(frozen WAIL > {short}) {_interval(c['p_improvement'])}, "
@@ -761,7 +782,7 @@ def default_decide(row: dict) -> str:
     if row["n"] < MIN_SEEDS:
         more = MIN_SEEDS - row["n"]
         return f"{more} more seed{'s' if more > 1 else ''}"
-    return f"more seeds than {row['n']}"
+    return seeds_needed(row.get("plan"), row["n"])
 
 
 def _counts(rows: list[dict]) -> str:
@@ -890,8 +911,13 @@ def build_page() -> str:
            "test rejects at 5 % (never at 3 seeds against 3; "
            "[statistics](statistics.md)). \"Refuted\" is the opposite decided, not a failure to "
            "decide; level learners stay undecided. A claim is never stronger than its interval: "
-           "most cells below rest on 3 seeds and cannot be more than undecided until their "
-           "5- or 10-seed re-runs land.\n",
+           f"{sum(0 < r['n'] < MIN_SEEDS for r in rows)} of the rows below rest on fewer than "
+           f"{MIN_SEEDS} seeds and cannot be more than undecided. **What would decide** an "
+           "undecided row with enough seeds: the seeds per learner at which the rule's exact "
+           "test (Mann–Whitney, or the sign test) rejects with probability 0.8 when the row's "
+           "runs are taken as the truth (resampled with replacement; "
+           "`report.statistics.seeds_to_decide`), with its CPU-hours from the runs' wall time: "
+           "a plan that holds only if the measured difference is the true one.\n",
            f"**Count:** {_counts(rows)} (of {len(rows)} rows).\n",
            "| claim | task | cell | verdict | seeds | budget | evidence | runs | what would decide it |",
            "|---|---|---|---|---|---|---|---|---|"]

@@ -26,6 +26,12 @@ the statistic recomputed, and the :math:`\alpha/2, 1-\alpha/2` quantiles taken. 
 task has only 10 distinct resamples; the interval is then wide and its coverage below nominal,
 so a comparison whose interval excludes "no difference" at 3 seeds is strong evidence and one
 that does not is *undecided*, not "equal".
+
+**Seeds to decide** (:func:`seeds_to_decide`) is a planning figure for an undecided cell: the
+fewest seeds per learner at which the rule's exact test rejects with probability 0.8, when the
+committed runs are taken as the truth (resampled with replacement, the bootstrap estimate of a
+test's power). It assumes the observed difference is the true one, which at few seeds it need
+not be.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ __all__ = [
     "mean",
     "performance_profile",
     "probability_of_improvement",
+    "seeds_to_decide",
     "sign_test_p",
 ]
 
@@ -319,3 +326,58 @@ def paired_difference(pairs: Sequence[tuple[float, float]], confidence: float = 
             "y": interval_estimate("mean", y, confidence=confidence, seed=seed).as_dict(),
             "difference": against([b - a for a, b in zip(x, y, strict=True)], 0.0,
                                   confidence=confidence, seed=seed)}
+
+
+#: The seed counts per learner :func:`seeds_to_decide` tries, fewest first.
+SEED_LADDER = (5, 10, 15, 20, 30, 40, 60, 80, 100)
+
+
+def seeds_to_decide(x: Sequence[float], y: Sequence[float] | None = None, *,
+                    threshold: float | None = None, power: float = 0.8,
+                    confidence: float = 0.95, ladder: Sequence[int] = SEED_LADDER,
+                    draws: int = 1000, seed: int = 0) -> int | None:
+    r"""The fewest seeds :math:`m` per learner (from ``ladder``) at which the exact test of the
+    rule rejects at level :math:`\alpha = 1 - \text{confidence}` in the direction the runs
+    lean, in at least ``power`` of ``draws`` resamples: :math:`m` runs drawn with replacement
+    from ``x`` (and :math:`m` from ``y``). Two samples (``y`` given): the two-sided
+    Mann–Whitney test of :func:`compare`, with the resample's :math:`\hat P(X > Y)` on the
+    runs' side of 1/2; one sample (``threshold`` given): the one-sided sign test of
+    :func:`against` on the side where more runs lie.
+
+    This is the bootstrap estimate of the test's power with the observed runs as the truth, so
+    it is a plan, not a promise: the difference measured at few seeds is itself uncertain. The
+    rule's other half, the bootstrap interval, is the looser one at these sizes (``compare``),
+    so it is not simulated. ``None``: no difference to detect (the runs lean neither way) or
+    none of ``ladder`` reaches ``power``. Shapes: ``x`` (n,), ``y`` (k,)."""
+    if (y is None) == (threshold is None):
+        raise ValueError("give either y (two samples) or threshold (one sample), not both")
+    if not 0.0 < power < 1.0:
+        raise ValueError(f"power must lie in (0, 1), got {power}")
+    x = _tasks(x, "x")[0]
+    rng = np.random.default_rng(seed)
+    alpha = 1.0 - confidence
+    if y is not None:
+        y = _tasks(y, "y")[0]
+        lean = probability_of_improvement(x, y) - 0.5
+        if lean == 0:
+            return None
+        for m in ladder:
+            xs = rng.choice(x, size=(draws, m))
+            ys = rng.choice(y, size=(draws, m))
+            p = stats.mannwhitneyu(xs, ys, alternative="two-sided", method="auto", axis=1).pvalue
+            u = (xs[:, :, None] > ys[:, None, :]).mean((1, 2)) + 0.5 * (
+                xs[:, :, None] == ys[:, None, :]).mean((1, 2))
+            if np.mean((p < alpha) & (np.sign(u - 0.5) == np.sign(lean))) >= power:
+                return int(m)
+        return None
+    above, below = int(np.sum(x > threshold)), int(np.sum(x < threshold))
+    if above == below:
+        return None
+    for m in ladder:
+        xs = rng.choice(x, size=(draws, m))
+        k = np.sum(xs > threshold if above > below else xs < threshold, axis=1)
+        n = np.sum(xs != threshold, axis=1)
+        p = np.where(n > 0, stats.binom.sf(k - 1, np.maximum(n, 1), 0.5), 1.0)
+        if np.mean(p < alpha) >= power:
+            return int(m)
+    return None

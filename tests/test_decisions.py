@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from report import decisions as D
+from report import statistics as S
 
 
 def _cell(task, algo, runs, grid="one_demo_five_seeds.json", k=None, steps=1_001_472, step=("s",)):
@@ -266,6 +267,25 @@ def test_to_decide_at_the_largest_budget_that_fits(monkeypatch, tmp_path):
     # cells below the grid's budget (an older, shorter grid) wait for the calibration
     short = _cell("humanoid", "wail", [0.1] * 3, steps=2e6)
     assert "running" in D.to_decide([short], "undecided", 3)
+
+
+def test_to_decide_at_enough_seeds_plans_from_the_runs(monkeypatch):
+    monkeypatch.setattr(D, "calibrated_budgets", lambda: {})
+    runs = [0.9] * 8 + [0.5] * 2  # 8 of 10 above 0.75: sign test p = 0.055, undecided
+    cell = _cell("hopper", "wail", runs) | {"wall_s": [600.0] * 10}
+    plan = {"x": runs, "threshold": D.NEAR_EXPERT}
+    m = S.seeds_to_decide(**plan, ladder=[k for k in S.SEED_LADDER if k > 10])
+    # at 80 % above, 20-30 runs give the sign test power 0.8 (the binomial: P(Bin(25, 0.8) >= 18)
+    # = 0.89, P(Bin(15, 0.8) >= 12) = 0.65)
+    assert m in (20, 30)
+    assert D.to_decide([cell], "undecided", 10, plan) == (
+        f"about {m} seeds per learner, if the runs' difference holds (power 0.8), "
+        f"~{(m - 10) * 600 / 3600:.1f} CPU-h")
+    assert D.to_decide([cell], "undecided", 10) == "more seeds than 10 (the runs overlap)"
+    level = {"x": [0.9, 0.5] * 5, "threshold": 0.7}  # as many runs below as above
+    assert D.to_decide([cell], "undecided", 10, level).startswith("more than 100 seeds")
+    assert D.default_decide({"verdict": "undecided", "n": 10, "plan": level}).startswith(
+        "more than 100 seeds")
 
 
 def test_cpu_hours_use_runs_timed_near_the_budget(monkeypatch):

@@ -249,3 +249,54 @@ def test_paired_difference_by_hand():
     assert d["p_above"] == pytest.approx(1 / 32) and d["p_below"] == pytest.approx(1.0)
     assert d["verdict"] == "above"
     assert S.paired_difference(pairs[:3])["difference"]["verdict"] == "undecided"  # 1/8 > 5 %
+
+
+def test_seeds_to_decide_against_noethers_formula():
+    """Two normal cells a standard deviation apart, P(X > Y) = Φ(1/√2) = 0.760: Noether's
+    (1987) sample size for the Mann–Whitney test, m = (z_{0.975} + z_{0.8})² / (6 (p − 1/2)²)
+    = 19.3 per learner, against the resampling estimate from 2000 draws of each (a simulation
+    from the normal itself puts the 0.8 crossing at 18-19; tolerance ±4 for the approximation
+    and the 1000 resamples' noise)."""
+    from scipy.stats import norm
+
+    rng = np.random.default_rng(1)
+    x, y = rng.normal(1.0, 1.0, 2000), rng.normal(0.0, 1.0, 2000)
+    p = norm.cdf(1 / np.sqrt(2))
+    noether = (norm.ppf(0.975) + norm.ppf(0.8)) ** 2 / (6 * (p - 0.5) ** 2)
+    got = S.seeds_to_decide(x, y, ladder=range(8, 40))
+    assert abs(got - noether) <= 4
+    # the other way round the runs lean the other way: the same size
+    assert abs(S.seeds_to_decide(y, x, ladder=range(8, 40)) - noether) <= 4
+
+
+def test_seeds_to_decide_one_sample_against_the_binomial():
+    """70 % of runs above the threshold: the exact power of the one-sided 5 % sign test at m
+    runs is P(Bin(m, 0.7) ≥ c_m), c_m the smallest count with P(Bin(m, 1/2) ≥ c_m) < 0.05;
+    the smallest m with power ≥ 0.8, computed here from scipy's binomial, against the
+    resampling estimate (the power saw-tooths in m, so ±5)."""
+    from scipy import stats
+
+    def exact_power(m):
+        c = next(k for k in range(m + 2) if k > m or stats.binom.sf(k - 1, m, 0.5) < 0.05)
+        return stats.binom.sf(c - 1, m, 0.7)
+
+    exact = next(m for m in range(5, 100) if exact_power(m) >= 0.8)
+    runs = np.r_[np.full(70, 0.9), np.full(30, 0.5)]
+    got = S.seeds_to_decide(runs, threshold=0.75, ladder=range(5, 100))
+    assert abs(got - exact) <= 5
+    # the same runs read as 'below' a threshold above them all: 5 runs decide (p = 1/32)
+    assert S.seeds_to_decide(runs, threshold=2.0) == 5
+
+
+def test_seeds_to_decide_edges():
+    separated = S.seeds_to_decide([1.0, 1.1, 1.2], [0.0, 0.1, 0.2])
+    assert separated == S.SEED_LADDER[0]  # every resample separated: 5 against 5 rejects
+    assert S.seeds_to_decide([0.1, 0.2, 0.3], [0.3, 0.2, 0.1]) is None  # lean neither way
+    assert S.seeds_to_decide([0.8, 0.7], threshold=0.75) is None
+    # a small shift among wide spreads: not within 100 seeds
+    rng = np.random.default_rng(0)
+    assert S.seeds_to_decide(rng.normal(0.05, 1, 500), rng.normal(0, 1, 500)) is None
+    with pytest.raises(ValueError, match="either y"):
+        S.seeds_to_decide([1.0], [0.0], threshold=0.5)
+    with pytest.raises(ValueError, match="power"):
+        S.seeds_to_decide([1.0], [0.0], power=1.0)
