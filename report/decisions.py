@@ -913,11 +913,12 @@ def build_page() -> str:
            "decide; level learners stay undecided. A claim is never stronger than its interval: "
            f"{sum(0 < r['n'] < MIN_SEEDS for r in rows)} of the rows below rest on fewer than "
            f"{MIN_SEEDS} seeds and cannot be more than undecided. **What would decide** an "
-           "undecided row with enough seeds: the seeds per learner at which the rule's exact "
-           "test (Mann–Whitney, or the sign test) rejects with probability 0.8 when the row's "
-           "runs are taken as the truth (resampled with replacement; "
-           "`report.statistics.seeds_to_decide`), with its CPU-hours from the runs' wall time: "
-           "a plan that holds only if the measured difference is the true one.\n",
+           "undecided row with enough seeds: the seeds per learner at which the rule decides "
+           "with probability 0.8 when the row's runs are taken as the truth (resampled with "
+           "replacement; `report.statistics.seeds_to_decide`: for a comparison its exact "
+           "Mann–Whitney test, the stricter half; for one cell the sign test and the mean's "
+           "interval), with the CPU-hours from the runs' wall time: a plan that holds only if "
+           "the measured difference is the true one.\n",
            f"**Count:** {_counts(rows)} (of {len(rows)} rows).\n",
            "| claim | task | cell | verdict | seeds | budget | evidence | runs | what would decide it |",
            "|---|---|---|---|---|---|---|---|---|"]

@@ -342,13 +342,18 @@ def seeds_to_decide(x: Sequence[float], y: Sequence[float] | None = None, *,
     from ``x`` (and :math:`m` from ``y``). Two samples (``y`` given): the two-sided
     Mann–Whitney test of :func:`compare`, with the resample's :math:`\hat P(X > Y)` on the
     runs' side of 1/2; one sample (``threshold`` given): the one-sided sign test of
-    :func:`against` on the side where more runs lie.
+    :func:`against` on the side where more runs lie, together with that rule's other half, the
+    mean's interval beyond the threshold, here by its normal approximation
+    :math:`\bar x \mp z_{1-\alpha/2}\, s/\sqrt m` (:math:`s` with ddof 0, the bootstrap's
+    standard error of a mean), since runs far on the other side can hold the mean back after
+    the signs have decided.
 
     This is the bootstrap estimate of the test's power with the observed runs as the truth, so
-    it is a plan, not a promise: the difference measured at few seeds is itself uncertain. The
-    rule's other half, the bootstrap interval, is the looser one at these sizes (``compare``),
-    so it is not simulated. ``None``: no difference to detect (the runs lean neither way) or
-    none of ``ladder`` reaches ``power``. Shapes: ``x`` (n,), ``y`` (k,)."""
+    it is a plan, not a promise: the difference measured at few seeds is itself uncertain. For
+    two samples the rule's other half, the bootstrap interval of :math:`P(X > Y)`, is the
+    looser one at these sizes (:func:`compare`), so it is not simulated. ``None``: no
+    difference to detect (the runs lean neither way) or none of ``ladder`` reaches ``power``.
+    Shapes: ``x`` (n,), ``y`` (k,)."""
     if (y is None) == (threshold is None):
         raise ValueError("give either y (two samples) or threshold (one sample), not both")
     if not 0.0 < power < 1.0:
@@ -373,11 +378,15 @@ def seeds_to_decide(x: Sequence[float], y: Sequence[float] | None = None, *,
     above, below = int(np.sum(x > threshold)), int(np.sum(x < threshold))
     if above == below:
         return None
+    z = stats.norm.ppf(1.0 - alpha / 2)
     for m in ladder:
         xs = rng.choice(x, size=(draws, m))
         k = np.sum(xs > threshold if above > below else xs < threshold, axis=1)
         n = np.sum(xs != threshold, axis=1)
         p = np.where(n > 0, stats.binom.sf(k - 1, np.maximum(n, 1), 0.5), 1.0)
-        if np.mean(p < alpha) >= power:
+        half = z * xs.std(axis=1) / np.sqrt(m)
+        beyond = (xs.mean(axis=1) - half > threshold if above > below
+                  else xs.mean(axis=1) + half < threshold)
+        if np.mean((p < alpha) & beyond) >= power:
             return int(m)
     return None

@@ -271,7 +271,7 @@ def test_to_decide_at_the_largest_budget_that_fits(monkeypatch, tmp_path):
 
 def test_to_decide_at_enough_seeds_plans_from_the_runs(monkeypatch):
     monkeypatch.setattr(D, "calibrated_budgets", lambda: {})
-    runs = [0.9] * 8 + [0.5] * 2  # 8 of 10 above 0.75: sign test p = 0.055, undecided
+    runs = [0.9] * 8 + [0.74] * 2  # 8 of 10 above 0.75: sign test p = 0.055, undecided
     cell = _cell("hopper", "wail", runs) | {"wall_s": [600.0] * 10}
     plan = {"x": runs, "threshold": D.NEAR_EXPERT}
     m = S.seeds_to_decide(**plan, ladder=[k for k in S.SEED_LADDER if k > 10])

@@ -281,11 +281,25 @@ def test_seeds_to_decide_one_sample_against_the_binomial():
         return stats.binom.sf(c - 1, m, 0.7)
 
     exact = next(m for m in range(5, 100) if exact_power(m) >= 0.8)
-    runs = np.r_[np.full(70, 0.9), np.full(30, 0.5)]
+    # the runs below lie just under the threshold, so the mean's interval (mean 0.852, s 0.073)
+    # clears it long before the signs do: the sign test alone sets the size
+    runs = np.r_[np.full(70, 0.9), np.full(30, 0.74)]
     got = S.seeds_to_decide(runs, threshold=0.75, ladder=range(5, 100))
     assert abs(got - exact) <= 5
     # the same runs read as 'below' a threshold above them all: 5 runs decide (p = 1/32)
     assert S.seeds_to_decide(runs, threshold=2.0) == 5
+
+
+def test_seeds_to_decide_one_sample_waits_for_the_mean():
+    """Runs far below the threshold hold the mean back: 70 % at 0.9 and 30 % at 0.5 (mean 0.78,
+    s = 0.183) have the signs decided at ~37 runs, but the mean's interval 0.78 ± 1.96 s/√m
+    clears 0.75 only for m > (1.96 · 0.183 / 0.03)² = 143: not within 100."""
+    runs = np.r_[np.full(70, 0.9), np.full(30, 0.5)]
+    assert S.seeds_to_decide(runs, threshold=0.75) is None
+    # and at 0.6 instead of 0.5 (mean 0.81, s 0.137): m > (1.96 · 0.137 / 0.06)² = 20.1, so the
+    # signs (~37) decide again
+    runs = np.r_[np.full(70, 0.9), np.full(30, 0.6)]
+    assert 30 <= S.seeds_to_decide(runs, threshold=0.75, ladder=range(5, 100)) <= 45
 
 
 def test_seeds_to_decide_edges():
