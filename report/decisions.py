@@ -45,7 +45,8 @@ from report.results_paper import without_copies as copies_removed
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step; BC,
 #: which trains no TRPO, from whichever grid has its cell with the most seeds).
-GRIDS = (("plain_obs_statistics.json", "plain_obs_statistics_runs"),
+GRIDS = (("hopper_thirty_seeds.json", "hopper_thirty_seeds_runs"),
+         ("plain_obs_statistics.json", "plain_obs_statistics_runs"),
          ("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
          ("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
          ("reacher_ten_seeds.json", "reacher_ten_seeds_runs"),
@@ -56,6 +57,10 @@ GRIDS = (("plain_obs_statistics.json", "plain_obs_statistics_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "hopper_thirty_seeds.json": "Hopper's paper-protocol WAIL and GAIL cells on today's policy "
+                                "step, 30 seeds (seeds 0-9 are plain_obs_statistics.json's "
+                                "runs), for the WAIL-against-GAIL row that 10 seeds left "
+                                "undecided",
     "plain_obs_statistics.json": "Hopper and Walker2d's paper-protocol WAIL and GAIL cells on "
                                  "today's policy step for those tasks (plain observation-"
                                  "statistics updates), 10 seeds; BC trains no TRPO, so its "
