@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -411,14 +412,16 @@ def to_decide(cells: list[dict], verdict: str, n: int, plan: dict | None = None)
     return seeds_needed(plan, n, lambda m: _cpu_hours(cells, None, m - n))
 
 
-def seeds_needed(plan: dict | None, n: int, cost=lambda m: "") -> str:
+def seeds_needed(plan: dict | None, n: int,
+                 cost: Callable[[int], str] = lambda m: "") -> str:
     """What an undecided row at ``n`` seeds (enough to decide) would need: the seeds per
-    learner at which the rule's exact test rejects in 80 % of resamples of its runs
+    learner at which the rule decides in 80 % of resamples of its runs
     (:func:`report.statistics.seeds_to_decide`, ``plan``: its keyword arguments), if the runs'
-    difference holds, with ``cost(m)``; without a plan, only "more"."""
-    if not plan:
-        return f"more seeds than {n} (the runs overlap)"
+    difference holds, with ``cost(m)`` (e.g. its CPU-hours); without a plan, or past the
+    largest size tried, only "more"."""
     ladder = [m for m in S.SEED_LADDER if m > n]
+    if not plan or not ladder:
+        return f"more seeds than {n} (the runs overlap)"
     m = S.seeds_to_decide(**plan, ladder=ladder)
     if m is None:
         return (f"more than {ladder[-1]} seeds per learner at the runs' difference (they "

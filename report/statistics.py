@@ -28,10 +28,10 @@ so a comparison whose interval excludes "no difference" at 3 seeds is strong evi
 that does not is *undecided*, not "equal".
 
 **Seeds to decide** (:func:`seeds_to_decide`) is a planning figure for an undecided cell: the
-fewest seeds per learner at which the rule's exact test rejects with probability 0.8, when the
-committed runs are taken as the truth (resampled with replacement, the bootstrap estimate of a
-test's power). It assumes the observed difference is the true one, which at few seeds it need
-not be.
+fewest seeds per learner at which the rule decides with probability 0.8 (for two cells its exact
+Mann–Whitney test; for one cell the sign test and the mean's interval), when the committed runs
+are taken as the truth (resampled with replacement, the bootstrap estimate of a test's power).
+It assumes the observed difference is the true one, which at few seeds it need not be.
 """
 
 from __future__ import annotations
