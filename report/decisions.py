@@ -46,7 +46,8 @@ from report.results_paper import without_copies as copies_removed
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step; BC,
 #: which trains no TRPO, from whichever grid has its cell with the most seeds).
-GRIDS = (("hopper_thirty_seeds.json", "hopper_thirty_seeds_runs"),
+GRIDS = (("mountaincar_twenty_seeds.json", "mountaincar_twenty_seeds_runs"),
+         ("hopper_thirty_seeds.json", "hopper_thirty_seeds_runs"),
          ("plain_obs_statistics.json", "plain_obs_statistics_runs"),
          ("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
          ("hopper_ten_seeds.json", "hopper_ten_seeds_runs"),
@@ -58,6 +59,10 @@ GRIDS = (("hopper_thirty_seeds.json", "hopper_thirty_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "mountaincar_twenty_seeds.json": "MountainCar's WAIL and BC cells at the ten-seed grid's "
+                                     "settings, 20 seeds (seeds 0-9 are "
+                                     "classic_control_ten_seeds.json's runs), for the "
+                                     "WAIL-against-BC row that 10 seeds left undecided",
     "hopper_thirty_seeds.json": "Hopper's paper-protocol WAIL and GAIL cells on today's policy "
                                 "step, 30 seeds (seeds 0-9 are plain_obs_statistics.json's "
                                 "runs), for the WAIL-against-GAIL row that 10 seeds left "
