@@ -148,13 +148,18 @@ def _run_config(folder: str, run_dir: str) -> dict | None:
 
 def grid_cells(grids=GRIDS) -> list[dict]:
     """Every finished cell of the grids: ``{grid, task, algo, demos, k, steps, runs, seeds,
-    policy_step}`` (``policy_step``: the :data:`POLICY_STEP_FIELDS` values of its runs, ``None``
-    for BC, which trains no TRPO)."""
+    policy_step, planned}`` (``policy_step``: the :data:`POLICY_STEP_FIELDS` values of its runs,
+    ``None`` for BC, which trains no TRPO; ``planned``: the cell's grid points, finished or
+    not)."""
     cells: dict[tuple, dict] = {}
     for name, folder in grids:
         d = load(name)
         if d is None:
             continue
+        planned: dict[tuple, int] = {}  # every grid point of a cell, finished or not
+        for r in d["rows"]:
+            key = (name, r["task"], r["algo"], r["demos"], r.get("demo_subsample", 1))
+            planned[key] = planned.get(key, 0) + 1
         for r in d["rows"]:
             if r.get("status") != "ok" or r.get("normalized_score") is None:
                 continue
@@ -162,7 +167,8 @@ def grid_cells(grids=GRIDS) -> list[dict]:
             c = cells.setdefault(key, {"grid": name, "task": r["task"], "algo": r["algo"],
                                        "demos": r["demos"], "k": r.get("demo_subsample", 1),
                                        "steps": r.get("steps") or 0, "runs": [], "seeds": [],
-                                       "wall_s": [], "policy_step": None})
+                                       "wall_s": [], "policy_step": None,
+                                       "planned": planned[key]})
             c["runs"].append(float(r["normalized_score"]))
             if r.get("wall_time_s"):
                 c["wall_s"].append(float(r["wall_time_s"]))
@@ -434,6 +440,18 @@ def seeds_needed(plan: dict | None, n: int,
     return f"about {m} seeds per learner, if the runs' difference holds (power 0.8){cost(m)}"
 
 
+def interim(*cells: dict) -> str:
+    """For a row read from cells whose grid has not finished them (fewer runs than ``planned``):
+    "interim: n of N planned seeds" (the fewest of the cells), since a verdict read before a
+    grid reaches its planned size is a look at the data that the final one may overturn;
+    else empty."""
+    short = [(len(c["runs"]), c["planned"]) for c in cells if c.get("planned", 0) > len(c["runs"])]
+    if not short:
+        return ""
+    n, planned = min(short)
+    return f"interim: {n} of {planned} planned seeds"
+
+
 # ----------------------------------------------------------------------------------- claims
 def _interval(d: dict) -> str:
     return f"{f(d['estimate'])} [{f(d['low'])}, {f(d['high'])}]"
@@ -466,6 +484,7 @@ def threshold_row(claim: str, cell: dict | None, task: str, algo: str, want: str
                "confirmed" if r["verdict"] == want else "refuted")
     p = r["p_above"] if want == "above" else r["p_below"]
     return row | {"verdict": verdict, "n": len(cell["runs"]), "budget": _budget(cell),
+                  "interim": interim(cell),
                   "decide": to_decide([cell], verdict, len(cell["runs"]),
                                       {"x": cell["runs"], "threshold": NEAR_EXPERT}),
                   "source": _where(cell),
@@ -526,6 +545,7 @@ def relative_row(claim: str, cell: dict | None, ref: dict | None, task: str,
     where = (_curve_text(ref) if ref.get("curve") else
              f"{len(ref['runs'])} seed{'s' if len(ref['runs']) > 1 else ''}")
     return row | {"verdict": verdict, "n": len(ratios), "budget": _budget(cell),
+                  "interim": interim(cell),
                   "decide": to_decide([cell], verdict, len(ratios),
                                       {"x": ratios, "threshold": NEAR_EXPERT}),
                   "source": _where(cell),
@@ -571,6 +591,7 @@ def compare_row(claim: str, x: dict | None, y: dict | None, task: str) -> dict:
             "what": f"{NAMES[x['algo']]} {f(float(np.mean(x['runs'])))} against "
                     f"{NAMES[y['algo']]} {f(float(np.mean(y['runs'])))}",
             "verdict": verdict, "n": min(len(x["runs"]), len(y["runs"])),
+            "interim": interim(x, y),
             "decide": to_decide([x, y], verdict, min(len(x["runs"]), len(y["runs"])),
                                 {"x": x["runs"], "y": y["runs"]}),
             "budget": _budget(x), "source": f"{_where(x)} / {len(y['runs'])} seeds",
@@ -931,7 +952,10 @@ def build_page() -> str:
            "replacement; `report.statistics.seeds_to_decide`: for a comparison its exact "
            "Mann–Whitney test, the stricter half; for one cell the sign test and the mean's "
            "interval), with the CPU-hours from the runs' wall time: a plan that holds only if "
-           "the measured difference is the true one.\n",
+           "the measured difference is the true one. A verdict marked **interim** is read "
+           "from a grid that has not yet finished the seeds it plans: a look before the end, "
+           "and looking at every stage raises the chance of a false call above the rule's 5 %, "
+           "so the verdict at the planned size is the one that counts.\n",
            f"**Count:** {_counts(rows)} (of {len(rows)} rows).\n",
            "| claim | task | cell | verdict | seeds | budget | evidence | runs | what would decide it |",
            "|---|---|---|---|---|---|---|---|---|"]
@@ -942,6 +966,8 @@ def build_page() -> str:
         word = (f"**{r['verdict']}**" if r["verdict"] in ("confirmed", "refuted") else
                 f"{r['verdict']} (fewer than 5 seeds: cannot be decided)"
                 if r["verdict"] == "undecided" and 0 < r["n"] < 5 else r["verdict"])
+        if r.get("interim"):
+            word += f" ({r['interim']})"
         out.append(f"| {claim} | {r['task']} | {r['what']} | {word} | {r['n']} | {r['budget']} | "
                    f"{r['evidence']} | {r['source']} | {r.get('decide') or default_decide(r)} |")
     out.append("\n## Every one-demonstration cell on two scales\n")

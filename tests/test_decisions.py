@@ -121,7 +121,9 @@ def test_the_page_counts_its_rows():
     assert total == len(rows) == int(text.split(" (of ")[1].split(" rows")[0])
     for verdict in ("confirmed", "refuted", "undecided"):
         got = sum(f"| **{verdict}** |" in ln or f"| {verdict} |" in ln
-                  or f"| {verdict} (fewer than 5 seeds" in ln for ln in rows)
+                  or f"| {verdict} (fewer than 5 seeds" in ln
+                  or f"| **{verdict}** (interim" in ln or f"| {verdict} (interim" in ln
+                  for ln in rows)
         assert (f"{verdict} {got}" in count) == (got > 0)
     assert np.all([ln.count("|") == 10 for ln in rows])
 
@@ -286,6 +288,22 @@ def test_to_decide_at_enough_seeds_plans_from_the_runs(monkeypatch):
     assert D.to_decide([cell], "undecided", 10, level).startswith("more than 100 seeds")
     assert D.default_decide({"verdict": "undecided", "n": 10, "plan": level}).startswith(
         "more than 100 seeds")
+
+
+def test_a_verdict_from_an_unfinished_grid_is_interim(monkeypatch):
+    def row(algo, seed, status="ok", score=0.9):
+        return {"task": "hopper", "algo": algo, "demos": 1, "demo_subsample": 20, "seed": seed,
+                "status": status, "normalized_score": score if status == "ok" else None,
+                "steps": 1_000_000, "run_dir": f"runs/{algo}{seed}"}
+    table = {"rows": [row("wail", s) for s in range(6)] + [row("wail", 6, "pending")]
+             + [row("gail", s, score=0.5) for s in range(7)]}
+    monkeypatch.setattr(D, "load", lambda name: table if name == "g.json" else None)
+    monkeypatch.setattr(D, "_run_config", lambda *a: None)
+    wail, gail = sorted(D.grid_cells((("g.json", "g_runs"),)), key=lambda c: c["algo"] != "wail")
+    assert (len(wail["runs"]), wail["planned"], len(gail["runs"]), gail["planned"]) == (6, 7, 7, 7)
+    assert D.interim(wail, gail) == "interim: 6 of 7 planned seeds"
+    assert D.interim(gail) == ""
+    assert D.compare_row("c", wail, gail, "Hopper")["interim"] == "interim: 6 of 7 planned seeds"
 
 
 def test_cpu_hours_use_runs_timed_near_the_budget(monkeypatch):
