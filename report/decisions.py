@@ -820,9 +820,13 @@ def default_decide(row: dict) -> str:
 
 
 def _counts(rows: list[dict]) -> str:
-    n = {v: sum(r["verdict"] == v for r in rows) for v in ("confirmed", "refuted", "undecided",
-                                                           "not run", "no TRPO reference")}
-    return ", ".join(f"{k} {v}" for k, v in n.items() if v)
+    out = []
+    for v in ("confirmed", "refuted", "undecided", "not run", "no TRPO reference"):
+        n = sum(r["verdict"] == v for r in rows)
+        early = sum(r["verdict"] == v and bool(r.get("interim")) for r in rows)
+        if n:
+            out.append(f"{v} {n}" + (f" ({early} of them interim)" if early else ""))
+    return ", ".join(out)
 
 
 def without_copies(cells: list[dict]) -> list[dict]:

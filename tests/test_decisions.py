@@ -5,6 +5,7 @@ config is read with later fields at their defaults (or the values of the runs be
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -117,6 +118,7 @@ def test_the_page_counts_its_rows():
     rows = [ln for ln in text.split("\n## ")[0].splitlines() if ln.startswith("| ")
             and not ln.startswith("| claim")]
     count = text.split("**Count:** ")[1].split(" (of ")[0]
+    count = re.sub(r" \(\d+ of them interim\)", "", count)
     total = sum(int(part.rsplit(" ", 1)[1]) for part in count.split(", "))
     assert total == len(rows) == int(text.split(" (of ")[1].split(" rows")[0])
     for verdict in ("confirmed", "refuted", "undecided"):
