@@ -26,6 +26,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import tomllib
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 
@@ -156,14 +157,12 @@ def grid_cells(grids=GRIDS) -> list[dict]:
         d = load(name)
         if d is None:
             continue
-        planned: dict[tuple, int] = {}  # every grid point of a cell, finished or not
-        for r in d["rows"]:
-            key = (name, r["task"], r["algo"], r["demos"], r.get("demo_subsample", 1))
-            planned[key] = planned.get(key, 0) + 1
-        for r in d["rows"]:
+        keys = [(name, r["task"], r["algo"], r["demos"], r.get("demo_subsample", 1))
+                for r in d["rows"]]
+        planned = Counter(keys)  # every grid point of a cell, finished or not
+        for key, r in zip(keys, d["rows"], strict=True):
             if r.get("status") != "ok" or r.get("normalized_score") is None:
                 continue
-            key = (name, r["task"], r["algo"], r["demos"], r.get("demo_subsample", 1))
             c = cells.setdefault(key, {"grid": name, "task": r["task"], "algo": r["algo"],
                                        "demos": r["demos"], "k": r.get("demo_subsample", 1),
                                        "steps": r.get("steps") or 0, "runs": [], "seeds": [],

@@ -369,10 +369,9 @@ def seeds_to_decide(x: Sequence[float], y: Sequence[float] | None = None, *,
         for m in ladder:
             xs = rng.choice(x, size=(draws, m))
             ys = rng.choice(y, size=(draws, m))
-            p = stats.mannwhitneyu(xs, ys, alternative="two-sided", method="auto", axis=1).pvalue
-            u = (xs[:, :, None] > ys[:, None, :]).mean((1, 2)) + 0.5 * (
-                xs[:, :, None] == ys[:, None, :]).mean((1, 2))
-            if np.mean((p < alpha) & (np.sign(u - 0.5) == np.sign(lean))) >= power:
+            test = stats.mannwhitneyu(xs, ys, alternative="two-sided", method="auto", axis=1)
+            u = test.statistic / (m * m)  # U of x over m m: the resample's P(X > Y)
+            if np.mean((test.pvalue < alpha) & (np.sign(u - 0.5) == np.sign(lean))) >= power:
                 return int(m)
         return None
     above, below = int(np.sum(x > threshold)), int(np.sum(x < threshold))
