@@ -7,6 +7,7 @@ Example::
     python -m continuous.sweep continuous/sweeps/reduced.toml --dry-run  # what would run
     python -m continuous.sweep continuous/sweeps/reduced.toml --table-only  # table so far
     python -m continuous.sweep continuous/sweeps/reduced.toml --only-tasks hopper,walker
+    python -m continuous.sweep continuous/sweeps/hopper_thirty_seeds.toml --only-seeds 17,18
 
 **The grid (TOML).** Top-level keys:
 
@@ -721,23 +722,20 @@ def _start_ray(address: str | None, num_cpus: int | None = None, attempts: int =
     raise AssertionError("unreachable")
 
 
-def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
-              max_workers: int | None = None, progress: bool = True,
-              plot: bool = True, run: bool = True,
-              only_tasks: list[str] | None = None) -> list[dict]:
-    """Run every grid point not yet finished (Ray tasks), then write the table and the figure;
-    returns the table rows in grid order. The table (and, with ``plot``, the figure) is
-    rewritten after every finished run, so an interrupted sweep leaves a current one.
-    ``run=False`` runs nothing: the table and the figure of the runs finished so far (the
-    others ``pending``). ``only_tasks`` (task names or gymnasium ids) runs only those tasks'
-    points; the table still covers the whole grid. A Ray already initialised in this process
-    is used as it is (and left running)."""
-    if max_workers is not None and max_workers < 1:
-        raise ValueError(f"max_workers must be >= 1, got {max_workers}")
-    selected = None
+def selected_points(sweep: Sweep, only_tasks: list[str] | None = None,
+                    only_algos: list[str] | None = None,
+                    only_seeds: list[int] | None = None) -> set[int]:
+    """Indices of the grid points whose task is in ``only_tasks`` (task names or gymnasium
+    ids), algorithm in ``only_algos`` and seed in ``only_seeds``; ``None`` leaves that axis
+    free. A value that is not on the grid's axis raises ``SweepConfigError`` naming the
+    argument, so a typo cannot silently select nothing. The points keep their names (a run
+    directory's name depends on its point only), so a selection resumes and tabulates the
+    same runs as the whole grid."""
+    points = sweep.points
+    tasks = None
     if only_tasks is not None:
-        grid_ids = {p.env_id for p in sweep.points}
-        selected = set()
+        grid_ids = {p.env_id for p in points}
+        tasks = set()
         for t in only_tasks:
             try:
                 env_id = resolve_env_id(t)
@@ -745,8 +743,36 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
                 raise SweepConfigError(f"only_tasks: unknown task {t!r} ({e})") from None
             if env_id not in grid_ids:
                 raise SweepConfigError(f"only_tasks: {t!r} is not a task of this grid "
-                                       f"({', '.join(sorted({p.task for p in sweep.points}))})")
-            selected.add(env_id)
+                                       f"({', '.join(sorted({p.task for p in points}))})")
+            tasks.add(env_id)
+    for arg, values, axis in (("only_algos", only_algos, {p.algo for p in points}),
+                              ("only_seeds", only_seeds, {p.seed for p in points})):
+        for v in values or ():
+            if v not in axis:
+                raise SweepConfigError(f"{arg}: {v!r} is not on this grid's axis "
+                                       f"({', '.join(map(str, sorted(axis)))})")
+    return {i for i, p in enumerate(points)
+            if (tasks is None or p.env_id in tasks)
+            and (only_algos is None or p.algo in only_algos)
+            and (only_seeds is None or p.seed in only_seeds)}
+
+
+def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
+              max_workers: int | None = None, progress: bool = True,
+              plot: bool = True, run: bool = True,
+              only_tasks: list[str] | None = None, only_algos: list[str] | None = None,
+              only_seeds: list[int] | None = None) -> list[dict]:
+    """Run every grid point not yet finished (Ray tasks), then write the table and the figure;
+    returns the table rows in grid order. The table (and, with ``plot``, the figure) is
+    rewritten after every finished run, so an interrupted sweep leaves a current one.
+    ``run=False`` runs nothing: the table and the figure of the runs finished so far (the
+    others ``pending``). ``only_tasks`` (task names or gymnasium ids), ``only_algos`` and
+    ``only_seeds`` run only the points with those values (see ``selected_points``); the table
+    still covers the whole grid. A Ray already initialised in this process is used as it is
+    (and left running)."""
+    if max_workers is not None and max_workers < 1:
+        raise ValueError(f"max_workers must be >= 1, got {max_workers}")
+    selected = selected_points(sweep, only_tasks, only_algos, only_seeds)
     out = Path(out)
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
@@ -757,7 +783,7 @@ def run_sweep(sweep: Sweep, out: str | Path, address: str | None = None,
     for i, p in enumerate(points):
         if point_status(p, runs / p.name) == "done":
             records[i] = execute_point(p, runs / p.name)  # reads results.json
-        elif selected is None or p.env_id in selected:
+        elif i in selected:
             todo.append(i)
     bar = tqdm(total=len(points), initial=len(records), unit="run", desc="sweep",
                dynamic_ncols=True, disable=not progress)
@@ -847,6 +873,12 @@ def main(argv=None) -> None:
     p.add_argument("--only-tasks", default=None, metavar="TASK[,TASK...]",
                    help="run only these tasks' points of the grid (e.g. while another task's "
                         "expert is still training); the table still covers the whole grid")
+    p.add_argument("--only-algos", default=None, metavar="ALGO[,ALGO...]",
+                   help="run only these algorithms' points (e.g. 'wail,gail')")
+    p.add_argument("--only-seeds", default=None, metavar="SEED[,SEED...]",
+                   help="run only these seeds' points (e.g. '17,18'); with --only-algos and "
+                        "--only-tasks a point must match all three. Run names are the whole "
+                        "grid's, so the table still covers the whole grid")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     a = p.parse_args(argv)
     try:
@@ -872,12 +904,22 @@ def main(argv=None) -> None:
     if a.table_only and not (out / "runs").is_dir():
         p.exit(2, f"error: --table-only: {out / 'runs'} does not exist (no run of this sweep "
                   "to tabulate; check --out)\n")
-    only = [t.strip() for t in a.only_tasks.split(",") if t.strip()] if a.only_tasks else None
+    def listed(text: str | None) -> list[str] | None:
+        return [t.strip() for t in text.split(",") if t.strip()] if text else None
+
+    seeds = listed(a.only_seeds)
+    if seeds is not None:
+        bad = [s for s in seeds if not s.lstrip("-").isdigit()]
+        if bad:
+            p.error(f"--only-seeds: {', '.join(bad)} is not an integer seed")
+        seeds = [int(s) for s in seeds]
     try:
         rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
-                         progress=not a.no_progress, run=not a.table_only, only_tasks=only)
+                         progress=not a.no_progress, run=not a.table_only,
+                         only_tasks=listed(a.only_tasks), only_algos=listed(a.only_algos),
+                         only_seeds=seeds)
     except (SweepConfigError, ConnectionError, ValueError) as e:
-        # the message names the argument (only_tasks, --address)
+        # the message names the argument (only_tasks, only_algos, only_seeds, --address)
         p.exit(2, f"error: {' '.join(str(e).split())}\n")
     if a.table_only:
         n = sum(r["status"] == "ok" for r in rows)
@@ -886,8 +928,8 @@ def main(argv=None) -> None:
         return
     failed = [r for r in rows if r["status"] == "failed"]
     n_ok = sum(r["status"] == "ok" for r in rows)
-    n_pending = len(rows) - n_ok - len(failed)  # points of tasks left out by --only-tasks
-    print(f"{n_ok} of {len(rows)} runs ok" + (f", {n_pending} not run (--only-tasks)"
+    n_pending = len(rows) - n_ok - len(failed)  # points left out by --only-*
+    print(f"{n_ok} of {len(rows)} runs ok" + (f", {n_pending} not run (--only-*)"
                                                if n_pending else "")
           + f"; table {out / 'sweep_results.csv'}, figure {out / 'sweep_normalized_score.png'}")
     if failed:

@@ -37,9 +37,10 @@ repository itself; ``settle`` brings it up to date after (or during) a session::
 ``settle GRID.toml`` copies the small files of each of the grid's finished runs into its
 ``finished`` folder and removes the run's directory from the committed ``out`` (its checkpoint
 is no longer needed), and writes the table of the *whole* grid beside that folder
-(``X_runs/`` → ``X.json``, ``X.csv``), from the grid file itself. That matters when the grid is
-run in pieces from narrowed copies of the file (one seed, one learner): each piece rewrites
-``{out}/sweep_results.json`` with only its own points, under the copy's name. ``--dest ROOT``
+(``X_runs/`` → ``X.json``, ``X.csv``), from the grid file itself. That matters when the grid was
+run in pieces from narrowed copies of the file (one seed, one learner; ``continuous.sweep``'s
+``--only-seeds`` / ``--only-algos`` keep the whole grid's table instead): each such piece
+rewrote ``{out}/sweep_results.json`` with only its own points, under the copy's name. ``--dest ROOT``
 writes into another checkout (runs made in a scratch worktree, committed from the main one):
 there the interrupted runs' checkpoints are copied into ``out`` as well.
 

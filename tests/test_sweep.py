@@ -422,12 +422,50 @@ def test_only_tasks_runs_part_of_the_grid_and_tabulates_all(local_ray, tmp_path,
                     + "".join(f"{k} = {v}\n" for k, v in TINY.items()))
     out = tmp_path / "out"
     sw.main([str(toml), "--out", str(out), "--only-tasks", "CartPole-v1", "--no-progress"])
-    assert "1 of 2 runs ok, 1 not run (--only-tasks)" in capsys.readouterr().out
+    assert "1 of 2 runs ok, 1 not run (--only-*)" in capsys.readouterr().out
     assert [(r["task"], r["status"]) for r in _rows(out)] == [("cartpole", "ok"),
                                                               ("acrobot", "pending")]
     for bad, msg in (("hopper", "not a task of this grid"), ("nosuch", "unknown task")):
         with pytest.raises(SystemExit) as e:
             sw.main([str(toml), "--out", str(out), "--only-tasks", bad, "--no-progress"])
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_only_algos_and_seeds_select_points_by_every_axis_and_name_a_typo():
+    """The selection is the intersection of the three filters, counted against the grid's
+    own Cartesian product; a value off an axis is an error naming the argument."""
+    s = parse_sweep({"tasks": ["cartpole", "acrobot"], "algos": ["wail", "gail", "bc"],
+                     "seeds": [0, 1, 2], "per_task": {}})
+    pts = s.points
+    assert sw.selected_points(s) == set(range(len(pts))) and len(pts) == 18
+    want = {i for i, p in enumerate(pts)
+            if p.task == "acrobot" and p.algo in ("wail", "bc") and p.seed == 2}
+    got = sw.selected_points(s, only_tasks=["Acrobot-v1"], only_algos=["wail", "bc"],
+                             only_seeds=[2])
+    assert got == want and len(got) == 2
+    assert len(sw.selected_points(s, only_seeds=[0, 1])) == 12
+    for kw, msg in (({"only_algos": ["sac"]}, "only_algos: 'sac' is not on this grid's axis"),
+                    ({"only_seeds": [7]}, "only_seeds: 7 is not on this grid's axis"),
+                    ({"only_tasks": ["hopper"]}, "only_tasks: 'hopper' is not a task")):
+        with pytest.raises(SweepConfigError, match=msg):
+            sw.selected_points(s, **kw)
+
+
+def test_only_seeds_runs_part_of_the_grid_and_rejects_a_non_integer(local_ray, tmp_path,
+                                                                    capsys):
+    toml = tmp_path / "seeds.toml"
+    toml.write_text('tasks = ["cartpole"]\nalgos = ["bc"]\nseeds = [0, 1]\n'
+                    + "".join(f"{k} = {v}\n" for k, v in TINY.items()))
+    out = tmp_path / "out"
+    sw.main([str(toml), "--out", str(out), "--only-seeds", "1", "--only-algos", "bc",
+             "--no-progress"])
+    assert "1 of 2 runs ok, 1 not run (--only-*)" in capsys.readouterr().out
+    assert [(r["seed"], r["status"]) for r in _rows(out)] == [(0, "pending"), (1, "ok")]
+    for args, msg in ((["--only-seeds", "x1"], "--only-seeds: x1 is not an integer seed"),
+                      (["--only-seeds", "5"], "only_seeds: 5 is not on this grid's axis"),
+                      (["--only-algos", "gail"], "only_algos: 'gail' is not on this grid")):
+        with pytest.raises(SystemExit) as e:
+            sw.main([str(toml), "--out", str(out), *args, "--no-progress"])
         assert e.value.code == 2 and msg in capsys.readouterr().err
 
 
