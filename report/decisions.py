@@ -47,7 +47,8 @@ from report.results_paper import without_copies as copies_removed
 #: in ``benchmarks/results/``. A cell is taken from the grid with the most seeds (a tie: the
 #: newer grid); a comparison from one grid only (both learners on the same policy step; BC,
 #: which trains no TRPO, from whichever grid has its cell with the most seeds).
-GRIDS = (("mountaincar_twenty_seeds.json", "mountaincar_twenty_seeds_runs"),
+GRIDS = (("walker_forty_seeds.json", "walker_forty_seeds_runs"),
+         ("mountaincar_twenty_seeds.json", "mountaincar_twenty_seeds_runs"),
          ("hopper_thirty_seeds.json", "hopper_thirty_seeds_runs"),
          ("plain_obs_statistics.json", "plain_obs_statistics_runs"),
          ("humanoid_calibrated_budget.json", "humanoid_calibrated_budget_runs"),
@@ -60,6 +61,9 @@ GRIDS = (("mountaincar_twenty_seeds.json", "mountaincar_twenty_seeds_runs"),
          ("reduced.json", "reduced_runs"))
 #: What each grid of :data:`GRIDS` holds, for the page's introduction.
 GRID_TEXT = {
+    "walker_forty_seeds.json": "Walker2d's paper-protocol WAIL cell on today's policy step, 40 "
+                               "seeds (seeds 0-9 are plain_obs_statistics.json's runs), for the "
+                               "WAIL-near-the-expert row that 10 seeds left undecided",
     "mountaincar_twenty_seeds.json": "MountainCar's WAIL and BC cells at the ten-seed grid's "
                                      "settings, 20 seeds (seeds 0-9 are "
                                      "classic_control_ten_seeds.json's runs), for the "
