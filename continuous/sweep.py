@@ -886,24 +886,6 @@ def main(argv=None) -> None:
     except (FileNotFoundError, SweepConfigError) as e:
         p.exit(2, f"error: {e}\n")
     out = Path(a.out) if a.out else default_out(a.config, sweep)
-    if a.dry_run:
-        counts: dict[str, int] = {}
-        for pt in sweep.points:
-            run_dir = out / "runs" / pt.name
-            st = point_status(pt, run_dir)
-            if not run_dir.exists() and finished_elsewhere(pt, sweep.finished):
-                st = "done"  # finished in a `finished` folder: adopt_finished copies it
-            counts[st] = counts.get(st, 0) + 1
-            print(f"{st:7s} {run_dir}  "
-                  + shlex.join(pt.cli_args(out / "runs")[:-3]))
-        print(f"{len(sweep.points)} runs: "
-              + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
-        return
-    if a.max_workers is not None and a.max_workers < 1:
-        p.error("--max-workers must be >= 1")
-    if a.table_only and not (out / "runs").is_dir():
-        p.exit(2, f"error: --table-only: {out / 'runs'} does not exist (no run of this sweep "
-                  "to tabulate; check --out)\n")
     def listed(text: str | None) -> list[str] | None:
         return [t.strip() for t in text.split(",") if t.strip()] if text else None
 
@@ -913,11 +895,36 @@ def main(argv=None) -> None:
         if bad:
             p.error(f"--only-seeds: {', '.join(bad)} is not an integer seed")
         seeds = [int(s) for s in seeds]
+    only = {"only_tasks": listed(a.only_tasks), "only_algos": listed(a.only_algos),
+            "only_seeds": seeds}
+    if a.dry_run:
+        try:
+            chosen = selected_points(sweep, **only)
+        except SweepConfigError as e:
+            p.exit(2, f"error: {' '.join(str(e).split())}\n")
+        counts: dict[str, int] = {}
+        for i, pt in enumerate(sweep.points):
+            if i not in chosen:
+                continue
+            run_dir = out / "runs" / pt.name
+            st = point_status(pt, run_dir)
+            if not run_dir.exists() and finished_elsewhere(pt, sweep.finished):
+                st = "done"  # finished in a `finished` folder: adopt_finished copies it
+            counts[st] = counts.get(st, 0) + 1
+            print(f"{st:7s} {run_dir}  "
+                  + shlex.join(pt.cli_args(out / "runs")[:-3]))
+        print(f"{len(chosen)} runs"
+              + (f" (of the grid's {len(sweep.points)})" if len(chosen) < len(sweep.points)
+                 else "") + ": " + ", ".join(f"{v} {k}" for k, v in sorted(counts.items())))
+        return
+    if a.max_workers is not None and a.max_workers < 1:
+        p.error("--max-workers must be >= 1")
+    if a.table_only and not (out / "runs").is_dir():
+        p.exit(2, f"error: --table-only: {out / 'runs'} does not exist (no run of this sweep "
+                  "to tabulate; check --out)\n")
     try:
         rows = run_sweep(sweep, out, address=a.address, max_workers=a.max_workers,
-                         progress=not a.no_progress, run=not a.table_only,
-                         only_tasks=listed(a.only_tasks), only_algos=listed(a.only_algos),
-                         only_seeds=seeds)
+                         progress=not a.no_progress, run=not a.table_only, **only)
     except (SweepConfigError, ConnectionError, ValueError) as e:
         # the message names the argument (only_tasks, only_algos, only_seeds, --address)
         p.exit(2, f"error: {' '.join(str(e).split())}\n")

@@ -451,6 +451,21 @@ def test_only_algos_and_seeds_select_points_by_every_axis_and_name_a_typo():
             sw.selected_points(s, **kw)
 
 
+def test_dry_run_lists_only_the_selected_points(tmp_path, capsys):
+    p = tmp_path / "grid.toml"
+    p.write_text('tasks = ["cartpole"]\nalgos = ["wail", "gail"]\nseeds = [0, 1, 2]\n')
+    sw.main([str(p), "--out", str(tmp_path / "out"), "--dry-run", "--only-seeds", "1,2",
+             "--only-algos", "gail"])
+    lines = capsys.readouterr().out.splitlines()
+    assert [ln.split()[1].rsplit("/", 1)[1].split("__")[1:4] for ln in lines[:-1]] == [
+        ["gail", "d1", "s1"], ["gail", "d1", "s2"]]
+    assert lines[-1] == "2 runs (of the grid's 6): 2 new"
+    with pytest.raises(SystemExit) as e:
+        sw.main([str(p), "--dry-run", "--only-seeds", "3"])
+    assert e.value.code == 2 and "only_seeds: 3 is not on this grid's axis" in (
+        capsys.readouterr().err)
+
+
 def test_only_seeds_runs_part_of_the_grid_and_rejects_a_non_integer(local_ray, tmp_path,
                                                                     capsys):
     toml = tmp_path / "seeds.toml"
