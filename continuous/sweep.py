@@ -886,6 +886,7 @@ def main(argv=None) -> None:
     except (FileNotFoundError, SweepConfigError) as e:
         p.exit(2, f"error: {e}\n")
     out = Path(a.out) if a.out else default_out(a.config, sweep)
+
     def listed(text: str | None) -> list[str] | None:
         return [t.strip() for t in text.split(",") if t.strip()] if text else None
 
