@@ -94,6 +94,7 @@ import shlex
 import shutil
 import socket
 import sys
+import tempfile
 import time
 import tomllib
 import traceback
@@ -475,13 +476,23 @@ def finished_elsewhere(point: GridPoint, folders: tuple[str, ...]) -> str | None
 def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
     """Copy into ``runs`` every point's run that has no directory there and is finished in one
     of ``sweep.finished`` (:func:`finished_elsewhere`); returns the number copied per folder.
-    A directory already in ``runs`` (a checkpoint to resume, another config) is left alone."""
+    A directory already in ``runs`` (a checkpoint to resume, another config) is left alone.
+
+    Each run is copied into a temporary sibling and renamed into place, so two sweeps of one
+    grid started side by side (``--only-algos``/``--only-seeds``) never see a half-copied run
+    and never fail on each other's copy: whoever renames second drops its own."""
     copied: dict[str, int] = {}
     for p in sweep.points:
         if (runs / p.name).exists() or (folder := finished_elsewhere(p, sweep.finished)) is None:
             continue
         runs.mkdir(parents=True, exist_ok=True)
-        shutil.copytree(Path(folder) / p.name, runs / p.name)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".adopt", dir=runs))
+        shutil.copytree(Path(folder) / p.name, tmp, dirs_exist_ok=True)
+        try:
+            tmp.rename(runs / p.name)
+        except OSError:  # another sweep put the same finished run there first
+            shutil.rmtree(tmp, ignore_errors=True)
+            continue
         copied[folder] = copied.get(folder, 0) + 1
     return copied
 

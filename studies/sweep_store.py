@@ -91,7 +91,9 @@ def collect(sweep_runs: Path, finished_dst: Path, carry_dst: Path) -> list[Path]
     copied finished runs. A run carried before and finished since is removed from
     ``carry_dst``."""
     new = []
-    for rd in sorted(p for p in sweep_runs.glob("*") if p.is_dir() and ".stale" not in p.name):
+    # a name starting with "." is a sweep's copy still in progress (continuous.sweep.adopt_finished)
+    for rd in sorted(p for p in sweep_runs.glob("*")
+                     if p.is_dir() and ".stale" not in p.name and not p.name.startswith(".")):
         carry = carry_dst / rd.name
         if not (rd / "results.json").exists():
             if (finished_dst / rd.name / "results.json").exists():

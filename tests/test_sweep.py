@@ -4,6 +4,8 @@ grid, skip-on-rerun, resume of a half-finished sweep and a failing run that does
 import dataclasses
 import json
 import os
+import shutil
+from pathlib import Path
 
 import pytest
 import torch
@@ -295,6 +297,21 @@ def test_a_fresh_out_adopts_the_runs_finished_in_a_finished_folder(local_ray, tm
     other = parse_sweep({"tasks": ["cartpole"], "algos": ["wail"], **TINY,
                          "finished": str(first / "runs")})
     assert sw.adopt_finished(other, tmp_path / "other" / "runs") == {}
+    # two sweeps of one grid started side by side: when the other has put the run in place
+    # between the check and the copy, its copy stays, nothing fails and no temporary is left
+    racing = tmp_path / "racing" / "runs"
+    found = sw.finished_elsewhere
+
+    def the_other_sweep_first(point, folders):
+        folder = found(point, folders)
+        shutil.copytree(Path(folder) / point.name, racing / point.name)
+        (racing / point.name / "theirs").write_text("")
+        return folder
+
+    monkeypatch.setattr(sw, "finished_elsewhere", the_other_sweep_first)
+    assert sw.adopt_finished(sweep, racing) == {}
+    assert sorted(p.name for p in racing.iterdir()) == sorted(p.name for p in sweep.points)
+    assert all((racing / p.name / "theirs").exists() for p in sweep.points)
 
 
 @pytest.mark.parametrize("grid,match", [
