@@ -490,9 +490,11 @@ def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
         shutil.copytree(Path(folder) / p.name, tmp, dirs_exist_ok=True)
         try:
             tmp.rename(runs / p.name)
-        except OSError:  # another sweep put the same finished run there first
+        except OSError:
             shutil.rmtree(tmp, ignore_errors=True)
-            continue
+            if not (runs / p.name).is_dir():
+                raise  # not the race: the run could not be put in place
+            continue  # another sweep put the same finished run there first
         copied[folder] = copied.get(folder, 0) + 1
     return copied
 
