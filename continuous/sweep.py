@@ -473,6 +473,35 @@ def finished_elsewhere(point: GridPoint, folders: tuple[str, ...]) -> str | None
                 None)
 
 
+#: the suffix of :func:`adopt_finished`'s temporary copies, ``.{run}.{pid}.{random}.adopt``
+ADOPT_SUFFIX = ".adopt"
+
+
+def _process_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process exists
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # it exists, under another user
+    return True
+
+
+def remove_abandoned_copies(runs: Path) -> list[Path]:
+    """Remove the temporary copies ``.{run}.{pid}.{random}.adopt`` in ``runs`` whose process
+    ``pid`` no longer runs on this machine (a sweep killed while it copied a finished run in);
+    returns those removed. A copy of a live process, or one whose name holds no process id, is
+    left alone."""
+    removed = []
+    for d in sorted(runs.glob(f".*{ADOPT_SUFFIX}")) if runs.is_dir() else []:
+        parts = d.name[1:].split(".")
+        if len(parts) < 4 or not parts[-3].isdigit() or _process_alive(int(parts[-3])):
+            continue
+        shutil.rmtree(d, ignore_errors=True)
+        removed.append(d)
+    return removed
+
+
 def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
     """Copy into ``runs`` every point's run that has no directory there and is finished in one
     of ``sweep.finished`` (:func:`finished_elsewhere`); returns the number copied per folder.
@@ -480,13 +509,17 @@ def adopt_finished(sweep: Sweep, runs: Path) -> dict[str, int]:
 
     Each run is copied into a temporary sibling and renamed into place, so two sweeps of one
     grid started side by side (``--only-algos``/``--only-seeds``) never see a half-copied run
-    and never fail on each other's copy: whoever renames second drops its own."""
+    and never fail on each other's copy: whoever renames second drops its own. The temporary's
+    name holds the copying process's id; one left by a process that is gone (killed in the
+    middle of a copy) is removed (:func:`remove_abandoned_copies`)."""
     copied: dict[str, int] = {}
+    remove_abandoned_copies(runs)
     for p in sweep.points:
         if (runs / p.name).exists() or (folder := finished_elsewhere(p, sweep.finished)) is None:
             continue
         runs.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.", suffix=".adopt", dir=runs))
+        tmp = Path(tempfile.mkdtemp(prefix=f".{p.name}.{os.getpid()}.", suffix=ADOPT_SUFFIX,
+                                    dir=runs))
         shutil.copytree(Path(folder) / p.name, tmp, dirs_exist_ok=True)
         try:
             tmp.rename(runs / p.name)

@@ -5,6 +5,8 @@ import dataclasses
 import json
 import os
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -312,6 +314,25 @@ def test_a_fresh_out_adopts_the_runs_finished_in_a_finished_folder(local_ray, tm
     assert sw.adopt_finished(sweep, racing) == {}
     assert sorted(p.name for p in racing.iterdir()) == sorted(p.name for p in sweep.points)
     assert all((racing / p.name / "theirs").exists() for p in sweep.points)
+
+
+def test_a_copy_abandoned_by_a_killed_sweep_is_removed_and_a_live_ones_is_kept(tmp_path):
+    # a sweep killed in the middle of adopt_finished's copy leaves its hidden temporary behind;
+    # the next adoption in that folder removes it, but not the copy of a sweep still running
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    runs = tmp_path / "runs"
+    dead = runs / f".cartpole__wail__d1__s0__abc.{gone.pid}.x1y2{sw.ADOPT_SUFFIX}"
+    live = runs / f".cartpole__wail__d1__s1__abc.{os.getpid()}.z3w4{sw.ADOPT_SUFFIX}"
+    unnamed = runs / f".cartpole__wail__d1__s2__abc.k5q6{sw.ADOPT_SUFFIX}"
+    for d in (dead, live, unnamed):
+        (d / "deep").mkdir(parents=True)
+        (d / "deep" / "results.json").write_text("{}")
+    nothing_finished = dataclasses.replace(load_sweep(SWEEPS / "smoke.toml"), finished=())
+    assert sw.adopt_finished(nothing_finished, runs) == {}
+    assert not dead.exists() and live.is_dir() and unnamed.is_dir()
+    assert sw.remove_abandoned_copies(runs) == []
+    assert sw.remove_abandoned_copies(tmp_path / "missing") == []
 
 
 @pytest.mark.parametrize("grid,match", [
