@@ -478,6 +478,8 @@ ADOPT_SUFFIX = ".adopt"
 
 
 def _process_alive(pid: int) -> bool:
+    if os.name == "nt":
+        return True  # there os.kill(pid, 0) terminates the process: every copy is left alone
     try:
         os.kill(pid, 0)  # signal 0: only asks whether the process exists
     except ProcessLookupError:
@@ -491,7 +493,7 @@ def remove_abandoned_copies(runs: Path) -> list[Path]:
     """Remove the temporary copies ``.{run}.{pid}.{random}.adopt`` in ``runs`` whose process
     ``pid`` no longer runs on this machine (a sweep killed while it copied a finished run in);
     returns those removed. A copy of a live process, or one whose name holds no process id, is
-    left alone."""
+    left alone, and so is every copy on Windows (where asking with ``os.kill`` would kill)."""
     removed = []
     for d in sorted(runs.glob(f".*{ADOPT_SUFFIX}")) if runs.is_dir() else []:
         parts = d.name[1:].split(".")
